@@ -101,3 +101,21 @@ def test_poisson_two_ranks_gives_serial_error():
     assert out.returncode == 0, out.stderr
     err = float(out.stdout.strip().splitlines()[-1].split("=")[1])
     assert abs(err - serial) < 1e-12 * max(1.0, serial) + 1e-14
+
+
+def test_numba_cache_is_reused_between_processes(tmp_path):
+    """A cached kernel compiled by one process is loaded, not recompiled, by the next."""
+    mod = tmp_path / "cached_kernel.py"
+    mod.write_text(
+        "import numba, numpy as np\n"
+        "@numba.njit(cache=True)\n"
+        "def axpy(a, x, y):\n"
+        "    return a * x + y\n"
+        "axpy(2.0, np.ones(3), np.ones(3))\n"
+        "print(sum(axpy.stats.cache_hits.values()))\n")
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    runs = [subprocess.run([sys.executable, str(mod)], capture_output=True, text=True,
+                           env=env, cwd=tmp_path, timeout=120) for _ in range(2)]
+    for r in runs:
+        assert r.returncode == 0, r.stderr
+    assert [int(r.stdout.split()[-1]) for r in runs] == [0, 1]

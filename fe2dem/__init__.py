@@ -1,0 +1,50 @@
+"""fe2dem: hierarchical FEM x DEM thermo-mechanics of granular materials (macro scale).
+
+Public API (imported lazily, so ``fe2dem.material`` needs no DOLFINx)::
+
+    from fe2dem import Scene, Spaces, HeatProblem, MechanicsProblem, ThermoElastic
+    from fe2dem import Temperature, HeatFlux, Displacement, Roller, Traction, Pressure
+
+Modules, one idea each: ``material`` (the Gauss-point material door), ``spaces``
+(function and quadrature spaces, Gauss-point arrays), ``bcs`` (boundary conditions and
+loads), ``thermal`` (heat conduction, Eq. 7), ``mechanics`` (residual, Jacobian, Newton),
+``tangent`` (tangent choices), ``elastic`` (thermo-elastic material), ``coupling``
+(the staggered Scene), ``io`` (XDMF / HDF5), ``analytical`` (Eqs. 26-30).
+
+Example (the hollow disk of §3.2)::
+
+    from meshes import hollow_disk
+    mesh, _, facets = hollow_disk.build(10, 40, order=2)
+    scene = Scene(mesh, facets, ThermoElastic(8.8e6, 0.372, 1e-4, initial_stress=-2e4),
+                  heat="steady",
+                  thermal_bcs=[Temperature(hollow_disk.INNER, 50.0),
+                               Temperature(hollow_disk.OUTER, 0.0)],
+                  mechanical_bcs=[Pressure(hollow_disk.INNER, 2e4),
+                                  Pressure(hollow_disk.OUTER, 2e4)],
+                  output="hollow_disk")
+    scene.step()
+"""
+
+from __future__ import annotations
+
+import importlib
+
+_API = {
+    "Scene": "coupling", "StepInfo": "coupling",
+    "Spaces": "spaces", "HeatProblem": "thermal",
+    "MechanicsProblem": "mechanics", "NewtonResult": "mechanics",
+    "ConvergenceError": "mechanics",
+    "ThermoElastic": "elastic", "Output": "io", "make_tangent": "tangent",
+    "Temperature": "bcs", "TemperatureField": "bcs", "HeatFlux": "bcs", "Displacement": "bcs",
+    "DisplacementField": "bcs", "Roller": "bcs", "Traction": "bcs", "Pressure": "bcs",
+    "square_wave": "bcs",
+    "GaussPointMaterial": "material", "MaterialResponse": "material",
+}
+
+__all__ = sorted(_API)
+
+
+def __getattr__(name):
+    if name in _API:
+        return getattr(importlib.import_module(f".{_API[name]}", __name__), name)
+    raise AttributeError(f"module 'fe2dem' has no attribute {name!r}")

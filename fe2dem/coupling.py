@@ -1,0 +1,259 @@
+"""The staggered thermo-mechanical scheme of the paper (§2.3.3, steps 1-7) as a Scene.
+
+Per time step ``t -> t + dt``:
+
+1. conductivity k and heat capacity rho c at the Gauss points from the material's
+   committed response (the matrix of Eq. 21a is re-assembled only if they changed);
+2. heat solve (backward Euler, Eq. 20a; or steady) -> T^{n+1}; skipped when the scene has
+   no thermal loading;
+3. T^{n+1} at the Gauss points (an Expression, no projection);
+4. Newton on the mechanics (Eq. 20b): every iteration applies the whole increment
+   grad(u_k - u_n) and T^{n+1} to the committed material state, until Eq. 22 holds;
+5. commit the material and the displacement; output; progress line (rank 0).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from . import bcs as _bcs
+from .io import Output
+from .mechanics import MechanicsProblem, NewtonResult
+from .spaces import Spaces
+from .thermal import HeatProblem
+
+HEAT_MODES = ("transient", "steady", "none")
+
+
+@dataclass
+class StepInfo:
+    """What one step did: its index and end time, heat sub-steps, Newton outcome and
+    wall time [s]."""
+    step: int
+    t: float
+    heat_substeps: int
+    newton: NewtonResult
+    wall: float = 0.0
+
+    def line(self) -> str:
+        r = self.newton.residuals
+        r0 = r[0] if r else 0.0
+        rel = r[-1] / r0 if r and r0 > 0 else 0.0
+        return (f"step {self.step:5d}  t = {self.t:.6g}  heat sub-steps {self.heat_substeps}"
+                f"  Newton its {self.newton.iterations:2d}  cuts {self.newton.cuts}"
+                f"  |R0| = {r0:.3e}  |R|/|R0| = {rel:.2e}  {self.wall:.2f} s")
+
+
+class Scene:
+    """Mesh, boundary conditions, loads, material, time stepping and outputs of one run.
+
+    Parameters
+    ----------
+    mesh, facet_tags : dolfinx Mesh and MeshTags
+    material : GaussPointMaterial or callable(spaces) -> GaussPointMaterial
+        A factory is called with the scene's :class:`~fe2dem.spaces.Spaces` (so a DEM
+        batch can be sized with ``spaces.n_points`` and placed at
+        ``spaces.gauss_points()``). If ``n_points`` is None and the material has
+        ``allocate(n)``, the scene allocates it.
+    thermal_bcs : Temperature / HeatFlux conditions
+    mechanical_bcs : Displacement / Traction / Pressure conditions
+    body_force : 2-vector or callable(t), optional
+    heat_source : float, callable(t) or UFL expression, optional
+    T_init : float or callable(x)
+        Initial temperature field (the material's own reference temperature is that of
+        zero thermal strain; a T_init different from it is applied in the first step).
+    heat : {"transient", "steady", "none"}, optional
+        Default: "transient" if there is any thermal loading (thermal boundary
+        conditions, a source or a non-uniform ``T_init``), else "none" (no heat solve).
+    dt, n_steps, t0 : time step [s], default number of steps of :meth:`run`, start time.
+    family, degree, quadrature_degree : element choice (see :class:`fe2dem.spaces.Spaces`).
+    tangent, eps_f, atol, atol_rel, max_iter, max_cuts, balance_initial_stress :
+        Newton options
+        (see :class:`fe2dem.mechanics.MechanicsProblem`).
+    dt_policy, critical_factor : Eq. 7 policy ("substep", "refuse", "ignore") and b.
+    output : path (without extension) or :class:`fe2dem.io.Output`, optional
+    output_every : write every this many steps (and the initial state).
+    verbose : print one progress line per step on rank 0.
+    spaces : Spaces, optional
+        Use these spaces (built on ``mesh``) instead of building them from
+        family/degree/quadrature_degree.
+    """
+
+    def __init__(self, mesh, facet_tags, material, *, thermal_bcs: Sequence = (),
+                 mechanical_bcs: Sequence = (), body_force=None, heat_source=None,
+                 T_init=0.0, heat: str | None = None, dt: float = 1.0, n_steps: int = 1,
+                 t0: float = 0.0, family: str = "S", degree: int = 2,
+                 quadrature_degree: int | None = None, tangent="material",
+                 eps_f: float = 0.01, atol: float | None = None, atol_rel: float = 1e-10,
+                 max_iter: int = 25, balance_initial_stress: bool = False,
+                 max_cuts: int = 6, dt_policy: str = "substep", critical_factor: float = 1.0,
+                 output=None, output_every: int = 1, verbose: bool = True,
+                 spaces: Spaces | None = None):
+        comm = mesh.comm
+        self.comm, self.verbose = comm, verbose
+        _bcs.check_tags(facet_tags, [c.tag for c in list(thermal_bcs) + list(mechanical_bcs)],
+                        comm, "scene boundary condition")
+        self.spaces = spaces if spaces is not None else Spaces(mesh, family, degree,
+                                                               quadrature_degree)
+        if not hasattr(material, "update") and callable(material):
+            material = material(self.spaces)          # factory: material(spaces)
+        if getattr(material, "n_points", None) is None and hasattr(material, "allocate"):
+            material.allocate(self.spaces.n_points)
+        self.material = material
+        # an insulated body with a non-uniform initial field still conducts
+        thermal_loading = bool(thermal_bcs) or heat_source is not None or callable(T_init)
+        if heat is None:
+            heat = "transient" if thermal_loading else "none"
+        if heat not in HEAT_MODES:
+            raise ValueError(f"heat must be one of {HEAT_MODES}, got {heat!r}")
+        self.heat_mode = heat
+        resp = material.committed()
+        self.heat = HeatProblem(self.spaces, facet_tags, thermal_bcs, source=heat_source,
+                                T_init=T_init, conductivity=resp.conductivity,
+                                heat_capacity=resp.heat_capacity, policy=dt_policy,
+                                b=critical_factor)
+        self.mechanics = MechanicsProblem(self.spaces, facet_tags, material, mechanical_bcs,
+                                          body_force=body_force, tangent=tangent, eps_f=eps_f,
+                                          atol=atol, atol_rel=atol_rel, max_iter=max_iter,
+                                          max_cuts=max_cuts,
+                                          balance_initial_stress=balance_initial_stress,
+                                          t0=t0)
+        self.dt, self.n_steps = float(dt), int(n_steps)
+        self.t = self.heat.t = float(t0)
+        self.step_index = 0
+        self.T_gauss = self.heat.temperature_at_gauss_points()
+        self.history: list[StepInfo] = []
+        self._measures: dict = {}
+        if isinstance(output, Output) or output is None:
+            self.output = output
+        else:
+            self.output = Output(output, self.spaces)
+        self.output_every = int(output_every)
+        if self.output is not None:
+            self.write()
+
+    # -- state ---------------------------------------------------------------------
+    @property
+    def T(self):
+        """Temperature Function (spaces.W)."""
+        return self.heat.T
+
+    @property
+    def u(self):
+        """Displacement Function (spaces.V) of the last committed state."""
+        return self.mechanics.u_n
+
+    @property
+    def stress(self) -> np.ndarray:
+        """Committed Gauss-point stress (n_points, 2, 2), tension positive."""
+        return self.mechanics.committed_stress
+
+    def gauss_points(self) -> np.ndarray:
+        """Coordinates of the owned Gauss points (n_points, 2)."""
+        return self.spaces.gauss_points()
+
+    def displacement_at(self, points) -> np.ndarray:
+        """Committed displacement at physical points (m, 2) -> (m, 2) (collective), e.g.
+        the column's top-right corner."""
+        from .spaces import evaluate_at_points
+        return evaluate_at_points(self.u, np.atleast_2d(points))
+
+    def boundary_traction(self, tag: int) -> np.ndarray:
+        """Mean traction [Pa] on boundary ``tag``: the reaction force
+        (:meth:`MechanicsProblem.boundary_force`) over the boundary length."""
+        return self.mechanics.boundary_force(tag) / self._boundary_measure(tag)[0]
+
+    def mean_normal_stress(self, tag: int, normal=None) -> float:
+        """Mean normal stress [Pa] on boundary ``tag`` (tension positive), e.g. the
+        paper's NSR (right) and NST (top) of the column (compression positive there).
+        ``normal``: callable ``n(x) -> (2, m)``, the outward unit normal; needed on a
+        closed curved boundary (default: the boundary's mean normal, straight sides)."""
+        length, mean_n = self._boundary_measure(tag)
+        if normal is None:
+            if not np.isfinite(mean_n).all() or np.linalg.norm(mean_n) < 0.5:
+                raise ValueError(f"boundary {tag} has no mean normal: pass normal=n(x)")
+            return float(self.mechanics.boundary_force(tag) @ mean_n / length)
+        return self.mechanics.boundary_force(tag, weight=normal) / length
+
+    def _boundary_measure(self, tag: int):
+        if tag not in self._measures:
+            import ufl
+            from dolfinx import fem
+            mesh = self.spaces.mesh
+            ds = ufl.Measure("ds", domain=mesh, subdomain_data=self.mechanics.facet_tags)
+            n = ufl.FacetNormal(mesh)
+            vals = [self.comm.allreduce(fem.assemble_scalar(fem.form(f * ds(tag))))
+                    for f in (1.0 + 0 * n[0], n[0], n[1])]
+            normal = np.array(vals[1:]) / vals[0]           # |mean n| = 1 if straight
+            self._measures[tag] = (vals[0], normal)
+        return self._measures[tag]
+
+    # -- time stepping -------------------------------------------------------------
+    def step(self, dt: float | None = None) -> StepInfo:
+        """One staggered step (module docstring, steps 1-5)."""
+        dt = self.dt if dt is None else float(dt)
+        wall0 = time.perf_counter()
+        t_new = self.t + dt
+        n_sub = 0
+        T_old = self.T_gauss
+        heat_state = (self.heat.T.x.array.copy(), self.heat.T_n.x.array.copy())
+        try:
+            if self.heat_mode != "none":
+                resp = self.material.committed()
+                self.heat.set_material(resp.conductivity, resp.heat_capacity)
+                if self.heat_mode == "transient":
+                    n_sub = self.heat.advance(dt)
+                else:
+                    self.heat.solve_steady(t_new)
+                    n_sub = 1
+                T_new = self.heat.temperature_at_gauss_points()
+            else:
+                self.heat.t = t_new
+                T_new = T_old
+            result = self.mechanics.solve_step(self.t, t_new, T_old, T_new)
+        except Exception:
+            # leave the scene at the last committed state (heat included)
+            self.heat.T.x.array[:] = heat_state[0]
+            self.heat.T_n.x.array[:] = heat_state[1]
+            self.heat.t = self.t
+            raise
+        self.T_gauss = T_new
+        self.t = t_new
+        self.step_index += 1
+        info = StepInfo(self.step_index, t_new, n_sub, result, time.perf_counter() - wall0)
+        self.history.append(info)
+        if self.verbose and self.comm.rank == 0:
+            print(info.line(), flush=True)
+        if self.output is not None and self.step_index % self.output_every == 0:
+            self.write()
+        return info
+
+    def run(self, n_steps: int | None = None, callback=None) -> list[StepInfo]:
+        """Take ``n_steps`` (default: the scene's) steps; ``callback(scene, info)`` is
+        called after each (e.g. to record boundary stresses). Returns their StepInfo."""
+        infos = []
+        for _ in range(self.n_steps if n_steps is None else n_steps):
+            infos.append(self.step())
+            if callback is not None:
+                callback(self, infos[-1])
+        return infos
+
+    def write(self) -> None:
+        """Write the current state to the scene's output."""
+        self.output.write(self.t, self.T, self.u, self.stress, self.material.outputs(),
+                          temperature=self.T_gauss)
+
+    def close(self) -> None:
+        """Close the output files."""
+        if self.output is not None:
+            self.output.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

@@ -1,0 +1,138 @@
+"""Isotropic linear thermo-elasticity as a Gauss-point material (for tests and as a
+stand-in for the DEM).
+
+    sigma = sigma_init + C : (eps - beta (T - T_ref) I)
+
+2D law (``plane="2d"``, default). The paper's granular assembly is two-dimensional; its
+elastic constants come from 2D element tests (PHYSICS.md §2): ``nu = (K - G)/(K + G)``,
+``E = 2K(1 - nu)``, i.e. ``K = E/(2(1 - nu))``, ``G = E/(2(1 + nu))`` and::
+
+    C = K 1⊗1 + 2G (I - ½ 1⊗1),    thermal stress  -2 K beta ΔT 1.
+
+This is exactly the plane-stress law of a thin disk with Young's modulus E and Poisson's
+ratio nu: ``E/(1-nu^2)`` times ``[(1-nu) eps + nu tr(eps) 1]`` has bulk part
+``E/(2(1-nu)) = K`` and shear part ``E/(1+nu) = 2G``, and its thermal stress
+``E beta ΔT/(1-nu) = 2 K beta ΔT``. Hence the Timoshenko thin-disk solution (Eq. 29, which
+depends on ``E beta`` only) is the exact solution of this law; ``test_hollow_disk``
+checks it. ``plane="stress"`` is a synonym.
+
+``plane="strain"`` takes E and nu as 3D constants in plane strain
+(``C = lambda 1⊗1 + 2 mu I``, thermal stress ``-E beta ΔT/(1 - 2 nu) 1``); Eq. 29 then
+holds with ``E/(1 - nu^2)`` and ``(1 + nu) beta`` in place of E and beta.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .material import MaterialResponse
+
+I2 = np.eye(2)
+
+
+class ThermoElastic:
+    """Linear isotropic thermo-elastic Gauss-point material (tension positive).
+
+    Parameters
+    ----------
+    E, nu : float
+        Young's modulus [Pa] and Poisson's ratio (2D constants for ``plane="2d"``).
+    beta : float
+        Linear thermal expansion coefficient [1/K].
+    T_ref : float
+        Temperature of zero thermal strain (also the initial committed temperature).
+    conductivity : float or (2, 2) array
+        Thermal conductivity [W/(m K)].
+    heat_capacity : float
+        rho c [J/(m^3 K)].
+    initial_stress : float, (2, 2) or (n_points, 2, 2)
+        Stress of the initial state (a scalar is the mean stress: sigma_init = s I).
+    n_points : int, optional
+        Number of Gauss points; may be set later with :meth:`allocate`.
+    plane : {"2d", "stress", "strain"}
+    """
+
+    def __init__(self, E: float, nu: float, beta: float, T_ref: float = 0.0,
+                 conductivity=1.0, heat_capacity: float = 1.0, initial_stress=0.0,
+                 n_points: int | None = None, plane: str = "2d"):
+        if plane in ("2d", "stress"):
+            K, G = E / (2 * (1 - nu)), E / (2 * (1 + nu))
+            thermal = 2 * K
+        elif plane == "strain":
+            lam, G = E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
+            K, thermal = lam + G, E / (1 - 2 * nu)
+        else:
+            raise ValueError(f"plane must be '2d', 'stress' or 'strain', got {plane!r}")
+        self.E, self.nu, self.beta, self.T_ref, self.plane = E, nu, beta, T_ref, plane
+        self.K, self.G, self.thermal_modulus = K, G, thermal
+        #: Mandel stiffness (xx, yy, sqrt2 xy)
+        self.stiffness = np.array([[K + G, K - G, 0.0], [K - G, K + G, 0.0], [0.0, 0.0, 2 * G]])
+        k = np.asarray(conductivity, dtype=float)
+        self._k = k * I2 if k.ndim == 0 else k
+        self._rhoc = float(heat_capacity)
+        self._initial_stress = initial_stress
+        self.n_points = None
+        if n_points is not None:
+            self.allocate(n_points)
+
+    @property
+    def D1111(self) -> float:
+        """Axial modulus under lateral confinement (K + G)."""
+        return self.K + self.G
+
+    def allocate(self, n_points: int) -> None:
+        """Create the state for ``n_points`` Gauss points (initial state committed)."""
+        n = int(n_points)
+        self.n_points = n
+        s0 = np.asarray(self._initial_stress, dtype=float)
+        self.sigma_init = np.broadcast_to(s0 * I2 if s0.ndim == 0 else s0, (n, 2, 2)).copy()
+        self._eps = np.zeros((n, 2, 2))
+        self._T = np.full(n, float(self.T_ref))
+        self._trial = (self._eps.copy(), self._T.copy())
+
+    # -- interface -----------------------------------------------------------------
+    def _response(self, eps: np.ndarray, T: np.ndarray) -> MaterialResponse:
+        n = self.n_points
+        e_el = eps - (self.beta * (T - self.T_ref))[:, None, None] * I2
+        tr = e_el[:, 0, 0] + e_el[:, 1, 1]
+        stress = (self.sigma_init + 2 * self.G * e_el
+                  + ((self.K - self.G) * tr)[:, None, None] * I2)
+        # correct the volumetric part for plane strain's thermal modulus
+        if self.plane == "strain":
+            stress += ((2 * self.K - self.thermal_modulus) * self.beta
+                       * (T - self.T_ref))[:, None, None] * I2
+        return MaterialResponse(
+            stress=stress,
+            tangent=np.broadcast_to(self.stiffness, (n, 3, 3)).copy(),
+            conductivity=np.broadcast_to(self._k, (n, 2, 2)).copy(),
+            heat_capacity=np.full(n, self._rhoc))
+
+    def committed(self) -> MaterialResponse:
+        self._require()
+        return self._response(self._eps, self._T)
+
+    def update(self, grad_du, temperature, active=None) -> MaterialResponse:
+        self._require()
+        grad_du = np.asarray(grad_du, dtype=float).reshape(self.n_points, 2, 2)
+        T = np.asarray(temperature, dtype=float).reshape(self.n_points)
+        eps = self._eps + 0.5 * (grad_du + grad_du.swapaxes(1, 2))
+        self._trial = (eps, T.copy())
+        return self._response(eps, T)
+
+    def commit(self) -> None:
+        self._eps, self._T = self._trial[0].copy(), self._trial[1].copy()
+
+    def outputs(self) -> dict[str, np.ndarray]:
+        e = self._eps
+        return {
+            "volumetric_strain": e[:, 0, 0] + e[:, 1, 1],
+            "shear_strain": 2 * np.sqrt((0.5 * (e[:, 0, 0] - e[:, 1, 1])) ** 2 + e[:, 0, 1] ** 2),
+            "temperature": self._T.copy(),
+        }
+
+    def _require(self):
+        if self.n_points is None:
+            raise RuntimeError("ThermoElastic: call allocate(n_points) (the Scene does it)")
+
+
+__all__ = ["ThermoElastic"]

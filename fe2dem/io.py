@@ -1,0 +1,126 @@
+"""Output for ParaView (XDMF) and raw Gauss-point data (HDF5).
+
+* ``<path>.xdmf`` (+ ``.h5``): per written step the temperature ``T`` and displacement
+  ``u`` (interpolated into Lagrange of the mesh's geometry degree, as XDMF requires) and
+  every Gauss-point field as *named scalar* cell functions (DG0, the cell average with the
+  Gauss weights): ``sigma_xx, sigma_yy, sigma_xy`` and the material outputs (tensors as
+  ``name_xx, name_yy, name_xy``). No 2x2 tensors are written: DOLFINx 0.9 writes them in
+  a layout ParaView misreads (ENVIRONMENT.md).
+* ``<path>_gauss.h5`` (h5py, rank 0): ``coordinates`` (N, 2) of all Gauss points
+  (gathered, rank-major), and a group ``step_000000`` ... per written step with attribute
+  ``t`` and datasets ``stress`` (N, 2, 2), ``temperature`` (N,), and each material output.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from dolfinx import fem, io as dio
+
+from .spaces import Spaces
+
+
+def _components(name: str, value: np.ndarray, n: int) -> dict[str, np.ndarray]:
+    v = np.asarray(value, dtype=float)
+    if v.shape == (n,):
+        return {name: v}
+    if v.shape == (n, 2):
+        return {f"{name}_x": v[:, 0], f"{name}_y": v[:, 1]}
+    if v.shape == (n, 2, 2):
+        return {f"{name}_xx": v[:, 0, 0], f"{name}_yy": v[:, 1, 1],
+                f"{name}_xy": 0.5 * (v[:, 0, 1] + v[:, 1, 0])}
+    return {}                                    # other shapes: HDF5 only
+
+
+class Output:
+    """XDMF + Gauss-point HDF5 writer (collective).
+
+    Parameters
+    ----------
+    path : str or Path
+        Path without extension.
+    spaces : Spaces
+    gauss_hdf5 : bool
+        Also write the raw Gauss-point values.
+    """
+
+    def __init__(self, path, spaces: Spaces, gauss_hdf5: bool = True):
+        self.spaces = spaces
+        self.path = str(path)
+        mesh = spaces.mesh
+        self.comm = mesh.comm
+        gdeg = mesh.geometry.cmap.degree
+        self._W = fem.functionspace(mesh, ("Lagrange", gdeg))
+        self._V = fem.functionspace(mesh, ("Lagrange", gdeg, (2,)))
+        self._DG0 = fem.functionspace(mesh, ("DG", 0))
+        self._T = fem.Function(self._W, name="T")
+        self._u = fem.Function(self._V, name="u")
+        self._cell_fields: dict[str, fem.Function] = {}
+        self.xdmf = dio.XDMFFile(self.comm, self.path + ".xdmf", "w")
+        self.xdmf.write_mesh(mesh)
+        w = spaces.gauss_weights().reshape(spaces.n_cells, spaces.points_per_cell)
+        self._w = w / w.sum(axis=1, keepdims=True)
+        self._dg_dofs = self._DG0.dofmap.list[: spaces.n_cells, 0]
+        self.h5 = None
+        self.gauss_hdf5 = bool(gauss_hdf5)
+        if gauss_hdf5:
+            coords = self._gather(spaces.gauss_points())
+            if self.comm.rank == 0:
+                import h5py
+                self.h5 = h5py.File(self.path + "_gauss.h5", "w")
+                self.h5.create_dataset("coordinates", data=coords)
+        self.n_written = 0
+
+    def _gather(self, a: np.ndarray):
+        parts = self.comm.gather(np.ascontiguousarray(a), root=0)
+        return np.concatenate(parts, axis=0) if self.comm.rank == 0 else None
+
+    def cell_average(self, values: np.ndarray) -> np.ndarray:
+        """Gauss-weighted cell averages of point values (n_points,) -> (n_cells,)."""
+        s = self.spaces
+        return np.sum(self._w * np.asarray(values).reshape(s.n_cells, s.points_per_cell), axis=1)
+
+    def write(self, t: float, T: fem.Function, u: fem.Function, stress: np.ndarray,
+              fields: dict[str, np.ndarray] | None = None,
+              temperature: np.ndarray | None = None) -> None:
+        """Write one step: nodal T and u, Gauss-point stress and material fields."""
+        n = self.spaces.n_points
+        self._T.interpolate(T)
+        self._u.interpolate(u)
+        self.xdmf.write_function(self._T, t)
+        self.xdmf.write_function(self._u, t)
+        scalars = _components("sigma", stress, n)
+        for k, v in (fields or {}).items():
+            scalars.update(_components(k, v, n))
+        for name, vals in scalars.items():
+            f = self._cell_fields.get(name)
+            if f is None:
+                f = self._cell_fields[name] = fem.Function(self._DG0, name=name)
+            f.x.array[self._dg_dofs] = self.cell_average(vals)
+            f.x.scatter_forward()
+            self.xdmf.write_function(f, t)
+        # raw Gauss-point data
+        data = {"stress": np.asarray(stress)}
+        if temperature is not None:
+            data["temperature"] = np.asarray(temperature)
+        for k, v in (fields or {}).items():
+            data[k] = np.asarray(v)
+        gathered = {k: self._gather(v) for k, v in data.items()} if self.gauss_hdf5 else {}
+        if self.h5 is not None:
+            g = self.h5.create_group(f"step_{self.n_written:06d}")
+            g.attrs["t"] = t
+            for k, v in gathered.items():
+                g.create_dataset(k, data=v)
+            self.h5.flush()
+        self.n_written += 1
+
+    def close(self) -> None:
+        self.xdmf.close()
+        if self.h5 is not None:
+            self.h5.close()
+            self.h5 = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

@@ -1,0 +1,291 @@
+"""Newton, trial/commit, boundary conditions and tangents of the mechanics solver."""
+
+import numpy as np
+import pytest
+
+from fe2dem import (ConvergenceError, DisplacementField, Pressure, Roller, Scene,
+                    Temperature, ThermoElastic, Traction)
+from meshes import column
+
+E, NU, BETA = 1e7, 0.3, 1e-4
+H = np.array([[1e-3, 2e-4], [-5e-4, 3e-4]])          # affine displacement gradient
+ALL = (column.LEFT, column.RIGHT, column.BOTTOM, column.TOP)
+
+
+def distorted_column(n=4, seed=1):
+    mesh, _, ft = column.build(n)
+    x = mesh.geometry.x
+    inner = (x[:, 0] > 1e-9) & (x[:, 0] < 1 - 1e-9) & (x[:, 1] > 1e-9) & (x[:, 1] < 1 - 1e-9)
+    rng = np.random.default_rng(seed)
+    x[inner, :2] += rng.uniform(-0.25, 0.25, (inner.sum(), 2)) / n
+    return mesh, ft
+
+
+def affine(x, t):
+    return (t * H) @ x[:2]
+
+
+@pytest.mark.parametrize("family", ["S", "Lagrange"])
+def test_patch_test_displacement(family):
+    mesh, ft = distorted_column()
+    mat = ThermoElastic(E, NU, BETA)
+    scene = Scene(mesh, ft, mat, mechanical_bcs=[DisplacementField(t, affine) for t in ALL],
+                  family=family, verbose=False)
+    info = scene.step()
+    assert info.newton.iterations == 1
+    assert info.newton.residuals[-1] < 1e-10 * info.newton.residuals[0]
+    X = scene.gauss_points()
+    u = scene.spaces.evaluate(scene.u)
+    assert np.allclose(u, X @ H.T, atol=1e-13)
+    eps = 0.5 * (H + H.T)
+    sigma = mat._response(np.broadcast_to(eps, (mat.n_points, 2, 2)).copy(),
+                          np.zeros(mat.n_points)).stress
+    assert np.allclose(scene.stress, sigma, atol=1e-9 * np.abs(sigma).max())
+
+
+def test_patch_test_traction():
+    """Uniform stress s on the boundary (tractions s.n), rollers on two sides."""
+    mesh, ft = distorted_column()
+    s = np.array([[-3e4, 5e3], [5e3, -1e4]])
+    s_diag = np.diag(np.diag(s))
+    mat = ThermoElastic(E, NU, BETA)
+    bcs = [Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
+           Traction(column.RIGHT, s_diag @ [1, 0]), Traction(column.TOP, s_diag @ [0, 1])]
+    scene = Scene(mesh, ft, mat, mechanical_bcs=bcs, verbose=False)
+    assert scene.step().newton.iterations == 1
+    assert np.allclose(scene.stress, s_diag, atol=1e-9 * 3e4)
+
+
+def test_free_thermal_expansion_is_stress_free():
+    mesh, ft = distorted_column()
+    dT = 30.0
+    mat = ThermoElastic(E, NU, BETA, initial_stress=0.0)
+    scene = Scene(mesh, ft, mat, heat="steady",
+                  thermal_bcs=[Temperature(t, dT) for t in ALL],
+                  mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.BOTTOM, 1)],
+                  verbose=False)
+    scene.step()
+    assert np.allclose(scene.T_gauss, dT, atol=1e-10)
+    assert np.abs(scene.stress).max() < 1e-7 * E * BETA * dT
+    X = scene.gauss_points()
+    assert np.allclose(scene.spaces.evaluate(scene.u), BETA * dT * X, atol=1e-13)
+
+
+class NonlinearElastic:
+    """Hyperelastic-like: sigma = sigma_lin + a tr(eps)^3 I, from the committed strain."""
+
+    def __init__(self, n, a=3e9):
+        self.lin = ThermoElastic(E, NU, BETA, n_points=n)
+        self.n_points, self.a = n, a
+        self.calls = 0
+
+    def _add(self, r, eps):
+        tr = eps[:, 0, 0] + eps[:, 1, 1]
+        r.stress = r.stress + (self.a * tr ** 3)[:, None, None] * np.eye(2)
+        m = np.array([1.0, 1.0, 0.0])
+        r.tangent = r.tangent + (3 * self.a * tr ** 2)[:, None, None] * np.outer(m, m)
+        return r
+
+    def committed(self):
+        return self._add(self.lin.committed(), self.lin._eps)
+
+    def update(self, grad_du, T, active=None):
+        self.calls += 1
+        r = self.lin.update(grad_du, T)
+        return self._add(r, self.lin._trial[0])
+
+    def commit(self):
+        self.lin.commit()
+
+    def outputs(self):
+        return {}
+
+
+def _compress(n_steps, tangent="material", max_iter=25):
+    mesh, ft = distorted_column(3)
+    from fe2dem.spaces import Spaces
+    n = Spaces(mesh).n_points
+    mat = NonlinearElastic(n)
+    top = lambda t: -0.02 * t
+    from fe2dem import Displacement
+    scene = Scene(mesh, ft, mat, dt=1.0 / n_steps, tangent=tangent, eps_f=1e-10,
+                  max_iter=max_iter, verbose=False,
+                  mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
+                                  Displacement(column.TOP, top, 1)])
+    scene.run(n_steps)
+    return scene, mat
+
+
+def test_newton_nonlinear_quadratic_and_path_independent():
+    s1, m1 = _compress(1)
+    s3, _ = _compress(3)
+    # trial/commit: a path-independent material gives the same state in 1 or 3 steps
+    assert np.allclose(s1.stress, s3.stress, rtol=1e-7, atol=1e-8 * np.abs(s1.stress).max())
+    r = s1.history[0].newton.residuals
+    assert len(r) <= 8 and r[-1] < 1e-10 * r[0], r
+    # quadratic convergence: the last ratios shrink fast
+    ratios = np.array(r[1:]) / np.array(r[:-1])
+    assert ratios[-1] < 1e-2, r
+
+
+def test_fd_and_initial_tangents():
+    s_mat, _ = _compress(1)
+    s_fd, m_fd = _compress(1, tangent="fd")
+    scale = np.abs(s_mat.stress).max()
+    assert np.allclose(s_fd.stress, s_mat.stress, rtol=1e-7, atol=1e-8 * scale)
+    assert abs(s_fd.history[0].newton.iterations - s_mat.history[0].newton.iterations) <= 1
+    assert m_fd.calls >= 4 * s_fd.history[0].newton.iterations   # 3 extra calls each
+    s_in, _ = _compress(1, tangent="initial", max_iter=200)
+    assert np.allclose(s_in.stress, s_mat.stress, rtol=1e-6, atol=1e-7 * scale)
+    assert s_in.history[0].newton.iterations > s_mat.history[0].newton.iterations
+    # a user callable (the linear stiffness) also converges
+    D = ThermoElastic(E, NU, BETA).stiffness
+    s_user, _ = _compress(1, tangent=lambda g, T: np.broadcast_to(D, (g.shape[0], 3, 3)),
+                          max_iter=200)
+    assert np.allclose(s_user.stress, s_mat.stress, rtol=1e-6, atol=1e-7 * scale)
+
+
+class Fragile(ThermoElastic):
+    """Elastic, but 'breaks' (NaN) for strain increments above ``limit``."""
+    limit = 2e-3
+
+    def update(self, grad_du, temperature, active=None):
+        r = super().update(grad_du, temperature, active)
+        if np.abs(grad_du).max() > self.limit:
+            r.stress = r.stress * np.nan
+        return r
+
+
+class Refusing(ThermoElastic):
+    def update(self, grad_du, temperature, active=None):
+        if np.abs(grad_du).max() > Fragile.limit:
+            raise ValueError("increment too large")
+        return super().update(grad_du, temperature, active)
+
+
+def test_step_cutting():
+    mesh, _, ft = column.build(2)
+    bcs = [Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
+           DisplacementField(column.TOP, lambda x, t: np.vstack([0 * x[0], -7e-3 * t + 0 * x[0]]))]
+    mat = Fragile(E, NU, BETA)
+    scene = Scene(mesh, ft, mat, mechanical_bcs=bcs, verbose=False)
+    info = scene.step()
+    assert info.newton.cuts >= 2 and info.newton.increments >= 4
+    ref = Scene(mesh, ft, ThermoElastic(E, NU, BETA), mechanical_bcs=bcs, verbose=False)
+    ref.step()
+    assert np.allclose(scene.stress, ref.stress, rtol=1e-8, atol=1e-6)
+    mat2 = Fragile(E, NU, BETA)
+    scene2 = Scene(mesh, ft, mat2, mechanical_bcs=bcs, max_cuts=1, verbose=False)
+    with pytest.raises(ConvergenceError, match="did not converge.*non-finite"):
+        scene2.step()
+    # a material that refuses an increment (ValueError, as the DEM does for
+    # det(I + grad_du) <= 0) is handled the same way
+    scene3 = Scene(mesh, ft, Refusing(E, NU, BETA), mechanical_bcs=bcs, verbose=False)
+    assert scene3.step().newton.cuts >= 2
+    assert np.allclose(scene3.stress, ref.stress, rtol=1e-8, atol=1e-6)
+    scene4 = Scene(mesh, ft, Refusing(E, NU, BETA), mechanical_bcs=bcs, max_cuts=0,
+                   verbose=False)
+    with pytest.raises(ConvergenceError, match="ValueError: increment too large"):
+        scene4.step()
+
+
+def test_nan_load_is_refused():
+    mesh, _, ft = column.build(2)
+    scene = Scene(mesh, ft, ThermoElastic(E, NU, BETA), verbose=False,
+                  mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
+                                  Pressure(column.TOP, lambda t: np.nan if t > 0 else 0.0)])
+    with pytest.raises(ValueError, match="pressure on tag 4.*not finite"):
+        scene.step()
+    with pytest.raises(ValueError, match="not finite"):
+        Scene(mesh, ft, ThermoElastic(E, NU, BETA), verbose=False,
+              mechanical_bcs=[Roller(column.LEFT, 0), Traction(column.TOP, [0.0, np.inf])])
+
+
+def test_missing_tag_is_refused():
+    from meshes import hollow_disk
+    mesh, _, ft = hollow_disk.build(2, 6)
+    with pytest.raises(ValueError, match=r"facet tag\(s\) \[3\] not found"):
+        Scene(mesh, ft, ThermoElastic(E, NU, BETA), verbose=False,
+              mechanical_bcs=[Pressure(hollow_disk.INNER, 1.0), Roller(3, 0)])
+    with pytest.raises(ValueError, match="not found"):
+        Scene(mesh, ft, ThermoElastic(E, NU, BETA), verbose=False,
+              thermal_bcs=[Temperature(7, 1.0)])
+
+
+def test_body_force_column():
+    """Self weight, rollers on the sides and the bottom: sigma_yy = -rho g (H - y),
+    sigma_xx = nu/(1-nu) sigma_yy for the 2D law (exact with quadratic u)."""
+    mesh, _, ft = column.build(3)
+    rho_g = 2e4
+    mat = ThermoElastic(E, NU, BETA)
+    scene = Scene(mesh, ft, mat, body_force=[0.0, -rho_g], verbose=False,
+                  mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.RIGHT, 0),
+                                  Roller(column.BOTTOM, 1)])
+    scene.step()
+    y = scene.gauss_points()[:, 1]
+    syy = -rho_g * (1.0 - y)
+    assert np.allclose(scene.stress[:, 1, 1], syy, atol=1e-8 * rho_g)
+    lam_ratio = (mat.K - mat.G) / (mat.K + mat.G)
+    assert np.allclose(scene.stress[:, 0, 0], lam_ratio * syy, atol=1e-8 * rho_g)
+
+
+def test_progress_line(capsys):
+    mesh, _, ft = column.build(2)
+    scene = Scene(mesh, ft, ThermoElastic(E, NU, BETA, conductivity=1.0, heat_capacity=1e6),
+                  dt=0.5, thermal_bcs=[Temperature(column.RIGHT, 10.0)],
+                  mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.BOTTOM, 1)])
+    scene.run(2)
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 2 and out[1].startswith("step     2  t = 1")
+    assert "Newton its  1" in out[0] and "|R|/|R0|" in out[0]
+    assert np.allclose(scene.mechanics.temperature_q.x.array.max(), scene.T_gauss.max())
+
+
+def test_material_factory_and_failed_step_leaves_committed_state():
+    mesh, _, ft = column.build(2)
+    seen = {}
+
+    def factory(spaces):
+        seen["n"] = spaces.n_points
+        return Fragile(E, NU, BETA, n_points=spaces.n_points, conductivity=1.0,
+                       heat_capacity=1.0)
+
+    bcs = [Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
+           DisplacementField(column.TOP, lambda x, t: np.vstack([0 * x[0], -7e-3 * t + 0 * x[0]]))]
+    scene = Scene(mesh, ft, factory, mechanical_bcs=bcs, max_cuts=0, verbose=False,
+                  thermal_bcs=[Temperature(column.RIGHT, 5.0)], dt=1.0)
+    assert seen["n"] == 16 == scene.material.n_points
+    T0 = scene.T.x.array.copy()
+    with pytest.raises(ConvergenceError):
+        scene.step()
+    assert scene.t == 0.0 and np.array_equal(scene.T.x.array, T0)
+    assert np.allclose(scene.stress, 0.0)
+
+
+def test_balance_initial_stress():
+    """An initial stress out of balance with the boundary pressure: by default the first
+    step equilibrates it (deformation); with balance_initial_stress nothing moves."""
+    mesh, _, ft = column.build(3)
+    bcs = [Roller(column.LEFT, 0), Roller(column.BOTTOM, 1), Pressure(column.TOP, 2e4),
+           Pressure(column.RIGHT, 2e4)]
+    s0 = np.array([[-1.99e4, 30.0], [30.0, -2.01e4]])
+    plain = Scene(mesh, ft, ThermoElastic(E, NU, BETA, initial_stress=s0), mechanical_bcs=bcs,
+                  verbose=False)
+    plain.step()
+    assert np.abs(plain.u.x.array).max() > 1e-6
+    bal = Scene(mesh, ft, ThermoElastic(E, NU, BETA, initial_stress=s0), mechanical_bcs=bcs,
+                balance_initial_stress=True, verbose=False)
+    assert bal.step().newton.iterations == 0
+    assert np.abs(bal.u.x.array).max() == 0.0
+    # a later load acts on top of the balanced state
+    bal.mechanics.pressures[0].value = 3e4
+    bal.step()
+    assert np.allclose(bal.stress[:, 1, 1] - s0[1, 1], -1e4, rtol=1e-8)
+
+
+def test_jacobian_reused_for_constant_tangent():
+    s_el, _ = _compress(1, tangent="initial", max_iter=200)
+    assert s_el.mechanics.n_factorizations == 1
+    assert s_el.history[0].newton.iterations > 3
+    s_mat, _ = _compress(1)
+    assert s_mat.mechanics.n_factorizations == s_mat.history[0].newton.iterations

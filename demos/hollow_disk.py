@@ -1,49 +1,313 @@
-# # Thermo-mechanics of a thick-walled hollow disk (placeholder)
+# # Thermally induced stress in a thick-walled hollow disk, with a DEM RVE at every Gauss point
 #
-# The full FEM x DEM demo is under construction. This placeholder proves the stack:
-# it solves the steady heat conduction of the paper's hollow disk (Eq. 28) on a DOLFINx
-# quadrilateral mesh and says so.
+# The benchmark of §3.2 of Zhao, Zhao & Lai (2020): a granular disk, inner radius
+# r0 = 0.5 m, outer radius r1 = 5 m, confined by a pressure sigma0 = 20 kPa on both
+# surfaces, is heated to T0 on its inner surface and kept at 0 °C on its outer one. At
+# steady state the temperature follows Eq. 28 and the stress Eq. 29, where E is the
+# Young's modulus of the granular assembly measured by an element test on its RVE.
+#
+# This demo illustrates how to
+#
+# - build the paper's mesh (structured, radially graded quadrilaterals, serendipity
+#   degree-2 fields, 2x2 Gauss points per cell) with gmsh,
+# - put a periodic DEM RVE (a packing of disks consolidated at sigma0) at every Gauss
+#   point and measure its elastic constants with element tests,
+# - run the paper's staggered scheme (§2.3.3): heat solve with the RVEs' conductivity,
+#   temperatures to the Gauss points, Newton loop on the mechanics with the DEM
+#   stiffness (Eq. 18) as tangent, commit,
+# - compare with Eqs. 28-30 and write XDMF (ParaView), PNG pictures and a summary.
+#
+# Run it with ``python demos/hollow_disk.py`` (fast default: 64 cells, 256 RVEs of 100
+# disks), ``--paper`` (400 cells, 1600 RVEs of 400 disks, T0 = 10, 25, 50 °C) or
+# ``--material elastic`` (the analytical thermo-elastic law instead of DEM). It runs
+# the same under ``mpirun -n N``.
 
+# +
+from __future__ import annotations
+
+import argparse
+import json
 import sys
+import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
-import ufl
-from dolfinx import fem, mesh
-from dolfinx.fem.petsc import LinearProblem
 from mpi4py import MPI
 
-r0, r1, T0 = 0.5, 5.0, 50.0
-n = 32
-# A polar grid mapped from the unit square: x = r cos(theta), y = r sin(theta) on a quarter.
-msh = mesh.create_rectangle(MPI.COMM_WORLD, [[0, 0], [1, 1]], [n, n], mesh.CellType.quadrilateral)
-xg = msh.geometry.x
-r = r0 * (r1 / r0) ** xg[:, 0]
-th = 0.5 * np.pi * xg[:, 1]
-xg[:, 0], xg[:, 1] = r * np.cos(th), r * np.sin(th)
+from fe2dem import Pressure, Scene, Temperature, ThermoElastic
+from fe2dem import analytical as an
+from fe2dem.tangent import isotropic_mandel
+from meshes import hollow_disk
 
-V = fem.functionspace(msh, ("Lagrange", 2))
-T, v = ufl.TrialFunction(V), ufl.TestFunction(V)
-a = ufl.inner(ufl.grad(T), ufl.grad(v)) * ufl.dx
-L = fem.Constant(msh, 0.0) * v * ufl.dx
-msh.topology.create_connectivity(1, 2)
+comm = MPI.COMM_WORLD
+rank0 = comm.rank == 0
 
 
-def on(rr):
-    return lambda x: np.isclose(np.hypot(x[0], x[1]), rr)
+def say(*a):
+    if rank0:
+        print(*a, flush=True)
 
 
-bcs = [fem.dirichletbc(fem.Constant(msh, val), fem.locate_dofs_geometrical(V, on(rr)), V)
-       for rr, val in ((r0, T0), (r1, 0.0))]
-Th = LinearProblem(a, L, bcs=bcs, petsc_options={"ksp_type": "preonly", "pc_type": "lu"}).solve()
-x = ufl.SpatialCoordinate(msh)
-T_exact = T0 * ufl.ln(r1 / ufl.sqrt(x[0] ** 2 + x[1] ** 2)) / np.log(r1 / r0)  # Eq. 28
-e = fem.assemble_scalar(fem.form((Th - T_exact) ** 2 * ufl.dx))
-nrm = fem.assemble_scalar(fem.form(T_exact ** 2 * ufl.dx))
-e, nrm = (msh.comm.allreduce(v, op=MPI.SUM) for v in (e, nrm))
-if msh.comm.rank == 0:
-    print("placeholder demo: steady heat conduction in the hollow disk (Eq. 28), "
-          f"{n}x{n} quadrilaterals on a quarter, P2")
-    print(f"relative L2 error of T: {np.sqrt(e / nrm):.3e}")
+# -
+
+# ## Problem definition
+#
+# The options: the fast default keeps the physics (every Gauss point has its own DEM
+# RVE) but uses a coarser mesh and smaller RVEs than the paper.
+
+# +
+parser = argparse.ArgumentParser(
+    description="Hollow disk of Zhao, Zhao & Lai (2020) §3.2: steady heat conduction and "
+                "thermally induced stress with DEM RVEs at the Gauss points, against Eqs. 28-29.")
+parser.add_argument("--paper", action="store_true",
+                    help="the paper's configuration: 400 cells x 4 Gauss points x 400-disk RVEs, "
+                         "T0 = 10, 25, 50 °C")
+parser.add_argument("--T0", type=float, nargs="+", default=None,
+                    help="inner-surface temperatures [°C] (default 50; --paper: 10 25 50)")
+parser.add_argument("--material", choices=("dem", "elastic"), default="dem",
+                    help="DEM RVEs (default) or the isotropic thermo-elastic law")
+parser.add_argument("--n-radial", type=int, default=None, help="cells through the wall")
+parser.add_argument("--n-circ", type=int, default=None, help="cells around the disk")
+parser.add_argument("--packing", default=None,
+                    help="RVE packing file (default: shipped 100-disk packing; --paper: 400)")
+parser.add_argument("--order", type=int, choices=(1, 2), default=2,
+                    help="geometry order: 2 = curved cells on the circles (default)")
+parser.add_argument("--tangent", default="element",
+                    help="Newton tangent: element (isotropic, from the RVE's element tests; "
+                         "default), material (the DEM stiffness of Eq. 18), initial or fd")
+parser.add_argument("--element-strain", type=float, default=None,
+                    help="strain of the element tests that give E for Eq. 29 "
+                         "(default: a quarter of the inner thermal strain, beta*T0/4)")
+parser.add_argument("--eps-f", type=float, default=0.01, help="Newton tolerance of Eq. 22")
+parser.add_argument("--out", default="output/hollow_disk", help="output folder")
+parser.add_argument("--no-plots", action="store_true", help="skip the PNG pictures")
+args = parser.parse_args()
+
+r0, r1, sigma0 = 0.5, 5.0, 20e3        # m, m, Pa (confining pressure on both surfaces)
+beta = 1e-4                             # linear thermal expansion of the grains [1/K]
+T0_list = args.T0 or ([10.0, 25.0, 50.0] if args.paper else [50.0])
+n_radial = args.n_radial or (10 if args.paper else 4)
+n_circ = args.n_circ or (40 if args.paper else 16)
+out = Path(args.out)
+if rank0:
+    out.mkdir(parents=True, exist_ok=True)
+wall_start = time.perf_counter()
+# -
+
+# ## The RVE and its elastic constants
+#
+# One packing (disks, radii uniform in [2.5, 5] mm, consolidated isotropically to
+# 20 kPa) is copied to every Gauss point. Eq. 29 needs the Young's modulus of the
+# assembly: as in the paper's Fig. 8, uniaxial-strain element tests give
+# ``K + G = dσ11/dε11`` and ``K − G = dσ22/dε11``, then ``ν = (K−G)/(K+G)`` and
+# ``E = 2K(1−ν)``. With the elastic material the paper's values (E = 8.8 MPa,
+# ν = 0.372) are used and no DEM is run at all.
+
+# +
+if args.material == "dem":
+    import dem_kernel
+    from dem_kernel.element_test import element_test
+    from fe2dem.dem_material import DEMMaterial
+
+    name = args.packing or ("disks_random_400_20kPa.h5" if args.paper
+                            else "disks_random_100_20kPa.h5")
+    path = Path(name) if Path(name).exists() else Path(dem_kernel.packing_path(name))
+    if not path.exists():
+        sys.exit(f"hollow_disk: packing file {name!r} not found (looked in {path.parent}); "
+                 "regenerate the shipped ones with `python -m dem_kernel.make_packings`")
+    packing = dem_kernel.Packing.load(str(path))
+    params = dem_kernel.DEMParams(mu=packing.meta.get("mu_test", 0.001), beta=beta)
+    say(f"RVE {path.name}: {packing.n} grains, test friction {params.mu}")
+
+
+def elastic_constants(T0):
+    """(E, nu, K, G) for the case T0: DEM element tests at the case's strain level, or the
+    paper's constants for the elastic material."""
+    if args.material != "dem":
+        return 8.8e6, 0.372, None, None
+    small = element_test(packing, params, strain=1e-4)          # for the Newton tangent
+    strain = args.element_strain or 0.25 * beta * T0
+    c = element_test(packing, params, strain=strain)            # secant, for Eq. 29
+    for s, k in ((1e-4, small), (strain, c)):
+        say(f"element tests at strain {s:.2e}: K = {k.K:.4g} Pa, G = {k.G:.4g} Pa, "
+            f"nu = {k.nu:.3f}, E = {k.E:.4g} Pa (x/y anisotropy {100 * k.anisotropy():.1f} %)")
+    return c.E, c.nu, small.K, small.G
+
+
+def make_material_and_tangent(E, nu, K, G):
+    if args.material == "dem":
+        tangent = isotropic_mandel(K, G) if args.tangent == "element" else args.tangent
+
+        def factory(spaces):
+            return DEMMaterial(dem_kernel.RVEBatch.from_packing(packing, spaces.n_points,
+                                                                params))
+        return factory, tangent
+    tangent = "material" if args.tangent == "element" else args.tangent
+    return ThermoElastic(E, nu, beta, conductivity=2.4, heat_capacity=2.12e6,
+                         initial_stress=-sigma0), tangent
+# -
+
+# ## Mesh and boundary conditions
+#
+# Structured quadrilaterals graded radially (finest at r0), curved on the circles.
+# Facet tags: INNER (r = r0), OUTER (r = r1). The pressure acts on both surfaces; the
+# initial stress of the consolidated RVEs balances it, so the first residual is small.
+
+mesh, _, facet_tags = hollow_disk.build(n_radial, n_circ, r0=r0, r1=r1, order=args.order,
+                                        comm=comm)
+n_cells = comm.allreduce(mesh.topology.index_map(2).size_local)
+say(f"mesh: {n_cells} quadrilaterals ({n_radial} x {n_circ}), geometry order {args.order}, "
+    f"{comm.size} rank(s)")
+
+
+# ## Steps 1-7 of §2.3.3 for one inner temperature
+#
+# The scene does, for its single steady step: (1) conductivity and heat capacity from
+# the RVEs, (2-4) the steady heat solve (Eq. 20a) and the temperatures at the Gauss
+# points, (5-7) the Newton loop on Eq. 20b — every iteration hands each RVE the whole
+# displacement-gradient increment and its temperature, the RVE relaxes to equilibrium
+# from its committed state and returns stress and tangent — until Eq. 22 holds, then
+# commits.
+
+# +
+def gather(a):
+    parts = comm.gather(np.asarray(a), root=0)
+    return np.concatenate(parts) if rank0 else None
+
+
+def run_case(T0: float) -> dict:
+    t_case = time.perf_counter()
+    E, nu, K, G = elastic_constants(T0)
+    material, tangent = make_material_and_tangent(E, nu, K, G)
+    scene = Scene(mesh, facet_tags, material, heat="steady",
+                  thermal_bcs=[Temperature(hollow_disk.INNER, T0),
+                               Temperature(hollow_disk.OUTER, 0.0)],
+                  mechanical_bcs=[Pressure(hollow_disk.INNER, sigma0),
+                                  Pressure(hollow_disk.OUTER, sigma0)],
+                  tangent=tangent, eps_f=args.eps_f, balance_initial_stress=True,
+                  output=str(out / f"hollow_disk_T{T0:g}"), verbose=rank0)
+    stress_initial = scene.stress.copy()
+    info = scene.step()
+    scene.close()
+
+    import ufl
+    eps = ufl.sym(ufl.grad(scene.u))
+    strain = scene.spaces.evaluate(eps)
+    # maximum (engineering) shear strain e1 - e2 at each Gauss point
+    shear = np.sqrt((strain[:, 0, 0] - strain[:, 1, 1]) ** 2 + 4 * strain[:, 0, 1] ** 2)
+    X, S, S_init, Tg = (gather(a) for a in (scene.gauss_points(), scene.stress,
+                                            stress_initial, scene.T_gauss))
+    shear, U = gather(shear), gather(scene.spaces.evaluate(scene.u))
+    steps = getattr(scene.material, "total_steps", 0)
+    steps = comm.allreduce(steps)
+    if not rank0:
+        return {}
+    r = np.hypot(X[:, 0], X[:, 1])
+    # Eq. 30: Cartesian -> polar at each Gauss point; the thermal part is S - S_init
+    sr, st, srt = an.polar_stress(X, S)
+    T_ex = an.hollow_disk_temperature(r, T0, r0, r1)                      # Eq. 28
+    er, et = an.hollow_disk_stress(r, T0, E, beta, r0, r1, sigma0=sigma0)  # Eq. 29
+    # ring averages over theta, as in the paper's Fig. 10
+    edges = np.unique(np.round(r, 8))
+    edges = np.concatenate([[r0], 0.5 * (edges[1:] + edges[:-1]), [r1]])
+    rc, ring = an.ring_average(X, np.stack([sr, st, srt, Tg], 1), edges)
+    sr_m, st_m, srt_m, T_m = ring.T
+    scale = np.abs(an.hollow_disk_stress(np.linspace(r0, r1, 2001), T0, E, beta, r0, r1)[1]).max()
+    er_m, et_m = an.hollow_disk_stress(rc, T0, E, beta, r0, r1, sigma0=sigma0)
+    away = rc > r0 + 0.1 * (r1 - r0)
+    res = {
+        "T0": T0, "E": E, "nu": nu, "wall_s": time.perf_counter() - t_case,
+        "newton_iterations": info.newton.iterations, "newton_cuts": info.newton.cuts,
+        "residuals": [float(v) for v in info.newton.residuals],
+        "dem_steps_total": int(steps),
+        "error_T_max_rel": float(np.abs(Tg - T_ex).max() / T0),
+        "error_sigma_r_ring": float(np.abs(sr_m - er_m).max() / scale),
+        "error_sigma_theta_ring": float(np.abs(st_m - et_m).max() / scale),
+        "error_sigma_r_ring_outer90": float(np.abs(sr_m - er_m)[away].max() / scale),
+        "error_sigma_theta_ring_outer90": float(np.abs(st_m - et_m)[away].max() / scale),
+        "max_sigma_rtheta_ring_Pa": float(np.abs(srt_m).max()),
+        "max_shear_strain": float(shear.max()),
+        "r_at_max_compression_sigma_r": float(rc[np.argmin(sr_m)]),
+        "thermal_stress_scale_Pa": float(scale),
+    }
+    res["_profiles"] = dict(X=X, U=U, T=Tg, shear=shear, rc=rc, sr=sr_m, st=st_m, srt=srt_m,
+                            T_ring=T_m)
+    return res
+
+
+results = []
+for T0 in T0_list:
+    say(f"\n--- T0 = {T0:g} °C ---")
+    results.append(run_case(T0))
+# -
+
+# ## Post-processing: summary and pictures
+#
+# Stresses are plotted compression positive, as in the paper's Fig. 10 (the solver is
+# tension positive internally).
+
+# +
+if rank0:
+    wall = time.perf_counter() - wall_start
+    for res in results:
+        say(f"T0 = {res['T0']:g} °C: Newton {res['newton_iterations']} its, DEM steps "
+            f"{res['dem_steps_total']}, max |T - Eq.28| / T0 = {res['error_T_max_rel']:.2e}, "
+            f"ring-averaged |sigma_r - Eq.29| = {100 * res['error_sigma_r_ring']:.2f} %, "
+            f"|sigma_theta - Eq.29| = {100 * res['error_sigma_theta_ring']:.2f} % of max "
+            f"thermal stress ({100 * res['error_sigma_r_ring_outer90']:.2f} % / "
+            f"{100 * res['error_sigma_theta_ring_outer90']:.2f} % outside the inner 10 %), "
+            f"peak radial compression at r = {res['r_at_max_compression_sigma_r'] / r0:.2f} r0, "
+            f"max shear strain {res['max_shear_strain']:.2e}")
+    summary = {"material": args.material, "beta": beta, "sigma0": sigma0,
+               "cells": n_cells, "gauss_points": 4 * n_cells, "ranks": comm.size,
+               "wall_time_s": wall,
+               "cases": [{k: v for k, v in r.items() if not k.startswith("_")} for r in results]}
+    if args.material == "dem":
+        summary["rve"] = {"packing": path.name, "grains": int(packing.n), "mu": params.mu}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+
+    if not args.no_plots:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        rr = np.linspace(r0, r1, 400)
+        fig, ax = plt.subplots(2, 2, figsize=(10, 8))
+        for res in results:
+            T0, p, E = res["T0"], res["_profiles"], res["E"]
+            er, et = an.hollow_disk_stress(rr, T0, E, beta, r0, r1, sigma0=sigma0)
+            line = ax[0, 0].plot(rr / r0, an.hollow_disk_temperature(rr, T0, r0, r1),
+                                 label=f"Eq. 28, T0={T0:g}")[0]
+            ax[0, 0].plot(p["rc"] / r0, p["T_ring"], "o", ms=3, color=line.get_color())
+            for a, ex, sim in ((ax[0, 1], er, p["sr"]), (ax[1, 0], et, p["st"])):
+                a.plot(rr / r0, -ex / 1e3, color=line.get_color(), label=f"Eq. 29, T0={T0:g}")
+                a.plot(p["rc"] / r0, -sim / 1e3, "o", ms=3, color=line.get_color())
+            ax[1, 1].plot(p["rc"] / r0, -p["srt"], "o-", ms=3, color=line.get_color(),
+                          label=f"T0={T0:g}")
+        for a, lab in zip(ax.flat, ("T [°C]", "σ_r [kPa] (compression +)",
+                                    "σ_θ [kPa] (compression +)", "σ_rθ [Pa]")):
+            a.set_xlabel("r / r0")
+            a.set_ylabel(lab)
+            a.legend(fontsize=7)
+        fig.suptitle(f"hollow disk, {args.material}: symbols simulated (ring averages), "
+                     "lines analytical")
+        fig.tight_layout()
+        fig.savefig(out / "profiles.png", dpi=120)
+
+        p = results[-1]["_profiles"]
+        fig, ax = plt.subplots(1, 3, figsize=(15, 4.6))
+        for a, val, lab in ((ax[0], p["T"], "T [°C]"),
+                            (ax[1], np.hypot(p["U"][:, 0], p["U"][:, 1]), "|u| [m]"),
+                            (ax[2], p["shear"], "max shear strain")):
+            m = a.tricontourf(p["X"][:, 0], p["X"][:, 1], val, levels=20)
+            fig.colorbar(m, ax=a, label=lab)
+            a.set_aspect("equal")
+            a.add_patch(plt.Circle((0, 0), r0, color="w"))
+        fig.suptitle(f"T0 = {results[-1]['T0']:g} °C (Gauss-point values)")
+        fig.tight_layout()
+        fig.savefig(out / "fields.png", dpi=120)
+    say(f"\nwrote {out}/summary.json, XDMF files{'' if args.no_plots else ', profiles.png, fields.png'}"
+        f"; wall time {wall:.1f} s on {comm.size} rank(s)")
+# -

@@ -83,3 +83,14 @@ def make_tangent(choice, material=None, h: float = 1e-7):
             return choice
         return UserTangent(choice)
     return UserTangent(np.asarray(choice, dtype=float))
+
+
+def isotropic_mandel(K: float, G: float) -> np.ndarray:
+    """2D isotropic stiffness ``K 1⊗1 + 2G (I - ½ 1⊗1)`` as a Mandel matrix (3, 3).
+
+    With ``K`` and ``G`` from element tests on an RVE (relaxed, non-affine response) this
+    is a user-supplied tangent that is much closer to the DEM's real small-strain
+    response than the affine stiffness of Eq. 18, which over-estimates the shear
+    stiffness of disordered packings several times.
+    """
+    return np.array([[K + G, K - G, 0.0], [K - G, K + G, 0.0], [0.0, 0.0, 2.0 * G]])

@@ -81,6 +81,10 @@ parser.add_argument("--element-strain", type=float, default=None,
                     help="strain of the element tests that give E for Eq. 29 "
                          "(default: a quarter of the inner thermal strain, beta*T0/4)")
 parser.add_argument("--eps-f", type=float, default=0.01, help="Newton tolerance of Eq. 22")
+parser.add_argument("--dem-ftol", type=float, default=None,
+                    help="DEM equilibrium tolerance (unbalanced-force ratio, default 1e-4)")
+parser.add_argument("--strain-per-step", type=float, default=None,
+                    help="DEM loading rate: strain applied per DEM step (default 2e-5)")
 parser.add_argument("--out", default="output/hollow_disk", help="output folder")
 parser.add_argument("--no-plots", action="store_true", help="skip the PNG pictures")
 args = parser.parse_args()
@@ -118,7 +122,9 @@ if args.material == "dem":
         sys.exit(f"hollow_disk: packing file {name!r} not found (looked in {path.parent}); "
                  "regenerate the shipped ones with `python -m dem_kernel.make_packings`")
     packing = dem_kernel.Packing.load(str(path))
-    params = dem_kernel.DEMParams(mu=packing.meta.get("mu_test", 0.001), beta=beta)
+    controls = {k: v for k, v in (("ftol", args.dem_ftol),
+                                  ("strain_per_step", args.strain_per_step)) if v is not None}
+    params = dem_kernel.DEMParams(mu=packing.meta.get("mu_test", 0.001), beta=beta, **controls)
     say(f"RVE {path.name}: {packing.n} grains, test friction {params.mu}")
 
 
@@ -200,8 +206,9 @@ def run_case(T0: float) -> dict:
     X, S, S_init, Tg = (gather(a) for a in (scene.gauss_points(), scene.stress,
                                             stress_initial, scene.T_gauss))
     shear, U = gather(shear), gather(scene.spaces.evaluate(scene.u))
-    steps = getattr(scene.material, "total_steps", 0)
-    steps = comm.allreduce(steps)
+    steps = comm.allreduce(getattr(scene.material, "total_steps", 0))
+    batch = getattr(scene.material, "batch", None)
+    dem_bytes = comm.allreduce(batch.memory_bytes() if batch is not None else 0)
     if not rank0:
         return {}
     r = np.hypot(X[:, 0], X[:, 1])
@@ -221,7 +228,7 @@ def run_case(T0: float) -> dict:
         "T0": T0, "E": E, "nu": nu, "wall_s": time.perf_counter() - t_case,
         "newton_iterations": info.newton.iterations, "newton_cuts": info.newton.cuts,
         "residuals": [float(v) for v in info.newton.residuals],
-        "dem_steps_total": int(steps),
+        "dem_steps_total": int(steps), "dem_state_bytes": int(dem_bytes),
         "error_T_max_rel": float(np.abs(Tg - T_ex).max() / T0),
         "error_sigma_r_ring": float(np.abs(sr_m - er_m).max() / scale),
         "error_sigma_theta_ring": float(np.abs(st_m - et_m).max() / scale),
@@ -249,6 +256,9 @@ for T0 in T0_list:
 # tension positive internally).
 
 # +
+import resource
+
+peak_rss = comm.allreduce(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)
 if rank0:
     wall = time.perf_counter() - wall_start
     for res in results:
@@ -262,10 +272,16 @@ if rank0:
             f"max shear strain {res['max_shear_strain']:.2e}")
     summary = {"material": args.material, "beta": beta, "sigma0": sigma0,
                "cells": n_cells, "gauss_points": 4 * n_cells, "ranks": comm.size,
-               "wall_time_s": wall,
+               "wall_time_s": wall, "peak_rss_bytes": peak_rss,
                "cases": [{k: v for k, v in r.items() if not k.startswith("_")} for r in results]}
     if args.material == "dem":
-        summary["rve"] = {"packing": path.name, "grains": int(packing.n), "mu": params.mu}
+        summary["rve"] = {"packing": path.name, "grains": int(packing.n), "mu": params.mu,
+                          "ftol": params.ftol, "strain_per_step": params.strain_per_step}
+        summary["particles"] = int(packing.n) * 4 * n_cells
+        summary["peak_rss_bytes_per_particle"] = peak_rss / summary["particles"]
+        for c in summary["cases"]:
+            c["ms_per_gauss_point_step"] = 1e3 * c["wall_s"] / (4 * n_cells)
+            c["dem_state_bytes_per_particle"] = c["dem_state_bytes"] / summary["particles"]
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
 
     if not args.no_plots:

@@ -2,16 +2,30 @@
 
 :class:`DEMMaterial` wraps a :class:`dem_kernel.RVEBatch` — one periodic RVE per Gauss
 point — behind the :class:`fe2dem.material.GaussPointMaterial` door. The batch does all
-the work over all RVEs at once (Numba, parallel over RVEs); this adapter only converts
-the DEM's full fourth-order stiffness (Eq. 18) to the Mandel matrices the macro solver
-assembles, and keeps the trial/commit discipline of the batch.
+the work over all RVEs at once (Numba, parallel over RVEs); this adapter converts the
+DEM's full fourth-order stiffness (Eq. 18) to the Mandel matrices the macro solver
+assembles, keeps the trial/commit discipline of the batch, and can skip the DEM at
+Gauss points whose loading is negligible.
+
+Skipping idle Gauss points
+--------------------------
+With ``skip_tol > 0`` a Gauss point whose displacement-gradient increment and thermal
+strain increment (``beta * dT``), accumulated since its RVE last ran, are both below
+``skip_tol`` (max-norm) does not run DEM: its response is the committed one extrapolated
+linearly, ``sigma = sigma_c + D : (eps - beta dT I)`` with ``D`` the tangent chosen by
+``skip_tangent``. Its RVE is not advanced; the skipped increment is kept and handed to
+the RVE, whole, as soon as the accumulated loading exceeds the tolerance. The error this
+introduces is of the order of ``|D| * skip_tol`` per point, so the tolerance ties
+directly to the stress accuracy asked for.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .material import MaterialResponse, tensor_to_mandel
+from .material import MaterialResponse, mandel_to_stress, tensor_to_mandel
+
+_I_MANDEL = np.array([1.0, 1.0, 0.0])
 
 
 class DEMMaterial:
@@ -21,18 +35,37 @@ class DEMMaterial:
     ----------
     batch : dem_kernel.RVEBatch
         One RVE per Gauss point, in the order of the macro quadrature arrays.
+    skip_tol : float, optional
+        Loading (strain and thermal strain, max-norm) below which a Gauss point reuses
+        its committed response through the tangent instead of running DEM. 0 (default):
+        every point always runs.
+    skip_tangent : (3, 3) or (n, 3, 3) array, optional
+        Mandel tangent of that extrapolation (default: the RVE's committed Eq. 18 tangent).
 
     Notes
     -----
-    ``update`` hands the batch the whole increment since the last commit; the batch
+    ``update`` hands the batch the whole increment since the RVE's last commit; the batch
     always restarts from its committed state (PHYSICS.md §2, Newton trial states).
     """
 
-    def __init__(self, batch):
+    def __init__(self, batch, skip_tol: float = 0.0, skip_tangent=None):
+        if not (np.isfinite(skip_tol) and skip_tol >= 0):
+            raise ValueError(f"skip_tol must be a finite number >= 0, got {skip_tol!r}")
         self.batch = batch
-        self.n_points = int(batch.n_rve)
-        self.last_steps = np.zeros(self.n_points, dtype=np.int64)
+        self.n_points = n = int(batch.n_rve)
+        self.beta = float(batch.params.beta)
+        self.skip_tol = float(skip_tol)
+        self.skip_tangent = None if skip_tangent is None else np.broadcast_to(
+            np.asarray(skip_tangent, dtype=float), (n, 3, 3))
+        self.last_steps = np.zeros(n, dtype=np.int64)
         self.total_steps = 0
+        self.skipped = 0                       # Gauss-point updates served without DEM
+        # loading not yet applied to each RVE, and the temperature its state is at
+        self._pending = np.zeros((n, 2, 2))
+        self._T_rve = np.array(batch.committed.T, dtype=float)
+        self._committed = self._convert(batch.committed_response())
+        self._rve_stress = self._committed.stress.copy()   # stress of each RVE's own state
+        self._trial = None
 
     @staticmethod
     def _convert(r) -> MaterialResponse:
@@ -44,18 +77,46 @@ class DEMMaterial:
         )
 
     def committed(self) -> MaterialResponse:
-        return self._convert(self.batch.committed_response())
+        return self._committed.copy()
 
     def update(self, grad_du, temperature, active=None) -> MaterialResponse:
-        grad_du = np.ascontiguousarray(grad_du, dtype=float).reshape(self.n_points, 2, 2)
-        temperature = np.ascontiguousarray(temperature, dtype=float).reshape(self.n_points)
-        r = self.batch.apply(grad_du, temperature, active=active)
+        n = self.n_points
+        grad_du = np.ascontiguousarray(grad_du, dtype=float).reshape(n, 2, 2)
+        temperature = np.ascontiguousarray(temperature, dtype=float).reshape(n)
+        total = grad_du + self._pending
+        act = np.ones(n, bool) if active is None else np.asarray(active, bool).copy()
+        if self.skip_tol > 0:
+            load = np.maximum(np.abs(total).max(axis=(1, 2)),
+                              np.abs(self.beta * (temperature - self._T_rve)))
+            act &= load >= self.skip_tol
+        r = self.batch.apply(total, temperature, active=act)
+        resp = self._convert(r)
+        idle = ~act
+        if np.any(idle):
+            c = self._committed
+            D = (c.tangent if self.skip_tangent is None else self.skip_tangent)[idle]
+            eps = 0.5 * (total[idle] + total[idle].swapaxes(1, 2))
+            e = np.stack([eps[:, 0, 0], eps[:, 1, 1], np.sqrt(2.0) * eps[:, 0, 1]], 1)
+            e -= self.beta * (temperature[idle] - self._T_rve[idle])[:, None] * _I_MANDEL
+            resp.stress[idle] = self._rve_stress[idle] + mandel_to_stress(np.einsum("nab,nb->na", D, e))
+            resp.tangent[idle] = D
+            self.skipped += int(idle.sum())
+        self._trial = (resp, act, total, temperature)
         self.last_steps = np.asarray(r.steps)
         self.total_steps += int(np.sum(r.steps))
-        return self._convert(r)
+        return resp.copy()
 
     def commit(self) -> None:
+        if self._trial is None:
+            return
+        resp, act, total, temperature = self._trial
         self.batch.commit()
+        self._rve_stress[act] = resp.stress[act]
+        self._pending[act] = 0.0
+        self._pending[~act] = total[~act]
+        self._T_rve[act] = temperature[act]
+        self._committed = resp
+        self._trial = None
 
     def outputs(self) -> dict[str, np.ndarray]:
         return dict(self.batch.outputs())

@@ -1,0 +1,106 @@
+"""Run time against error for the FEM x DEM hollow disk (Eqs. 28-29).
+
+Sweeps the knobs that trade cost for accuracy — mesh size, grains per RVE, DEM
+equilibrium tolerance, DEM loading rate, Newton tolerance and tangent — one at a time
+around a base configuration, running ``demos/hollow_disk.py`` for each, and records wall
+time, DEM steps, Newton iterations and the errors of T and of the ring-averaged σ_r, σ_θ
+(outside the inner 10 % of the wall, in % of the maximum thermal stress). Writes
+``benchmarks/results/time_vs_error.csv`` and a PNG of error against wall time with the
+Pareto front, and names the fastest run under 1 %, 5 % and 10 % stress error.
+
+    python benchmarks/time_vs_error.py --quick   # a few minutes
+    python benchmarks/time_vs_error.py           # full sweep
+
+The analytical material (``--material elastic``) is swept over the mesh as well: its
+error is the discretisation error alone, the floor under the DEM runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from _runner import run_demo, write_csv
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="reduced sweep")
+    args = ap.parse_args()
+    base = {"--n-radial": "4", "--n-circ": "16", "--packing": "disks_random_100_20kPa.h5",
+            "--T0": "50"}
+    sweeps = {
+        "mesh": [{"--n-radial": a, "--n-circ": b} for a, b in
+                 (("2", "8"), ("4", "16"), ("6", "24")) + ((("8", "32"),) if not args.quick else ())],
+        "grains": [{"--packing": "disks_random_400_20kPa.h5"}],
+        "dem_ftol": [{"--dem-ftol": v} for v in ("1e-3", "1e-5")],
+        "loading_rate": [{"--strain-per-step": v} for v in ("1e-4", "5e-6")],
+        "newton_tol": [{"--eps-f": v} for v in ("0.05", "0.001")],
+        "tangent": [{"--tangent": "material"}],
+    }
+    if args.quick:
+        sweeps["dem_ftol"] = sweeps["dem_ftol"][:1]
+        sweeps["loading_rate"] = sweeps["loading_rate"][:1]
+    runs = [("base", {})] + [(k, o) for k, opts in sweeps.items() for o in opts]
+    runs += [("elastic", {"--material": "elastic", "--n-radial": a, "--n-circ": b})
+             for a, b in (("2", "8"), ("4", "16"), ("8", "32"))]
+    rows = []
+    for knob, opts in runs:
+        o = dict(base, **opts)
+        label = " ".join(f"{k} {v}" for k, v in opts.items()) or "base"
+        try:
+            s = run_demo([x for kv in o.items() for x in kv], threads=2)
+        except RuntimeError as e:
+            print(f"{knob}: {label}: FAILED ({str(e).splitlines()[-1][:200]})", flush=True)
+            continue
+        c = s["cases"][0]
+        row = dict(knob=knob, setting=label.replace(",", ";"), material=s["material"],
+                   cells=s["cells"], grains=s.get("rve", {}).get("grains", 0),
+                   wall_s=round(c["wall_s"], 3), newton=c["newton_iterations"],
+                   dem_steps=c["dem_steps_total"], error_T=c["error_T_max_rel"],
+                   error_sigma_r=c["error_sigma_r_ring_outer90"],
+                   error_sigma_theta=c["error_sigma_theta_ring_outer90"])
+        row["error_stress"] = max(row["error_sigma_r"], row["error_sigma_theta"])
+        rows.append(row)
+        print(", ".join(f"{k}={v}" for k, v in row.items()), flush=True)
+    write_csv(RESULTS / "time_vs_error.csv", rows)
+
+    dem = sorted((r for r in rows if r["material"] == "dem"), key=lambda r: r["wall_s"])
+    front, best = [], float("inf")
+    for r in dem:
+        if r["error_stress"] < best:
+            front.append(r)
+            best = r["error_stress"]
+    for tol in (0.01, 0.05, 0.10):
+        ok = [r for r in dem if r["error_stress"] <= tol]
+        pick = ok[0] if ok else None
+        print(f"fastest DEM run under {100 * tol:.0f} % stress error: "
+              + (f"{pick['knob']} ({pick['setting']}), {pick['wall_s']} s, "
+                 f"{100 * pick['error_stress']:.2f} %" if pick else "none"))
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(7, 5))
+        for mat, mk in (("dem", "o"), ("elastic", "s")):
+            pts = [r for r in rows if r["material"] == mat]
+            ax.loglog([r["wall_s"] for r in pts], [100 * r["error_stress"] for r in pts], mk,
+                      label=mat)
+            for r in pts:
+                ax.annotate(r["setting"] if mat == "dem" else f"{r['cells']} cells",
+                            (r["wall_s"], 100 * r["error_stress"]), fontsize=6)
+        ax.loglog([r["wall_s"] for r in front], [100 * r["error_stress"] for r in front], "k--",
+                  label="Pareto front (DEM)")
+        ax.set_xlabel("wall time of the case [s]")
+        ax.set_ylabel("stress error outside inner 10 % [% of max thermal stress]")
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(RESULTS / "time_vs_error.png", dpi=120)
+    except ImportError:
+        pass
+
+
+if __name__ == "__main__":
+    main()

@@ -1,13 +1,13 @@
-"""Element tests on an RVE: small-strain elastic constants of a packing (paper §3.2).
+"""Element tests of an RVE: 2D elastic constants from small uniaxial strains (paper Fig. 8).
 
-The paper estimates the bulk and shear moduli of its RVE from one-dimensional
-compression of a single element: under uniaxial strain ``eps_11`` (``eps_22 = 0``),
-``d sigma_11 / d eps_11 = K + G`` and ``d sigma_22 / d eps_11 = K - G`` in 2D, whence
-``nu = (K - G) / (K + G)`` and ``E = 2 K (1 - nu)`` (PHYSICS.md §2).  Here the test is
-run along x and along y, in compression and in extension, on one batch of four RVE
-copies (the four loadings run in parallel), and averaged; nothing is committed.
+Uniaxial strain ``eps`` along x (and, separately, along y) from the packing's state,
+relaxed to equilibrium:
+
+    K + G = d sigma_11 / d eps_11        K - G = d sigma_22 / d eps_11
+
+then ``nu = (K - G) / (K + G)`` and ``E = 2 K (1 - nu)`` (2D, PHYSICS.md §2). A third RVE
+in simple shear gives ``G_shear = d sigma_12 / d gamma`` as a check of isotropy.
 """
-
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -20,55 +20,76 @@ from .params import DEMParams
 
 
 @dataclass
-class ElasticConstants:
-    """2D small-strain constants [Pa] of an RVE and their spread over the loadings."""
+class ElementTest:
+    """Result of ``element_test`` (Pa, tension positive; the test strain is compressive).
 
+    Attributes
+    ----------
+    KpG_x, KmG_x : d s11/d e11 and d s22/d e11 of the test along x
+    KpG_y, KmG_y : d s22/d e22 and d s11/d e22 of the test along y
+    K, G, nu, E  : 2D bulk and shear moduli, Poisson ratio, Young's modulus (x/y mean)
+    G_shear      : d s12 / d gamma in simple shear
+    strain       : magnitude of the test strain
+    steps        : (3,) DEM steps of the x, y and shear tests
+    converged    : all three relaxations reached ftol
+    """
+
+    KpG_x: float
+    KmG_x: float
+    KpG_y: float
+    KmG_y: float
     K: float
     G: float
     nu: float
     E: float
-    K_plus_G: np.ndarray   # (4,) one per loading: -x, +x, -y, +y
-    K_minus_G: np.ndarray  # (4,)
+    G_shear: float
+    strain: float
+    steps: np.ndarray
+    converged: bool
 
     def anisotropy(self) -> float:
-        """Relative difference of K+G measured along x and along y."""
-        kx, ky = self.K_plus_G[:2].mean(), self.K_plus_G[2:].mean()
-        return float(abs(kx - ky) / (0.5 * (kx + ky)))
+        """Relative x/y difference of K + G: |KpG_x - KpG_y| / mean."""
+        return float(abs(self.KpG_x - self.KpG_y) / (0.5 * (self.KpG_x + self.KpG_y)))
 
 
-def element_test(packing: Packing, params: DEMParams | None = None,
-                 strain: float = 1e-4, temperature: float | None = None) -> ElasticConstants:
-    """Run the uniaxial-strain element tests on ``packing`` and return its constants.
+def element_test(packing: Packing, params: DEMParams | None = None, strain: float = 1e-4,
+                 temperature: float | None = None) -> ElementTest:
+    """Run the x, y and shear element tests on one packing (a batch of three RVEs).
 
     Parameters
     ----------
     packing : Packing
-        The consolidated RVE.
-    params : DEMParams, optional
-        Contact law and solver controls of the test (the test friction).
+    params : DEMParams, optional (defaults; friction: ``packing.meta["mu_test"]`` if set)
     strain : float
-        Magnitude of the applied uniaxial strain (compression and extension).
+        Magnitude of the uniaxial compression (and of the shear strain gamma).
     temperature : float, optional
-        RVE temperature during the test (default: the reference temperature).
+        RVE temperature during the test (default T_ref: no thermal load).
     """
-    if not (np.isfinite(strain) and strain > 0):
-        raise ValueError(f"element test strain must be a positive number, got {strain!r}")
-    batch = RVEBatch.from_packing(packing, 4, params)
-    s0 = batch.committed_response().stress
-    g = np.zeros((4, 2, 2))
-    g[0, 0, 0], g[1, 0, 0] = -strain, strain
-    g[2, 1, 1], g[3, 1, 1] = -strain, strain
-    T = np.full(4, batch.params.T_ref if temperature is None else float(temperature))
-    r = batch.apply(g, T)
-    if not np.all(r.converged):
-        raise RuntimeError("element test: an RVE did not reach equilibrium; "
-                           "raise max_steps or loosen ftol")
+    if not (strain > 0):
+        raise ValueError("strain must be positive (it is applied as a compression)")
+    if params is None:
+        params = DEMParams(mu=packing.meta.get("mu_test", DEMParams().mu))
+    b = RVEBatch.from_packing(packing, 3, params)
+    s0 = b.committed_response().stress
+    g = np.zeros((3, 2, 2))
+    g[0, 0, 0] = -strain
+    g[1, 1, 1] = -strain
+    g[2, 0, 1] = strain                          # simple shear, gamma = strain
+    T = np.full(3, params.T_ref if temperature is None else float(temperature))
+    r = b.apply(g, T)
     ds = r.stress - s0
-    de = np.array([-strain, strain, -strain, strain])
-    axial = np.array([ds[0, 0, 0], ds[1, 0, 0], ds[2, 1, 1], ds[3, 1, 1]]) / de
-    lateral = np.array([ds[0, 1, 1], ds[1, 1, 1], ds[2, 0, 0], ds[3, 0, 0]]) / de
-    KpG, KmG = axial.mean(), lateral.mean()
-    K, G = 0.5 * (KpG + KmG), 0.5 * (KpG - KmG)
+    KpG_x = ds[0, 0, 0] / -strain
+    KmG_x = ds[0, 1, 1] / -strain
+    KpG_y = ds[1, 1, 1] / -strain
+    KmG_y = ds[1, 0, 0] / -strain
+    KpG = 0.5 * (KpG_x + KpG_y)
+    KmG = 0.5 * (KmG_x + KmG_y)
+    K = 0.5 * (KpG + KmG)
+    G = 0.5 * (KpG - KmG)
     nu = KmG / KpG
-    return ElasticConstants(K=K, G=G, nu=nu, E=2 * K * (1 - nu), K_plus_G=axial,
-                            K_minus_G=lateral)
+    E = 2.0 * K * (1.0 - nu)
+    G_shear = 0.5 * (ds[2, 0, 1] + ds[2, 1, 0]) / strain
+    return ElementTest(KpG_x=float(KpG_x), KmG_x=float(KmG_x), KpG_y=float(KpG_y),
+                       KmG_y=float(KmG_y), K=float(K), G=float(G), nu=float(nu), E=float(E),
+                       G_shear=float(G_shear), strain=float(strain), steps=r.steps.copy(),
+                       converged=bool(r.converged.all()))

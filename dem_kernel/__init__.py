@@ -1,0 +1,25 @@
+"""dem_kernel: batched periodic 2D DEM RVEs for FEM x DEM thermo-mechanics.
+
+Pure NumPy + Numba + h5py (no DOLFINx). Public API::
+
+    from dem_kernel import Packing, DEMParams, RVEBatch, calibrate_eta
+    from dem_kernel.packing import square_packing, random_disk_packing
+"""
+from .params import DEMParams
+from .packing import Packing, square_packing, random_disk_packing, random_ellipse_packing
+from .batch import RVEBatch, Response, calibrate_eta, stress_to_mandel, tangent_to_mandel
+
+import os as _os
+
+PACKING_DIR = _os.path.join(_os.path.dirname(__file__), "packings")
+
+
+def packing_path(name: str) -> str:
+    """Path of a packing file shipped in ``dem_kernel/packings`` (e.g.
+    ``"disks_random_100_20kPa.h5"``)."""
+    return _os.path.join(PACKING_DIR, name)
+
+
+__all__ = ["DEMParams", "Packing", "RVEBatch", "Response", "calibrate_eta",
+           "square_packing", "random_disk_packing", "random_ellipse_packing",
+           "stress_to_mandel", "tangent_to_mandel", "packing_path", "PACKING_DIR"]

@@ -1,0 +1,657 @@
+"""``RVEBatch``: many periodic RVEs advanced together under Gauss-point loads.
+
+Usage (the door between macro and micro, DESIGN.md)::
+
+    batch = RVEBatch.from_packing(packing, n_rve, params)
+    r = batch.apply(grad_du, temperature, active=None)   # trial, from the committed state
+    batch.commit()                                       # accept the trial
+
+``apply`` may be called any number of times between commits (Newton iterations); each
+call starts again from the committed state. Only RVEs marked ``active`` are computed;
+the others return their committed response.
+"""
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from .cell import check_cell
+from .contacts import (STATUS_CELL_TOO_SMALL, STATUS_NOT_CONVERGED, STATUS_OK,
+                       STATUS_PAIR_OVERFLOW, STATUS_UNSTABLE, build_pairs, transfer_history)
+from .homogenise import homogenise_batch
+from .integrate import KIND_DISK, KIND_SUPERELLIPSE, relax_batch
+from .packing import Packing
+from .params import DEMParams
+from .state import MechState, copy_rves, zero_velocities
+
+_MAX_BINS_SIDE = 64
+
+
+@dataclass
+class Response:
+    """Homogenised response of a batch (arrays are copies, shape leading dim n_rve).
+
+    Attributes
+    ----------
+    stress : (n, 2, 2)          Love stress (Eq. 17), Pa, tension positive, not symmetrised
+    tangent : (n, 2, 2, 2, 2)   D_ijkl (Eq. 18), Pa: d sigma_ij = D_ijkl d u_k,l
+    conductivity : (n, 2, 2)    k_ij (Eq. 13 rebuilt), W/(m K)
+    heat_capacity : (n,)        volumetric heat capacity rho c, J/(m^3 K)
+    steps : (n,) int            DEM steps taken in the last apply (0: not recomputed)
+    converged : (n,) bool       equilibrium reached (unbalanced ratio < ftol)
+    unbalanced : (n,)           final unbalanced-force ratio
+    status : (n,) int           0 ok, 1 step cap hit, -1 pair overflow, -2 cell too small,
+                                -3 unstable (an overlap > 1/4 of its centre distance, or NaN)
+    """
+
+    stress: np.ndarray
+    tangent: np.ndarray
+    conductivity: np.ndarray
+    heat_capacity: np.ndarray
+    steps: np.ndarray
+    converged: np.ndarray
+    unbalanced: np.ndarray
+    status: np.ndarray
+
+    @property
+    def stress_mandel(self) -> np.ndarray:
+        """(n, 3) symmetrised stress [s11, s22, sqrt2 s12]."""
+        return stress_to_mandel(self.stress)
+
+    @property
+    def tangent_mandel(self) -> np.ndarray:
+        """(n, 3, 3) minor- and major-symmetrised tangent in Mandel form."""
+        return tangent_to_mandel(self.tangent)
+
+
+def stress_to_mandel(stress: np.ndarray) -> np.ndarray:
+    s = np.asarray(stress)
+    r2 = math.sqrt(2.0)
+    return np.stack([s[..., 0, 0], s[..., 1, 1], r2 * 0.5 * (s[..., 0, 1] + s[..., 1, 0])], -1)
+
+
+def tangent_to_mandel(D: np.ndarray) -> np.ndarray:
+    """Symmetrise D_ijkl over (ij), (kl) and (ij)<->(kl), return Mandel (..., 3, 3)."""
+    D = np.asarray(D)
+    Ds = 0.25 * (D + D.swapaxes(-4, -3) + D.swapaxes(-2, -1) + D.swapaxes(-4, -3).swapaxes(-2, -1))
+    idx = [(0, 0), (1, 1), (0, 1)]
+    w = [1.0, 1.0, math.sqrt(2.0)]
+    M = np.empty(D.shape[:-4] + (3, 3))
+    for a, (i, j) in enumerate(idx):
+        for b, (k, l) in enumerate(idx):
+            M[..., a, b] = w[a] * w[b] * Ds[..., i, j, k, l]
+    return 0.5 * (M + M.swapaxes(-1, -2))
+
+
+class RVEBatch:
+    """A batch of periodic 2D RVEs (struct of arrays, per-RVE offsets).
+
+    Build with ``RVEBatch.from_packing(packing, n_rve, params)`` or
+    ``RVEBatch(packings, params)`` for different packings of the same grain kind.
+
+    Parameters
+    ----------
+    packings : list of Packing
+    params : DEMParams
+    lock_rotation : bool
+        Freeze grain rotations (used while preparing packings).
+    """
+
+    def __init__(self, packings, params: DEMParams | None = None, lock_rotation: bool = False):
+        params = DEMParams() if params is None else params
+        params.validate()
+        if len(packings) == 0:
+            raise ValueError("need at least one packing")
+        kinds = {p.kind for p in packings}
+        if len(kinds) != 1:
+            raise ValueError("all packings of a batch must have the same grain kind")
+        for p in packings:
+            p.validate()
+        self.params = params
+        self.kind_name = packings[0].kind
+        self.kind = KIND_DISK if self.kind_name == "disk" else KIND_SUPERELLIPSE
+        self.n_rve = n_rve = len(packings)
+        sizes = np.array([p.n for p in packings], dtype=np.int64)
+        self.poff = np.zeros(n_rve + 1, dtype=np.int64)
+        self.poff[1:] = np.cumsum(sizes)
+        N = int(self.poff[-1])
+        self.n_particles = N
+        # ---- shapes and inertia (constant; lengths scale with T, mass does not)
+        z_p = np.array([params.z_p if params.z_p is not None else p.z_p for p in packings])
+        self.z_p = z_p
+        self.rx = np.concatenate([p.radius for p in packings])
+        if self.kind == KIND_DISK:
+            self.ry = np.zeros(1)
+            self.ep = np.ones(1)
+            self.reach_ref = self.rx                   # bounding radius = radius (shared)
+            area = np.pi * self.rx ** 2
+            j_per_m = 0.5 * self.rx ** 2
+        else:
+            from .shapes import areas, polar_moment_per_mass
+            from .superellipse import bounding_radii
+            self.ry = np.concatenate([p.ry for p in packings])
+            self.ep = np.concatenate([p.eps for p in packings])
+            self.reach_ref = bounding_radii(self.rx, self.ry, self.ep)
+            area = areas(self.rx, self.ry, self.ep)
+            j_per_m = polar_moment_per_mass(self.rx, self.ry, self.ep)
+        zp_part = np.repeat(z_p, sizes)
+        mass = params.rho_s * area * zp_part * params.density_scale
+        mmin = np.minimum.reduceat(mass, self.poff[:-1])
+        if params.uniform_mass:            # mass scaling of the dynamics (see DEMParams)
+            mass = np.repeat(mmin, sizes)
+        self.invm = 1.0 / mass
+        self.invI = np.zeros(N) if lock_rotation else 1.0 / (mass * j_per_m)
+        self.solid_area_ref = np.add.reduceat(area, self.poff[:-1])
+        # ---- time step: safety * critical step sqrt(m_min / k_max) per RVE
+        kmax = max(params.kn, params.kt)
+        self.dt_crit = np.sqrt(mmin / kmax)
+        if params.dt is not None:
+            if np.any(params.dt > self.dt_crit):
+                raise ValueError(
+                    f"DEM time step dt={params.dt:.3e} s exceeds the critical step "
+                    f"sqrt(m_min/k_max)={self.dt_crit.min():.3e} s")
+            self.dt = np.full(n_rve, float(params.dt))
+        else:
+            self.dt = params.dt_safety * self.dt_crit
+            if params.dt_safety > 1.0:
+                raise ValueError("dt_safety > 1 gives a time step above the critical one")
+        rmean = np.add.reduceat(self.rx, self.poff[:-1]) / sizes
+        self.skin = params.skin * rmean
+        # ---- states
+        self.committed = MechState(N, 0, n_rve, with_velocity=False)
+        self.trial = MechState(N, 0, n_rve, with_velocity=True)
+        for r, p in enumerate(packings):
+            sl = slice(self.poff[r], self.poff[r + 1])
+            hinv = np.linalg.inv(p.cell)
+            s = p.positions @ hinv.T
+            self.committed.s[sl] = s - np.floor(s)
+            self.committed.th[sl] = p.orientation
+            self.committed.h[r] = p.cell
+            self.committed.T[r] = params.T_ref
+        self._alloc_load()
+        self._init_pairs(packings, params.pair_capacity)
+        self._alloc_work()
+        # ---- responses
+        self._resp_c = self._empty_response()
+        self._resp_t = self._empty_response()
+        self._out_c = self._empty_outputs()
+        self._out_t = self._empty_outputs()
+        self._dirty = np.zeros(n_rve, dtype=bool)
+        all_r = np.arange(n_rve, dtype=np.int64)
+        self._homogenise(all_r, self.committed, self._resp_c, self._out_c)
+        self._resp_t = {k: v.copy() for k, v in self._resp_c.items()}
+        self._out_t = {k: v.copy() for k, v in self._out_c.items()}
+
+    def __repr__(self) -> str:
+        return (f"RVEBatch(n_rve={self.n_rve}, kind={self.kind_name!r}, "
+                f"particles={self.n_particles}, memory={self.memory_bytes() / 1e6:.1f} MB)")
+
+    @classmethod
+    def from_packing(cls, packing: Packing, n_rve: int, params: DEMParams | None = None,
+                     lock_rotation: bool = False) -> "RVEBatch":
+        """Batch of ``n_rve`` identical copies of ``packing``."""
+        if int(n_rve) != n_rve or n_rve < 1:
+            raise ValueError(f"n_rve must be a positive integer, got {n_rve!r}")
+        return cls([packing] * int(n_rve), params, lock_rotation=lock_rotation)
+
+    # ----------------------------------------------------------------- set-up
+    def _init_pairs(self, packings, per_particle):
+        """Verlet lists of the committed state, with the packings' tangential history."""
+        n_rve = self.n_rve
+        lists = []
+        cache = {}
+        for r, p in enumerate(packings):
+            key = id(p)
+            if key not in cache:
+                sl = slice(self.poff[r], self.poff[r + 1])
+                s = np.ascontiguousarray(self.committed.s[sl])
+                reach = np.ascontiguousarray(self.reach_ref[sl] * self._a(self.params.T_ref))
+                cap = int(per_particle * p.n) + 16
+                while True:
+                    oi = np.zeros(cap, np.int32)
+                    oj = np.zeros(cap, np.int32)
+                    head = np.zeros(_MAX_BINS_SIDE ** 2, np.int32)
+                    nxt = np.zeros(p.n, np.int32)
+                    m = build_pairs(s, reach, p.cell, self.skin[r], oi, oj, head, nxt)
+                    if m == STATUS_PAIR_OVERFLOW:
+                        cap *= 2
+                        continue
+                    if m == STATUS_CELL_TOO_SMALL:
+                        raise ValueError("RVE cell too small for its grains (needs > 2 grain "
+                                         "diameters per side)")
+                    break
+                order = np.lexsort((p.pairs[:, 1], p.pairs[:, 0]))
+                pp = p.pairs[order].astype(np.int32)
+                pf = p.ft[order].astype(float)
+                ft = np.zeros(m)
+                transfer_history(np.ascontiguousarray(pp[:, 0]), np.ascontiguousarray(pp[:, 1]),
+                                 pf, len(pp), oi[:m], oj[:m], ft, m)
+                cache[key] = (oi[:m].copy(), oj[:m].copy(), ft, cap)
+            lists.append(cache[key])
+        caps = np.array([max(c[3], int(1.5 * len(c[0])) + 16) for c in lists], dtype=np.int64)
+        self.coff = np.zeros(n_rve + 1, dtype=np.int64)
+        self.coff[1:] = np.cumsum(caps)
+        C = int(self.coff[-1])
+        for st in (self.committed, self.trial):
+            st.pi = np.zeros(C, np.int32)
+            st.pj = np.zeros(C, np.int32)
+            st.ft = np.zeros(C)
+        for r, (oi, oj, ft, _) in enumerate(lists):
+            c0 = self.coff[r]
+            m = len(oi)
+            self.committed.pi[c0:c0 + m] = oi
+            self.committed.pj[c0:c0 + m] = oj
+            self.committed.ft[c0:c0 + m] = ft
+            self.committed.npair[r] = m
+        all_r = np.arange(n_rve, dtype=np.int64)
+        self._copy(all_r, self.committed, self.trial)
+
+    def _grow_pairs(self, factor=1.5):
+        """Re-allocate pair slots with more capacity (after an overflow)."""
+        caps = np.diff(self.coff)
+        new_caps = (caps * factor).astype(np.int64) + 16
+        new_off = np.zeros_like(self.coff)
+        new_off[1:] = np.cumsum(new_caps)
+        C = int(new_off[-1])
+        for st in (self.committed, self.trial):
+            pi = np.zeros(C, np.int32)
+            pj = np.zeros(C, np.int32)
+            ft = np.zeros(C)
+            for r in range(self.n_rve):
+                m = int(st.npair[r])
+                a, b = self.coff[r], new_off[r]
+                pi[b:b + m] = st.pi[a:a + m]
+                pj[b:b + m] = st.pj[a:a + m]
+                ft[b:b + m] = st.ft[a:a + m]
+            st.pi, st.pj, st.ft = pi, pj, ft
+        self.coff = new_off
+        self._alloc_work()
+
+    def _alloc_work(self, nworkers=None):
+        nw = numba.get_num_threads() if nworkers is None else nworkers
+        nmax = int(np.diff(self.poff).max())
+        cmax = int(np.diff(self.coff).max())
+        self._nw = nw
+        self._w = dict(
+            f=np.zeros((nw, nmax, 2)), tq=np.zeros((nw, nmax)), disp=np.zeros((nw, nmax)),
+            reach=np.zeros((nw, nmax)), ti=np.zeros((nw, cmax), np.int32),
+            tj=np.zeros((nw, cmax), np.int32), tft=np.zeros((nw, cmax)),
+            head=np.zeros((nw, _MAX_BINS_SIDE ** 2), np.int32),
+            nxt=np.zeros((nw, nmax), np.int32), mats=np.zeros((nw, 10, 2, 2)),
+            psi=np.zeros((nw, cmax if self.kind != KIND_DISK else 1)))
+
+    def _alloc_load(self):
+        """Per-RVE load and result buffers of ``apply`` (allocated once)."""
+        n = self.n_rve
+        self._theta = np.zeros(n)
+        self._U = np.zeros((n, 2, 2))
+        self._a0 = np.ones(n)
+        self._a1 = np.ones(n)
+        self._nramp = np.ones(n, np.int64)
+        self._status = np.zeros(n, np.int64)
+        self._steps = np.zeros(n, np.int64)
+        self._ratio = np.zeros(n)
+        self._a_arr = np.ones(n)
+
+    def _empty_response(self):
+        n = self.n_rve
+        return dict(stress=np.zeros((n, 2, 2)), tangent=np.zeros((n, 2, 2, 2, 2)),
+                    conductivity=np.zeros((n, 2, 2)), heat_capacity=np.zeros(n))
+
+    def _empty_outputs(self):
+        n = self.n_rve
+        return dict(void_ratio=np.zeros(n), coordination=np.zeros(n),
+                    fabric=np.zeros((n, 2, 2)), orientation_fabric=np.zeros((n, 2, 2)))
+
+    def _a(self, T):
+        """Grain length factor of Eq. 16: 1 + beta (T - T_ref)."""
+        return 1.0 + self.params.beta * (np.asarray(T, dtype=float) - self.params.T_ref)
+
+    def _copy(self, rves, src: MechState, dst: MechState):
+        copy_rves(rves, self.poff, self.coff, *src.arrays(), *dst.arrays())
+
+    def _homogenise(self, rves, st: MechState, resp, out):
+        p = self.params
+        self._a_arr[:] = self._a(st.T)
+        homogenise_batch(rves, self.kind, self.poff, self.coff, st.s, st.th, self.rx, self.ry,
+                         self.ep, st.pi, st.pj, st.ft, st.npair, st.h, self._a_arr,
+                         p.kn, p.kt, p.mu, self.z_p, p.eta, self.solid_area_ref,
+                         p.rho_s * p.c_s, resp["stress"], resp["tangent"],
+                         resp["conductivity"], resp["heat_capacity"], out["fabric"],
+                         out["orientation_fabric"], out["void_ratio"], out["coordination"])
+
+    # -------------------------------------------------------------------- API
+    def _check_inputs(self, grad_du, temperature, active):
+        n = self.n_rve
+        g = np.asarray(grad_du, dtype=float)
+        if g.shape != (n, 2, 2):
+            raise ValueError(f"grad_du must have shape ({n}, 2, 2), got {g.shape}")
+        T = np.asarray(temperature, dtype=float)
+        if T.shape == () and n == 1:
+            T = T.reshape(1)
+        if T.shape != (n,):
+            raise ValueError(f"temperature must have shape ({n},), got {T.shape}")
+        if not np.all(np.isfinite(g)):
+            raise ValueError("grad_du contains NaN or inf")
+        if not np.all(np.isfinite(T)):
+            raise ValueError("temperature contains NaN or inf")
+        F = np.eye(2) + g
+        det = F[:, 0, 0] * F[:, 1, 1] - F[:, 0, 1] * F[:, 1, 0]
+        if np.any(det <= 0):
+            raise ValueError("I + grad_du must have a positive determinant")
+        if np.any(self._a(T) <= 0):
+            raise ValueError("temperature gives non-positive grain sizes (1 + beta (T - T_ref) <= 0)")
+        if active is None:
+            act = np.ones(n, dtype=bool)
+        else:
+            act = np.asarray(active)
+            if act.shape != (n,):
+                raise ValueError(f"active must have shape ({n},), got {act.shape}")
+            act = act.astype(bool)
+        return g, T, act
+
+    def apply(self, grad_du, temperature, active=None) -> Response:
+        """Trial response to a displacement-gradient increment and a temperature.
+
+        Parameters
+        ----------
+        grad_du : (n, 2, 2)
+            Displacement-gradient increment since the last commit (strain + rigid spin);
+            the cell goes from ``h_c`` to ``(I + grad_du) h_c``.
+        temperature : (n,)
+            Absolute temperature of each RVE (grain sizes follow Eq. 16).
+        active : (n,) bool, optional
+            RVEs to recompute; the others keep (and return) their committed response.
+
+        Returns
+        -------
+        Response
+        """
+        self._dirty[:] = False          # a failed call leaves nothing to commit
+        g, T, act = self._check_inputs(grad_du, temperature, active)
+        p = self.params
+        rves = np.flatnonzero(act).astype(np.int64)
+        n = self.n_rve
+        steps = np.zeros(n, np.int64)
+        conv = np.ones(n, dtype=bool)
+        unb = np.zeros(n)
+        status = np.zeros(n, np.int64)
+        if rves.size:
+            F = np.eye(2) + g[rves]
+            theta = np.arctan2(F[:, 1, 0] - F[:, 0, 1], F[:, 0, 0] + F[:, 1, 1])
+            c, s = np.cos(theta), np.sin(theta)
+            RT = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], -2)
+            U = RT @ F
+            U = 0.5 * (U + U.swapaxes(-1, -2))
+            a0 = self._a(self.committed.T[rves])
+            a1 = self._a(T[rves])
+            strain = np.abs(U - np.eye(2)).max(axis=(1, 2))
+            thermal = np.abs(a1 / a0 - 1.0)
+            nramp = np.maximum(1, np.ceil(np.maximum(strain, thermal) / p.strain_per_step))
+            nramp = np.minimum(nramp, p.max_steps).astype(np.int64)
+            self._theta[rves] = theta
+            self._U[rves] = U
+            self._a0[rves] = a0
+            self._a1[rves] = a1
+            self._nramp[rves] = nramp
+            for attempt in range(8):
+                self._copy(rves, self.committed, self.trial)
+                zero_velocities(rves, self.poff, self.trial.v, self.trial.om)
+                if numba.get_num_threads() != self._nw:
+                    self._alloc_work()
+                w = self._w
+                tr = self.trial
+                self._status[rves] = 0
+                relax_batch(rves, self._nw, self.kind, self.poff, self.coff, tr.s, tr.v, tr.th,
+                            tr.om, self.rx, self.ry, self.ep, self.reach_ref, self.invm,
+                            self.invI, tr.pi, tr.pj, tr.ft, tr.npair, self.committed.h, tr.h,
+                            self._theta, self._U, self._a0, self._a1, self._nramp,
+                            p.kn, p.kt, p.mu, p.damping, self.dt, p.ftol, int(p.min_steps),
+                            int(p.max_steps), self.skin, w["f"], w["tq"], w["disp"],
+                            w["reach"], w["ti"], w["tj"], w["tft"], w["head"], w["nxt"],
+                            w["mats"], w["psi"], self._status, self._steps, self._ratio)
+                if np.any(self._status[rves] == STATUS_PAIR_OVERFLOW):
+                    self._grow_pairs()
+                    continue
+                break
+            else:
+                raise RuntimeError("pair list keeps overflowing")
+            st = self._status[rves]
+            if np.any(st == STATUS_CELL_TOO_SMALL):
+                raise ValueError("deformed RVE cell became too small or too sheared for its "
+                                 "grains (cell width < 2 x cut-off)")
+            n_bad = int(np.sum(st == STATUS_UNSTABLE))
+            n_cap = int(np.sum(st == STATUS_NOT_CONVERGED))
+            if n_bad or n_cap:
+                warnings.warn(f"dem_kernel: {n_cap} RVE(s) hit max_steps={p.max_steps} "
+                              f"before ftol={p.ftol:g}, {n_bad} unstable (see "
+                              "Response.status)", RuntimeWarning, stacklevel=2)
+            self.trial.T[rves] = T[rves]
+            self._homogenise(rves, self.trial, self._resp_t, self._out_t)
+            steps[rves] = self._steps[rves]
+            conv[rves] = st == STATUS_OK
+            unb[rves] = self._ratio[rves]
+            status[rves] = st
+        idle = ~act
+        for k in self._resp_t:
+            self._resp_t[k][idle] = self._resp_c[k][idle]
+        for k in self._out_t:
+            self._out_t[k][idle] = self._out_c[k][idle]
+        self._dirty[:] = act
+        return Response(stress=self._resp_t["stress"].copy(),
+                        tangent=self._resp_t["tangent"].copy(),
+                        conductivity=self._resp_t["conductivity"].copy(),
+                        heat_capacity=self._resp_t["heat_capacity"].copy(),
+                        steps=steps, converged=conv, unbalanced=unb, status=status)
+
+    def relaxed_tangent(self, strain: float = 1e-5, active=None,
+                        central: bool = False) -> np.ndarray:
+        """Tangent of the relaxed (non-affine) response by finite strain perturbations.
+
+        Eq. 18 is the affine (upper-bound) stiffness; a disordered, nearly frictionless
+        packing relaxes to a response several times softer in shear, which slows a macro
+        Newton method down. This probes the committed state with three symmetric strain
+        increments (six with ``central``), relaxing each to equilibrium.
+
+        Parameters
+        ----------
+        strain : float
+            Perturbation size (compression first for the normal modes).
+        active : (n,) bool, optional
+            RVEs to probe (others return zeros).
+        central : bool
+            Average loading with the opposite perturbation (smoother, twice the cost).
+
+        Returns
+        -------
+        ndarray (n, 2, 2, 2, 2)
+            ``D_ijkl`` with minor symmetry in (k, l), Pa.
+
+        Notes
+        -----
+        Uses ``apply`` internally: any pending trial state is discarded (nothing is left
+        to ``commit``). Costs 3 (6) relaxations of the batch.
+        """
+        n = self.n_rve
+        act = np.ones(n, bool) if active is None else np.asarray(active, bool)
+        T = self.committed.T.copy()
+        s0 = self._resp_c["stress"]
+        D = np.zeros((n, 2, 2, 2, 2))
+        modes = [((0, 0),), ((1, 1),), ((0, 1), (1, 0))]
+        signs = (-1.0, 1.0) if central else (-1.0,)
+        for m, comps in enumerate(modes):
+            acc = np.zeros((n, 2, 2))
+            for sg in signs:
+                g = np.zeros((n, 2, 2))
+                for (a, b) in comps:
+                    g[:, a, b] = sg * strain
+                r = self.apply(g, T, active=act)
+                acc += (r.stress - s0) / (sg * strain)
+            acc /= len(signs)
+            if m < 2:
+                D[:, :, :, m, m] = acc
+            else:
+                D[:, :, :, 0, 1] = D[:, :, :, 1, 0] = 0.5 * acc
+        self._dirty[:] = False
+        D[~act] = 0.0
+        return D
+
+    def update(self, grad_du, temperature, active=None) -> Response:
+        """Alias of ``apply`` (the Gauss-point material interface of DESIGN.md)."""
+        return self.apply(grad_du, temperature, active)
+
+    def commit(self) -> None:
+        """Accept the trial state of the RVEs computed by the last ``apply``."""
+        rves = np.flatnonzero(self._dirty).astype(np.int64)
+        if rves.size:
+            self._copy(rves, self.trial, self.committed)
+            for k in self._resp_c:
+                self._resp_c[k][rves] = self._resp_t[k][rves]
+            for k in self._out_c:
+                self._out_c[k][rves] = self._out_t[k][rves]
+        self._dirty[:] = False
+
+    def committed_response(self) -> Response:
+        """Response of the committed state (no DEM steps are run)."""
+        n = self.n_rve
+        return Response(stress=self._resp_c["stress"].copy(),
+                        tangent=self._resp_c["tangent"].copy(),
+                        conductivity=self._resp_c["conductivity"].copy(),
+                        heat_capacity=self._resp_c["heat_capacity"].copy(),
+                        steps=np.zeros(n, np.int64), converged=np.ones(n, bool),
+                        unbalanced=np.zeros(n), status=np.zeros(n, np.int64))
+
+    def outputs(self, trial: bool = False) -> dict:
+        """Micro-structure descriptors of the committed (default) or the trial state:
+        'void_ratio' (n,), 'coordination' (n,) (2 N_c / N_p), 'fabric' (n, 2, 2)
+        (contact normals, trace 1), 'orientation_fabric' (n, 2, 2) (particle major axes).
+        """
+        src = self._out_t if trial else self._out_c
+        return {k: v.copy() for k, v in src.items()}
+
+    def memory_bytes(self) -> int:
+        """Bytes held by the batch: both states, shapes, per-RVE data, scratch, caches."""
+        arrs = [self.poff, self.coff, self.rx, self.invm, self.invI, self.solid_area_ref,
+                self.dt, self.dt_crit, self.skin, self.z_p, self._theta, self._U, self._a0,
+                self._a1, self._nramp, self._status, self._steps, self._ratio, self._a_arr,
+                self._dirty]
+        if self.kind != KIND_DISK:
+            arrs += [self.ry, self.ep, self.reach_ref]
+        total = sum(a.nbytes for a in arrs)
+        total += self.committed.nbytes() + self.trial.nbytes()
+        total += sum(a.nbytes for a in self._w.values())
+        for d in (self._resp_c, self._resp_t, self._out_c, self._out_t):
+            total += sum(a.nbytes for a in d.values())
+        return int(total)
+
+    # -------------------------------------------------------------- checkpoint
+    def save_state(self, path) -> None:
+        """Write the committed state of the whole batch to HDF5 (a checkpoint).
+
+        Stores parameters, shapes, offsets and the committed state; ``load_state``
+        rebuilds an identical batch (trial = committed).
+        """
+        import json
+
+        import h5py
+        st = self.committed
+        with h5py.File(path, "w") as f:
+            f.attrs["format"] = "dem_kernel.RVEBatch/1"
+            f.attrs["params"] = json.dumps(self.params.to_dict())
+            f.attrs["kind"] = self.kind_name
+            f.attrs["lock_rotation"] = bool(np.all(self.invI == 0))
+            for name in ("poff", "coff", "rx", "z_p"):
+                f[name] = getattr(self, name)
+            if self.kind != KIND_DISK:
+                f["ry"] = self.ry
+                f["ep"] = self.ep
+            for name in ("s", "th", "pi", "pj", "ft", "npair", "h", "T"):
+                f["committed/" + name] = getattr(st, name)
+
+    @classmethod
+    def load_state(cls, path) -> "RVEBatch":
+        """Rebuild a batch written by ``save_state``."""
+        import json
+
+        import h5py
+        with h5py.File(path, "r") as f:
+            params = DEMParams.from_dict(json.loads(f.attrs["params"]))
+            kind = str(f.attrs["kind"])
+            poff = f["poff"][()]
+            coff = f["coff"][()]
+            rx = f["rx"][()]
+            z_p = f["z_p"][()]
+            ry = f["ry"][()] if "ry" in f else None
+            ep = f["ep"][()] if "ep" in f else None
+            c = {k: f["committed/" + k][()] for k in f["committed"]}
+            lock = bool(f.attrs["lock_rotation"])
+        packings = []
+        for r in range(len(poff) - 1):
+            sl = slice(poff[r], poff[r + 1])
+            kw = dict(ry=ry[sl], eps=ep[sl]) if kind != "disk" else {}
+            packings.append(Packing(cell=c["h"][r], positions=c["s"][sl] @ c["h"][r].T,
+                                    radius=rx[sl], orientation=c["th"][sl],
+                                    z_p=float(z_p[r]), kind=kind, **kw))
+        prm = DEMParams.from_dict(params.to_dict())
+        prm.z_p = None
+        b = cls(packings, prm, lock_rotation=lock)
+        b.params = params
+        # restore the exact committed arrays (pair lists and histories included)
+        b.coff = coff.astype(np.int64)
+        C = int(b.coff[-1])
+        for st in (b.committed, b.trial):
+            st.pi = np.zeros(C, np.int32)
+            st.pj = np.zeros(C, np.int32)
+            st.ft = np.zeros(C)
+        for name, arr in c.items():
+            getattr(b.committed, name)[...] = arr
+        b._alloc_work()
+        all_r = np.arange(b.n_rve, dtype=np.int64)
+        b._copy(all_r, b.committed, b.trial)
+        b._homogenise(all_r, b.committed, b._resp_c, b._out_c)
+        for k in b._resp_t:
+            b._resp_t[k][...] = b._resp_c[k]
+        for k in b._out_t:
+            b._out_t[k][...] = b._out_c[k]
+        return b
+
+    def to_packing(self, r: int = 0, trial: bool = False) -> Packing:
+        """Packing of RVE ``r`` at its committed (or trial) state, at T_ref shapes."""
+        st = self.trial if trial else self.committed
+        sl = slice(self.poff[r], self.poff[r + 1])
+        h = st.h[r].copy()
+        pos = st.s[sl] @ h.T
+        c0 = self.coff[r]
+        m = int(st.npair[r])
+        pairs = np.stack([st.pi[c0:c0 + m], st.pj[c0:c0 + m]], 1).astype(np.int64)
+        ft = st.ft[c0:c0 + m].copy()
+        keep = ft != 0.0
+        kw = {}
+        if self.kind != KIND_DISK:
+            kw = dict(ry=self.ry[sl].copy(), eps=self.ep[sl].copy())
+        return Packing(cell=h, positions=pos, radius=self.rx[sl].copy(),
+                       orientation=st.th[sl].copy(), z_p=float(self.z_p[r]),
+                       kind=self.kind_name, pairs=pairs[keep], ft=ft[keep], **kw)
+
+
+def calibrate_eta(packing: Packing, target_conductivity: float,
+                  params: DEMParams | None = None) -> float:
+    """Thermal resistance eta (K/(W m)) giving a mean bulk conductivity
+    ``0.5 tr k = target_conductivity`` (W/(m K)) for this packing.
+
+    k is proportional to 1/eta (Eq. 13 rebuilt), so one evaluation suffices:
+    ``eta = eta_0 * k(eta_0) / target``.
+    """
+    if not (target_conductivity > 0 and math.isfinite(target_conductivity)):
+        raise ValueError("target_conductivity must be positive")
+    params = DEMParams() if params is None else params
+    b = RVEBatch.from_packing(packing, 1, params)
+    k = b.committed_response().conductivity[0]
+    kmean = 0.5 * np.trace(k)
+    if kmean <= 0:
+        raise ValueError("packing has no contacts: conductivity is zero")
+    return float(params.eta * kmean / target_conductivity)

@@ -1,0 +1,159 @@
+"""Broad phase and contact history of one RVE: Verlet pair lists from a cell list.
+
+Pairs are stored per RVE as sorted ``(i, j)`` with ``i < j`` (local particle indices) and
+one tangential force ``ft`` each. In 2D the tangential direction is ``t = e_z x n``, so a
+scalar history is carried along with the contact normal automatically (it is the 2D form
+of "rotate the tangential history with the contact normal") and is objective under rigid
+rotations.
+
+Minimum image: the branch vector of a pair is ``h (ds - round(ds))`` with ``ds`` the
+fractional difference. This is exact for any sheared cell as long as the cut-off is
+below half of both perpendicular cell widths (checked, status -2 otherwise): then
+``|ds_a| <= cut / w_a < 1/2`` for every pair within reach.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .cell import perpendicular_widths
+
+STATUS_OK = 0
+STATUS_NOT_CONVERGED = 1
+STATUS_PAIR_OVERFLOW = -1
+STATUS_CELL_TOO_SMALL = -2
+STATUS_UNSTABLE = -3
+
+
+@njit(cache=True, error_model="numpy")
+def build_pairs(s, reach, h, skin, out_i, out_j, head, nxt):
+    """Find all pairs closer than ``reach_i + reach_j + skin`` (Verlet list).
+
+    Parameters
+    ----------
+    s : (n, 2) float
+        Fractional coordinates in [0, 1).
+    reach : (n,) float
+        Current bounding radius of each particle, m.
+    h : (2, 2) float
+        Cell matrix, m.
+    skin : float
+        Verlet skin, m.
+    out_i, out_j : (cap,) int32
+        Output pair arrays, sorted by (i, j), i < j.
+    head : (nb,) int32
+        Scratch: bin heads (nb >= number of bins used; bins per side are capped by it).
+    nxt : (n,) int32
+        Scratch: linked list of particles per bin.
+
+    Returns
+    -------
+    int
+        Number of pairs, or STATUS_PAIR_OVERFLOW / STATUS_CELL_TOO_SMALL.
+    """
+    n = s.shape[0]
+    cap = out_i.shape[0]
+    rmax = 0.0
+    for i in range(n):
+        if reach[i] > rmax:
+            rmax = reach[i]
+    cut = 2.0 * rmax + skin
+    w0, w1 = perpendicular_widths(h)
+    if cut >= 0.5 * w0 or cut >= 0.5 * w1:
+        return STATUS_CELL_TOO_SMALL
+    nside = int(math.sqrt(head.shape[0]))
+    n0 = min(int(w0 / cut), nside)
+    n1 = min(int(w1 / cut), nside)
+    if n0 < 3:
+        n0 = 1
+    if n1 < 3:
+        n1 = 1
+    for b in range(n0 * n1):
+        head[b] = -1
+    # fill bins in reverse so each bin's list is in increasing particle order
+    for i in range(n - 1, -1, -1):
+        b0 = int(s[i, 0] * n0)
+        b1 = int(s[i, 1] * n1)
+        if b0 >= n0:
+            b0 = n0 - 1
+        if b1 >= n1:
+            b1 = n1 - 1
+        b = b0 * n1 + b1
+        nxt[i] = head[b]
+        head[b] = i
+    d0 = 1 if n0 >= 3 else 0
+    d1 = 1 if n1 >= 3 else 0
+    npair = 0
+    for i in range(n):
+        b0 = int(s[i, 0] * n0)
+        b1 = int(s[i, 1] * n1)
+        if b0 >= n0:
+            b0 = n0 - 1
+        if b1 >= n1:
+            b1 = n1 - 1
+        start = npair
+        for e0 in range(-d0, d0 + 1):
+            c0 = (b0 + e0) % n0
+            for e1 in range(-d1, d1 + 1):
+                c1 = (b1 + e1) % n1
+                j = head[c0 * n1 + c1]
+                while j >= 0:
+                    if j > i:
+                        ds0 = s[j, 0] - s[i, 0]
+                        ds1 = s[j, 1] - s[i, 1]
+                        ds0 -= math.floor(ds0 + 0.5)
+                        ds1 -= math.floor(ds1 + 0.5)
+                        lx = h[0, 0] * ds0 + h[0, 1] * ds1
+                        ly = h[1, 0] * ds0 + h[1, 1] * ds1
+                        rr = reach[i] + reach[j] + skin
+                        if lx * lx + ly * ly < rr * rr:
+                            if npair >= cap:
+                                return STATUS_PAIR_OVERFLOW
+                            out_i[npair] = i
+                            out_j[npair] = j
+                            npair += 1
+                    j = nxt[j]
+        # insertion sort of this particle's partners
+        for a in range(start + 1, npair):
+            key = out_j[a]
+            b = a - 1
+            while b >= start and out_j[b] > key:
+                out_j[b + 1] = out_j[b]
+                b -= 1
+            out_j[b + 1] = key
+    return npair
+
+
+@njit(cache=True, error_model="numpy")
+def transfer_history(old_i, old_j, old_ft, nold, new_i, new_j, new_ft, nnew):
+    """Carry tangential forces from an old sorted pair list to a new one (merge)."""
+    a = 0
+    for k in range(nnew):
+        new_ft[k] = 0.0
+        key_i = new_i[k]
+        key_j = new_j[k]
+        while a < nold and (old_i[a] < key_i or (old_i[a] == key_i and old_j[a] < key_j)):
+            a += 1
+        if a < nold and old_i[a] == key_i and old_j[a] == key_j:
+            new_ft[k] = old_ft[a]
+
+
+@njit(cache=True, error_model="numpy")
+def rebuild_pairs(s, reach, h, skin, pi, pj, ft, npair, tmp_i, tmp_j, tmp_ft, head, nxt):
+    """Rebuild the RVE's pair list in place, keeping the tangential history.
+
+    ``pi, pj, ft`` are the RVE's slots (capacity = len); ``tmp_*`` scratch of at least
+    the same length. Returns the new pair count or a negative status.
+    """
+    cap = pi.shape[0]
+    nnew = build_pairs(s, reach, h, skin, tmp_i[:cap], tmp_j[:cap], head, nxt)
+    if nnew < 0:
+        return nnew
+    transfer_history(pi, pj, ft, npair, tmp_i, tmp_j, tmp_ft, nnew)
+    for k in range(nnew):
+        pi[k] = tmp_i[k]
+        pj[k] = tmp_j[k]
+        ft[k] = tmp_ft[k]
+    return nnew

@@ -1,0 +1,361 @@
+"""Explicit quasi-static relaxation of RVEs: contact forces, damped leapfrog, load ramps.
+
+One DEM step of an RVE:
+
+1. (ramp steps only) cell ``h = F_k h0`` with ``F_k = R(k theta/n) (I + k/n (U - I))``,
+   grain lengths scaled by ``a_k = a0 + k/n (a1 - a0)`` (Eq. 16), orientations turned by
+   the rigid spin of the step;
+2. contact forces (linear spring-slider, Coulomb limit), see ``compute_forces``;
+3. non-viscous local damping (Cundall) and leapfrog update, positions advanced in
+   fractional coordinates ``s += h^-1 v dt``.
+
+Equilibrium: unbalanced-force ratio mean|sum of forces on a particle| / mean|contact
+force| < ftol, tested after the ramp.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .cell import inv2_into, polar2_into, ramp_F
+from .contacts import (STATUS_NOT_CONVERGED, STATUS_OK, STATUS_PAIR_OVERFLOW,
+                       STATUS_UNSTABLE, rebuild_pairs)
+from .superellipse import contact_superellipse
+from .warm_contact import contact_warm
+
+KIND_DISK = 0
+KIND_SUPERELLIPSE = 1
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def contact_disk(lx, ly, ri, rj):
+    """Disk-disk contact. l: centre of i -> centre of j; ri, rj current radii.
+
+    Returns (overlap, nx, ny, r_ic_x, r_ic_y, r_jc_x, r_jc_y); overlap <= 0: no contact.
+    The contact point is the middle of the overlap, so that |r_ic| + |r_jc| = |l|.
+    """
+    d2 = lx * lx + ly * ly
+    rs = ri + rj
+    if d2 >= rs * rs:
+        return -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    d = math.sqrt(d2)
+    nx = lx / d
+    ny = ly / d
+    delta = rs - d
+    ai = ri - 0.5 * delta
+    aj = rj - 0.5 * delta
+    return delta, nx, ny, ai * nx, ai * ny, -aj * nx, -aj * ny
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def branch(k, pi, pj, s, h):
+    """Particles of pair k and their branch vector l = x_j - x_i (minimum image)."""
+    i = pi[k]
+    j = pj[k]
+    ds0 = s[j, 0] - s[i, 0]
+    ds1 = s[j, 1] - s[i, 1]
+    ds0 -= math.floor(ds0 + 0.5)
+    ds1 -= math.floor(ds1 + 0.5)
+    lx = h[0, 0] * ds0 + h[0, 1] * ds1
+    ly = h[1, 0] * ds0 + h[1, 1] * ds1
+    return i, j, lx, ly
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def pair_geometry(kind, k, pi, pj, s, th, rx, ry, ep, h, a):
+    """Branch vector and contact geometry of pair k (minimum image, full search)."""
+    i, j, lx, ly = branch(k, pi, pj, s, h)
+    if kind == KIND_DISK:
+        delta, nx, ny, rix, riy, rjx, rjy = contact_disk(lx, ly, a * rx[i], a * rx[j])
+    else:
+        delta, nx, ny, rix, riy, rjx, rjy = contact_superellipse(
+            lx, ly, th[i], a * rx[i], a * ry[i], ep[i], th[j], a * rx[j], a * ry[j], ep[j])
+    return i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy
+
+
+@njit(cache=True, error_model="numpy")
+def compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft, npair, h, dU, a,
+                   kn, kt, mu, dt, f, tq, psi):
+    """Contact forces of one RVE into ``f`` (n, 2) and ``tq`` (n,) (zeroed here).
+
+    Normal: ``fn = kn * overlap``, the overlap of the shapes scaled by ``a`` (Eq. 16): the
+    thermally induced force (Eq. 14, rebuilt) is the contact law on expanded grains.
+    Tangential (incremental linear spring with Coulomb slider, no cohesion):
+    ``fs <- fs - kt * du_t`` clipped to ``|fs| <= mu fn``; ``du_t`` is the
+    tangential relative displacement of the contact points over the step: affine part
+    ``(U_step - I) l`` (the rigid spin of the step produces no slip) plus the fluctuating
+    translations and spins times ``dt``.
+
+    ``psi`` (npair,) caches the contact-normal / separating-axis angles of superellipse
+    pairs between steps (NaN: unknown); unused for disks.
+
+    Returns
+    -------
+    sum_fc : float   sum of |contact force| over touching contacts
+    n_c : int        number of touching contacts
+    max_pen : float  largest overlap / centre distance
+    """
+    n = s.shape[0]
+    for p in range(n):
+        f[p, 0] = 0.0
+        f[p, 1] = 0.0
+        tq[p] = 0.0
+    sum_fc = 0.0
+    n_c = 0
+    max_pen = 0.0
+    for k in range(npair):
+        if kind == KIND_DISK:
+            i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy = pair_geometry(
+                kind, k, pi, pj, s, th, rx, ry, ep, h, a)
+        else:                       # warm-started common normal (warm_contact.py)
+            i, j, lx, ly = branch(k, pi, pj, s, h)
+            delta, nx, ny, rix, riy, rjx, rjy, cache = contact_warm(
+                lx, ly, th[i], a * rx[i], a * ry[i], ep[i], th[j], a * rx[j], a * ry[j],
+                ep[j], psi[k])
+            psi[k] = cache
+        if delta <= 0.0:
+            ft[k] = 0.0
+            continue
+        tx = -ny
+        ty = nx
+        fn = kn * delta
+        # relative displacement of the contact point of j with respect to that of i
+        dux = dU[0, 0] * lx + dU[0, 1] * ly + (v[j, 0] - v[i, 0] - om[j] * rjy + om[i] * riy) * dt
+        duy = dU[1, 0] * lx + dU[1, 1] * ly + (v[j, 1] - v[i, 1] + om[j] * rjx - om[i] * rix) * dt
+        fs = ft[k] - kt * (dux * tx + duy * ty)
+        fmax = mu * fn
+        if fs > fmax:
+            fs = fmax
+        elif fs < -fmax:
+            fs = -fmax
+        ft[k] = fs
+        Fx = fn * nx + fs * tx   # force on j from i
+        Fy = fn * ny + fs * ty
+        f[j, 0] += Fx
+        f[j, 1] += Fy
+        f[i, 0] -= Fx
+        f[i, 1] -= Fy
+        tq[j] += rjx * Fy - rjy * Fx
+        tq[i] -= rix * Fy - riy * Fx
+        sum_fc += math.sqrt(fn * fn + fs * fs)
+        n_c += 1
+        pen2 = delta * delta / (lx * lx + ly * ly)
+        if pen2 > max_pen:
+            max_pen = pen2
+    return sum_fc, n_c, math.sqrt(max_pen)
+
+
+@njit(cache=True, error_model="numpy")
+def leapfrog(s, v, th, om, invm, invI, f, tq, hinv, damp, dt, disp):
+    """Damped leapfrog update of one RVE; returns (sum |f|, max accumulated displacement).
+
+    Local non-viscous damping: ``F_d = F - damp |F| sign(v)`` per component (also for the
+    torque).
+    """
+    n = s.shape[0]
+    sum_f = 0.0
+    dmax = 0.0
+    for p in range(n):
+        fx = f[p, 0]
+        fy = f[p, 1]
+        t = tq[p]
+        sum_f += math.sqrt(fx * fx + fy * fy)
+        if v[p, 0] > 0.0:
+            fx -= damp * abs(fx)
+        elif v[p, 0] < 0.0:
+            fx += damp * abs(fx)
+        if v[p, 1] > 0.0:
+            fy -= damp * abs(fy)
+        elif v[p, 1] < 0.0:
+            fy += damp * abs(fy)
+        if om[p] > 0.0:
+            t -= damp * abs(t)
+        elif om[p] < 0.0:
+            t += damp * abs(t)
+        v[p, 0] += fx * invm[p] * dt
+        v[p, 1] += fy * invm[p] * dt
+        om[p] += t * invI[p] * dt
+        dx = v[p, 0] * dt
+        dy = v[p, 1] * dt
+        s0 = s[p, 0] + hinv[0, 0] * dx + hinv[0, 1] * dy
+        s1 = s[p, 1] + hinv[1, 0] * dx + hinv[1, 1] * dy
+        s[p, 0] = s0 - math.floor(s0)
+        s[p, 1] = s1 - math.floor(s1)
+        th[p] += om[p] * dt
+        disp[p] += math.sqrt(dx * dx + dy * dy)
+        if disp[p] > dmax:
+            dmax = disp[p]
+    return sum_f, dmax
+
+
+@njit(cache=True, error_model="numpy")
+def set_reach(reach, reach_ref, a):
+    for p in range(reach.shape[0]):
+        reach[p] = a * reach_ref[p]
+
+
+@njit(cache=True, error_model="numpy")
+def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
+              pi, pj, ft, npair,
+              h0, hout, theta, U, a0, a1, n_ramp,
+              kn, kt, mu, damp, dt, ftol, min_steps, max_steps, skin,
+              f, tq, disp, reach, tmp_i, tmp_j, tmp_ft, head, nxt, mats, psi):
+    """Ramp a load onto one RVE and relax it to equilibrium.
+
+    Parameters
+    ----------
+    h0 : (2, 2)   committed cell; the final cell is written to ``hout``.
+    theta, U      polar decomposition of the total F = I + grad_du.
+    a0, a1        grain length factors (Eq. 16) at the start and the end of the ramp.
+    n_ramp        number of ramp steps.
+    f, tq, disp, reach, tmp_*, head, nxt, mats, psi : scratch of the calling worker
+        (``mats`` (10, 2, 2): the 2x2 work matrices; ``psi``: superellipse normal
+        cache, cleared at every pair-list rebuild; nothing is allocated here).
+
+    Returns
+    -------
+    (status, steps, npair, ratio)
+    """
+    n = s.shape[0]
+    h = mats[0]
+    hinv = mats[1]
+    Fk = mats[2]
+    Fprev_inv = mats[3]
+    G = mats[4]
+    Us = mats[5]
+    dU = mats[6]
+    h_rb = mats[7]
+    h_rb_inv = mats[8]
+    M = mats[9]
+    dU[:, :] = 0.0
+    h[:, :] = h0
+    inv2_into(h, hinv)
+    a = a0
+    set_reach(reach, reach_ref, a)
+    for p in range(n):
+        disp[p] = 0.0
+    npair = rebuild_pairs(s, reach, h, skin, pi, pj, ft, npair, tmp_i, tmp_j, tmp_ft, head, nxt)
+    if npair < 0:
+        return npair, 0, 0, 0.0
+    if kind != KIND_DISK:
+        for k in range(npair):
+            psi[k] = math.nan
+    h_rb[:, :] = h
+    inv2_into(h_rb, h_rb_inv)
+    a_rb = a
+    rmax_ref = 0.0
+    for p in range(n):
+        if reach_ref[p] > rmax_ref:
+            rmax_ref = reach_ref[p]
+    Fprev_inv[0, 0] = 1.0
+    Fprev_inv[0, 1] = 0.0
+    Fprev_inv[1, 0] = 0.0
+    Fprev_inv[1, 1] = 1.0
+    dmax = 0.0
+    ratio = 0.0
+    steps = 0
+    status = STATUS_NOT_CONVERGED
+    for step in range(max_steps):
+        if step < n_ramp:
+            frac = (step + 1.0) / n_ramp
+            ramp_F(theta, U, frac, Fk)
+            # step increment G = F_k F_{k-1}^-1, its stretch drives the affine slip
+            for r in range(2):
+                for c in range(2):
+                    G[r, c] = Fk[r, 0] * Fprev_inv[0, c] + Fk[r, 1] * Fprev_inv[1, c]
+            dtheta = polar2_into(G, Us)
+            dU[0, 0] = Us[0, 0] - 1.0
+            dU[0, 1] = Us[0, 1]
+            dU[1, 0] = Us[1, 0]
+            dU[1, 1] = Us[1, 1] - 1.0
+            inv2_into(Fk, Fprev_inv)
+            for r in range(2):
+                for c in range(2):
+                    h[r, c] = Fk[r, 0] * h0[0, c] + Fk[r, 1] * h0[1, c]
+            inv2_into(h, hinv)
+            a = a0 + frac * (a1 - a0)
+            set_reach(reach, reach_ref, a)
+            for p in range(n):
+                th[p] += dtheta      # particles turn with the rigid spin
+        elif step == n_ramp:
+            dU[:, :] = 0.0
+        # Verlet list validity: fluctuations, affine change since rebuild, growth
+        for r in range(2):
+            for c in range(2):
+                M[r, c] = h[r, 0] * h_rb_inv[0, c] + h[r, 1] * h_rb_inv[1, c]
+        defo = math.sqrt((M[0, 0] - 1.0) ** 2 + M[0, 1] ** 2 + M[1, 0] ** 2 + (M[1, 1] - 1.0) ** 2)
+        cut = 2.0 * a * rmax_ref + skin
+        if 2.0 * dmax + defo * (cut + skin) + 2.0 * abs(a - a_rb) * rmax_ref > skin:
+            npair = rebuild_pairs(s, reach, h, skin, pi, pj, ft, npair,
+                                  tmp_i, tmp_j, tmp_ft, head, nxt)
+            if npair < 0:
+                return npair, steps, 0, ratio
+            if kind != KIND_DISK:
+                for k in range(npair):
+                    psi[k] = math.nan
+            for p in range(n):
+                disp[p] = 0.0
+            dmax = 0.0
+            h_rb[:, :] = h
+            inv2_into(h_rb, h_rb_inv)
+            a_rb = a
+        sum_fc, n_c, max_pen = compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft,
+                                              npair, h, dU, a, kn, kt, mu, dt, f, tq, psi)
+        sum_f, dmax = leapfrog(s, v, th, om, invm, invI, f, tq, hinv, damp, dt, disp)
+        steps += 1
+        if n_c > 0:
+            ratio = (sum_f / n) / (sum_fc / n_c)
+        else:
+            ratio = 0.0 if sum_f == 0.0 else 1.0
+        if max_pen > 0.25 or not math.isfinite(ratio):
+            status = STATUS_UNSTABLE
+            break
+        if step + 1 >= n_ramp + min_steps and ratio < ftol:
+            status = STATUS_OK
+            break
+    hout[:, :] = h
+    return status, steps, npair, ratio
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def relax_batch(rve_list, nworkers, kind, poff, coff, s, v, th, om, rx, ry, ep, reach_ref,
+                invm, invI, pi, pj, ft, npair, h_commit, h_out, theta, U, a0, a1, n_ramp,
+                kn, kt, mu, damp, dt, ftol, min_steps, max_steps, skin,
+                w_f, w_tq, w_disp, w_reach, w_ti, w_tj, w_tft, w_head, w_nxt, w_mats,
+                w_psi, out_status, out_steps, out_ratio):
+    """Relax the RVEs listed in ``rve_list`` over ``nworkers`` threads (cyclic split).
+
+    Each worker owns one slice of the scratch arrays ``w_*`` (first axis = worker).
+    """
+    m = rve_list.shape[0]
+    for w in prange(nworkers):
+        for q in range(w, m, nworkers):
+            r = rve_list[q]
+            p0 = poff[r]
+            p1 = poff[r + 1]
+            c0 = coff[r]
+            c1 = coff[r + 1]
+            n = p1 - p0
+            cap = c1 - c0
+            if kind == KIND_SUPERELLIPSE:
+                ry_r = ry[p0:p1]
+                ep_r = ep[p0:p1]
+            else:
+                ry_r = ry[0:1]
+                ep_r = ep[0:1]
+            st, steps, npr, ratio = relax_rve(
+                kind, s[p0:p1], v[p0:p1], th[p0:p1], om[p0:p1],
+                rx[p0:p1], ry_r, ep_r, reach_ref[p0:p1],
+                invm[p0:p1], invI[p0:p1], pi[c0:c1], pj[c0:c1], ft[c0:c1], npair[r],
+                h_commit[r], h_out[r], theta[r], U[r], a0[r], a1[r], n_ramp[r],
+                kn, kt, mu, damp, dt[r], ftol, min_steps, max_steps, skin[r],
+                w_f[w, :n], w_tq[w, :n], w_disp[w, :n], w_reach[w, :n],
+                w_ti[w, :cap], w_tj[w, :cap], w_tft[w, :cap], w_head[w], w_nxt[w, :n],
+                w_mats[w], w_psi[w, :cap])
+            out_status[r] = st
+            out_steps[r] = steps
+            out_ratio[r] = ratio
+            if npr >= 0:
+                npair[r] = npr

@@ -1,0 +1,306 @@
+"""RVE packings: the ``Packing`` record (HDF5 save/load) and its generators.
+
+Generators
+----------
+square_packing        n x n equal disks on a square lattice, overlap chosen analytically
+                      for the target isotropic stress.
+random_disk_packing   polydisperse disks, servo-controlled isotropic consolidation.
+random_ellipse_packing  ellipses / superellipses (orientation horizontal, vertical or
+                      random; rotations locked up to half the target stress).
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .cell import check_cell
+
+KINDS = ("disk", "superellipse")
+
+
+@dataclass(repr=False)
+class Packing:
+    """One RVE at the reference temperature.
+
+    Parameters
+    ----------
+    cell : (2, 2) float
+        Cell matrix, m; columns are the periodic cell vectors.
+    positions : (n, 2) float
+        Particle centres (Cartesian), m.
+    radius : (n,) float
+        Disk radius, or semi-axis ``rx`` (body x axis) of a superellipse, m.
+    orientation : (n,) float
+        Angle of the body x axis, rad.
+    z_p : float
+        Out-of-plane thickness, m (V = cell area * z_p).
+    kind : {"disk", "superellipse"}
+    ry, eps : (n,) float or None
+        Second semi-axis (m) and squareness (Eq. 23) of superellipses.
+    pairs : (m, 2) int or None
+        Contact pairs (i < j) with tangential history ``ft`` (m,) N.
+    meta : dict
+        Provenance: target stress, friction of preparation, seed, kn, kt, ...
+    """
+
+    cell: np.ndarray
+    positions: np.ndarray
+    radius: np.ndarray
+    orientation: np.ndarray | None = None
+    z_p: float = 0.125
+    kind: str = "disk"
+    ry: np.ndarray | None = None
+    eps: np.ndarray | None = None
+    pairs: np.ndarray | None = None
+    ft: np.ndarray | None = None
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.cell = np.array(self.cell, dtype=float)
+        self.positions = np.array(self.positions, dtype=float)
+        self.radius = np.array(self.radius, dtype=float)
+        n = self.radius.shape[0] if self.radius.ndim == 1 else -1
+        if self.orientation is None:
+            self.orientation = np.zeros(max(n, 0))
+        self.orientation = np.array(self.orientation, dtype=float)
+        if self.kind == "superellipse":
+            if self.ry is None:
+                self.ry = self.radius.copy()
+            if self.eps is None:
+                self.eps = np.ones_like(self.radius)
+            self.ry = np.array(self.ry, dtype=float)
+            self.eps = np.array(self.eps, dtype=float)
+        if self.pairs is None:
+            self.pairs = np.zeros((0, 2), dtype=np.int64)
+            self.ft = np.zeros(0)
+        self.pairs = np.array(self.pairs, dtype=np.int64).reshape(-1, 2)
+        self.ft = np.zeros(len(self.pairs)) if self.ft is None else np.array(self.ft, float)
+        self.validate()
+
+    # ------------------------------------------------------------------ checks
+    def validate(self) -> None:
+        """Raise ``ValueError`` on an inconsistent or non-physical packing."""
+        if self.kind not in KINDS:
+            raise ValueError(f"kind must be one of {KINDS}, got {self.kind!r}")
+        check_cell(self.cell)
+        if self.cell.shape != (2, 2):
+            raise ValueError(f"cell must have shape (2, 2), got {self.cell.shape}")
+        if self.radius.ndim != 1 or self.radius.size == 0:
+            raise ValueError("radius must be a non-empty 1D array")
+        n = self.radius.size
+        if self.positions.shape != (n, 2):
+            raise ValueError(f"positions must have shape ({n}, 2), got {self.positions.shape}")
+        if self.orientation.shape != (n,):
+            raise ValueError(f"orientation must have shape ({n},)")
+        for name in ("positions", "radius", "orientation"):
+            if not np.all(np.isfinite(getattr(self, name))):
+                raise ValueError(f"{name} contains NaN or inf")
+        if np.any(self.radius <= 0):
+            raise ValueError("radii (semi-axes) must be positive")
+        if self.kind == "superellipse":
+            if self.ry.shape != (n,) or self.eps.shape != (n,):
+                raise ValueError("ry and eps must have shape (n,)")
+            if np.any(~np.isfinite(self.ry)) or np.any(self.ry <= 0):
+                raise ValueError("semi-axes ry must be positive")
+            if np.any(~(self.eps > 0)) or np.any(self.eps >= 2):
+                raise ValueError("squareness eps must lie in (0, 2) (convex shapes)")
+        if not (math.isfinite(self.z_p) and self.z_p > 0):
+            raise ValueError("z_p must be positive")
+        if len(self.pairs):
+            if self.pairs.min() < 0 or self.pairs.max() >= n or np.any(self.pairs[:, 0] >= self.pairs[:, 1]):
+                raise ValueError("pairs must hold particle indices with i < j")
+        if self.ft.shape != (len(self.pairs),):
+            raise ValueError("ft must have one entry per pair")
+
+    def __repr__(self) -> str:
+        src = self.meta.get("generator", "user")
+        return (f"Packing(kind={self.kind!r}, n={self.n}, cell={self.cell.tolist()}, "
+                f"z_p={self.z_p:g}, contacts={len(self.pairs)}, generator={src!r})")
+
+    # ------------------------------------------------------------- properties
+    @property
+    def n(self) -> int:
+        return int(self.radius.size)
+
+    @property
+    def radii(self) -> np.ndarray:
+        """Alias of ``radius`` (disk radii / semi-axes rx), m."""
+        return self.radius
+
+    @property
+    def rx(self) -> np.ndarray:
+        return self.radius
+
+    @property
+    def semi_axes(self) -> tuple[np.ndarray, np.ndarray]:
+        if self.kind == "disk":
+            return self.radius, self.radius
+        return self.radius, self.ry
+
+    def solid_area(self) -> float:
+        """Sum of grain areas at the reference temperature, m^2."""
+        if self.kind == "disk":
+            return float(np.pi * np.sum(self.radius ** 2))
+        from .shapes import areas
+        return float(areas(self.radius, self.ry, self.eps).sum())
+
+    def void_ratio(self) -> float:
+        return float(np.linalg.det(self.cell) / self.solid_area() - 1.0)
+
+    # --------------------------------------------------------------------- IO
+    def save(self, path) -> None:
+        """Write to an HDF5 file (datasets + JSON metadata attribute)."""
+        import h5py
+        with h5py.File(path, "w") as f:
+            f.attrs["format"] = "dem_kernel.Packing/1"
+            f.attrs["kind"] = self.kind
+            f.attrs["z_p"] = self.z_p
+            f.attrs["meta"] = json.dumps(self.meta)
+            f["cell"] = self.cell
+            f["positions"] = self.positions
+            f["radius"] = self.radius
+            f["orientation"] = self.orientation
+            if self.kind == "superellipse":
+                f["ry"] = self.ry
+                f["eps"] = self.eps
+            f["pairs"] = self.pairs.astype(np.int32)
+            f["ft"] = self.ft
+
+    @classmethod
+    def load(cls, path) -> "Packing":
+        """Read a packing written by ``save``."""
+        import h5py
+        with h5py.File(path, "r") as f:
+            kind = str(f.attrs["kind"])
+            return cls(cell=f["cell"][()], positions=f["positions"][()],
+                       radius=f["radius"][()], orientation=f["orientation"][()],
+                       z_p=float(f.attrs["z_p"]), kind=kind,
+                       ry=f["ry"][()] if "ry" in f else None,
+                       eps=f["eps"][()] if "eps" in f else None,
+                       pairs=f["pairs"][()], ft=f["ft"][()],
+                       meta=json.loads(f.attrs["meta"]))
+
+
+# ===================================================================== generators
+def square_packing(n: int = 20, radius: float = 5e-3, stress: float = 100e3,
+                   kn: float = 1e6, z_p: float | None = None) -> Packing:
+    """Regular square lattice of n x n equal disks under isotropic stress ``stress`` (Pa,
+    compression magnitude).
+
+    Each disk touches four neighbours with branch length ``l = 2r - delta``. The Love
+    stress (Eq. 17) of the lattice is ``sigma = -kn delta / (l z_p)`` on both axes, so the
+    overlap that gives ``-stress`` is ``delta = 2 r stress z_p / (kn + stress z_p)``.
+    ``z_p`` defaults to 25 r (paper §3.1).
+    """
+    if n < 3:
+        raise ValueError("square_packing needs n >= 3")
+    if radius <= 0 or stress < 0 or kn <= 0:
+        raise ValueError("radius and kn must be positive, stress >= 0")
+    z_p = 25.0 * radius if z_p is None else float(z_p)
+    delta = 2.0 * radius * stress * z_p / (kn + stress * z_p)
+    l = 2.0 * radius - delta
+    ii, jj = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    pos = np.stack([(ii.ravel() + 0.5) * l, (jj.ravel() + 0.5) * l], axis=1)
+    cell = np.diag([n * l, n * l])
+    return Packing(cell=cell, positions=pos, radius=np.full(n * n, radius), z_p=z_p,
+                   kind="disk", meta=dict(generator="square_packing", n=n, radius=radius,
+                                          target_stress=stress, kn=kn, overlap=delta))
+
+
+def _random_positions(radii, cell_len, rng, max_tries=2000):
+    """Random sequential addition of non-overlapping disks in a square periodic cell."""
+    n = len(radii)
+    pos = np.zeros((n, 2))
+    order = np.argsort(-radii)
+    placed = []
+    for idx in order:
+        for _ in range(max_tries):
+            x = rng.random(2) * cell_len
+            ok = True
+            for k in placed:
+                d = pos[k] - x
+                d -= cell_len * np.round(d / cell_len)
+                if d @ d < (radii[k] + radii[idx]) ** 2:
+                    ok = False
+                    break
+            if ok:
+                pos[idx] = x
+                placed.append(idx)
+                break
+        else:
+            raise RuntimeError("could not place particles; lower the initial density")
+    return pos
+
+
+def random_disk_packing(n: int = 400, r_min: float = 2.5e-3, r_max: float = 5.0e-3,
+                        stress: float = 20e3, mu_prep: float = 0.0, seed: int = 0,
+                        kn: float = 1e6, kt: float = 1e6, z_p: float | None = None,
+                        rho_s: float = 2650.0, tol: float = 0.005, ftol: float = 1e-4,
+                        verbose: bool = False) -> Packing:
+    """Polydisperse disks (radii uniform in [r_min, r_max]) consolidated isotropically.
+
+    A loose gas (solid fraction 0.35) is compressed by a servo on the cell: the cell
+    strain rate follows the error of the mean stress (tension positive, target
+    ``-stress``) until the mean stress is within ``tol`` of the target and the
+    unbalanced-force ratio is below ``ftol``. Deterministic for a given ``seed``.
+    ``z_p`` defaults to 25 times the mean radius.
+    """
+    from .servo import consolidate
+    if n < 4:
+        raise ValueError("random_disk_packing needs n >= 4")
+    if not (0 < r_min <= r_max):
+        raise ValueError("need 0 < r_min <= r_max")
+    rng = np.random.default_rng(seed)
+    radii = rng.uniform(r_min, r_max, n)
+    z_p = 25.0 * 0.5 * (r_min + r_max) if z_p is None else float(z_p)
+    L = math.sqrt(np.pi * np.sum(radii ** 2) / 0.35)
+    pos = _random_positions(radii, L, rng)
+    pk = Packing(cell=np.diag([L, L]), positions=pos, radius=radii, z_p=z_p, kind="disk")
+    pk = consolidate(pk, stress=stress, mu=mu_prep, kn=kn, kt=kt, rho_s=rho_s, tol=tol,
+                     ftol=ftol, verbose=verbose)
+    pk.meta.update(generator="random_disk_packing", n=n, r_min=r_min, r_max=r_max,
+                   target_stress=stress, mu_prep=mu_prep, seed=seed, kn=kn, kt=kt)
+    return pk
+
+
+def random_ellipse_packing(n: int = 400, a_min: float = 2.5e-3, a_max: float = 5.0e-3,
+                           aspect: float = 1.5, eps: float = 1.0,
+                           orientation: str = "random", stress: float = 20e3,
+                           mu_prep: float = 0.0, seed: int = 0, kn: float = 1e6,
+                           kt: float = 1e6, z_p: float | None = None, rho_s: float = 2650.0,
+                           tol: float = 0.005, ftol: float = 1e-4,
+                           verbose: bool = False) -> Packing:
+    """Ellipses (eps = 1) or superellipses with major semi-axis uniform in
+    [a_min, a_max] and minor = major / aspect.
+
+    ``orientation``: "horizontal" (major axes along x), "vertical" or "random".
+    Rotations are locked up to half the target stress, then free (paper §4.2).
+    """
+    from .servo import consolidate
+    if orientation not in ("horizontal", "vertical", "random"):
+        raise ValueError("orientation must be 'horizontal', 'vertical' or 'random'")
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(a_min, a_max, n)
+    b = a / aspect
+    if orientation == "horizontal":
+        th = np.zeros(n)
+    elif orientation == "vertical":
+        th = np.full(n, 0.5 * np.pi)
+    else:
+        th = rng.uniform(0, np.pi, n)
+    z_p = 25.0 * 0.5 * (a_min + a_max) if z_p is None else float(z_p)
+    L = math.sqrt(np.pi * np.sum(a * b) / 0.30)
+    pos = _random_positions(a, L, rng)           # bounding circles: no initial overlap
+    pk = Packing(cell=np.diag([L, L]), positions=pos, radius=a, orientation=th, z_p=z_p,
+                 kind="superellipse", ry=b, eps=np.full(n, float(eps)))
+    pk = consolidate(pk, stress=0.5 * stress, mu=mu_prep, kn=kn, kt=kt, rho_s=rho_s,
+                     tol=tol, ftol=ftol, lock_rotation=True, verbose=verbose)
+    pk = consolidate(pk, stress=stress, mu=mu_prep, kn=kn, kt=kt, rho_s=rho_s, tol=tol,
+                     ftol=ftol, verbose=verbose)
+    pk.meta.update(generator="random_ellipse_packing", n=n, a_min=a_min, a_max=a_max,
+                   aspect=aspect, eps=eps, orientation=orientation, target_stress=stress,
+                   mu_prep=mu_prep, seed=seed, kn=kn, kt=kt)
+    return pk

@@ -1,0 +1,111 @@
+"""DEM parameters of an RVE batch (SI units throughout)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, asdict, fields
+import math
+
+
+@dataclass
+class DEMParams:
+    """Contact, material and solver parameters shared by all RVEs of a batch.
+
+    Parameters
+    ----------
+    kn, kt : float
+        Normal and tangential contact stiffness, N/m (paper §3.1: 1e6).
+    mu : float
+        Coulomb friction coefficient of the test (paper: 0.001; column: 0.5).
+    rho_s : float
+        Solid density, kg/m^3 (2650).
+    c_s : float
+        Specific heat of the solid, J/(kg K) (800).
+    beta : float
+        Linear thermal expansion of the grains, 1/K (Eq. 16: R = R_ref (1 + beta (T - T_ref))).
+    T_ref : float
+        Temperature at which the packing's shapes are the reference shapes.
+    eta : float
+        Thermal resistance per unit length of the heat pipes, K/(W m) (Eq. 13 rebuilt,
+        PHYSICS.md §1).
+    z_p : float or None
+        Out-of-plane thickness, m. ``None``: take the packing's own ``z_p``.
+    damping : float
+        Local non-viscous (Cundall) damping coefficient, 0 <= damping < 1.
+    ftol : float
+        Equilibrium tolerance on the unbalanced-force ratio
+        mean|net particle force| / mean|contact force|.
+    max_steps : int
+        Cap on DEM steps per ``apply`` (ramp included).
+    strain_per_step : float
+        Largest strain (or thermal strain beta*dT) increment applied in one DEM step;
+        the load of an ``apply`` is ramped over ``ceil(max|strain|/strain_per_step)`` steps.
+    dt_safety : float
+        Time step = dt_safety * sqrt(m_min / k_max) when ``dt`` is None (0.3: below the
+        rotational stability limit ~0.58 sqrt(m/k) of a disk with six contacts).
+    dt : float or None
+        Explicit DEM time step, s. Larger than the critical step sqrt(m_min/k_max)
+        raises ``ValueError``.
+    density_scale : float
+        Mass (density) scaling of the DEM dynamics only (quasi-static: equilibrium states
+        do not depend on it; heat capacity always uses the physical ``rho_s``).
+    uniform_mass : bool
+        Mass scaling of the dynamics: every grain of an RVE gets the mass of its lightest
+        grain (inertia scaled alike), so all grains share the critical time step; the
+        quasi-static equilibria are unchanged and relaxation needs ~30 % fewer steps.
+    skin : float
+        Verlet-list skin as a fraction of the mean grain radius.
+    pair_capacity : float
+        Neighbour-pair slots allocated per particle (grown automatically on overflow).
+    min_steps : int
+        Least number of relaxation steps after the ramp before convergence is tested.
+    """
+
+    kn: float = 1.0e6
+    kt: float = 1.0e6
+    mu: float = 0.001
+    rho_s: float = 2650.0
+    c_s: float = 800.0
+    beta: float = 1.0e-4
+    T_ref: float = 0.0
+    eta: float = 1.5e5
+    z_p: float | None = None
+    damping: float = 0.7
+    ftol: float = 1.0e-4
+    max_steps: int = 50_000
+    strain_per_step: float = 2.0e-5
+    dt_safety: float = 0.3
+    dt: float | None = None
+    density_scale: float = 1.0
+    uniform_mass: bool = True
+    skin: float = 0.1
+    pair_capacity: float = 3.0
+    min_steps: int = 0
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` on non-physical values."""
+        for name in ("kn", "rho_s", "c_s", "eta", "ftol", "strain_per_step", "dt_safety",
+                     "density_scale", "skin", "pair_capacity"):
+            val = getattr(self, name)
+            if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
+                raise ValueError(f"DEMParams.{name} must be a finite positive number, got {val!r}")
+        for name in ("kt", "mu", "beta"):
+            val = getattr(self, name)
+            if not (math.isfinite(val) and val >= 0):
+                raise ValueError(f"DEMParams.{name} must be finite and >= 0, got {val!r}")
+        if not math.isfinite(self.T_ref):
+            raise ValueError("DEMParams.T_ref must be finite")
+        if not (0.0 <= self.damping < 1.0):
+            raise ValueError(f"DEMParams.damping must be in [0, 1), got {self.damping!r}")
+        if self.z_p is not None and not (math.isfinite(self.z_p) and self.z_p > 0):
+            raise ValueError(f"DEMParams.z_p must be positive, got {self.z_p!r}")
+        if self.dt is not None and not (math.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"DEMParams.dt must be positive, got {self.dt!r}")
+        if int(self.max_steps) < 1 or int(self.min_steps) < 0:
+            raise ValueError("DEMParams.max_steps must be >= 1 and min_steps >= 0")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "DEMParams":
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in names})

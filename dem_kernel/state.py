@@ -1,0 +1,78 @@
+"""Struct-of-arrays storage of a batch of RVEs and the kernels that copy between states.
+
+Particles of all RVEs are stored contiguously; RVE ``r`` owns particles
+``poff[r]:poff[r+1]`` and pair slots ``coff[r]:coff[r+1]``. Two copies of the evolving
+state exist: *committed* (the last accepted state) and *trial* (the state a running or
+finished ``apply`` produced). Committed velocities are not kept: an ``apply`` starts from
+the committed (equilibrium) configuration at rest.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+
+class MechState:
+    """One copy of the evolving state of a batch.
+
+    Attributes
+    ----------
+    s : (N, 2) float64       fractional coordinates in [0, 1)
+    th : (N,) float64        orientations, rad
+    v, om : (N, 2), (N,)     translational / angular velocities (trial only; size 0 otherwise)
+    pi, pj : (C,) int32      pair lists (local indices, sorted, i < j)
+    ft : (C,) float64        tangential contact forces, N (along t = e_z x n)
+    npair : (n_rve,) int64   pairs in use per RVE
+    h : (n_rve, 2, 2)        cell matrices, m (columns: cell vectors)
+    T : (n_rve,)             temperatures
+    """
+
+    def __init__(self, n_particles: int, n_slots: int, n_rve: int, with_velocity: bool):
+        self.s = np.zeros((n_particles, 2))
+        self.th = np.zeros(n_particles)
+        nv = n_particles if with_velocity else 0
+        self.v = np.zeros((nv, 2))
+        self.om = np.zeros(nv)
+        self.pi = np.zeros(n_slots, dtype=np.int32)
+        self.pj = np.zeros(n_slots, dtype=np.int32)
+        self.ft = np.zeros(n_slots)
+        self.npair = np.zeros(n_rve, dtype=np.int64)
+        self.h = np.zeros((n_rve, 2, 2))
+        self.T = np.zeros(n_rve)
+
+    def arrays(self):
+        return (self.s, self.th, self.pi, self.pj, self.ft, self.npair, self.h, self.T)
+
+    def nbytes(self) -> int:
+        return sum(a.nbytes for a in (self.s, self.th, self.v, self.om, self.pi, self.pj,
+                                      self.ft, self.npair, self.h, self.T))
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def copy_rves(rve_list, poff, coff, s0, th0, pi0, pj0, ft0, np0, h0, T0,
+              s1, th1, pi1, pj1, ft1, np1, h1, T1):
+    """Copy the listed RVEs from state 0 to state 1 (only the used pair slots)."""
+    for q in prange(rve_list.shape[0]):
+        r = rve_list[q]
+        for p in range(poff[r], poff[r + 1]):
+            s1[p, 0] = s0[p, 0]
+            s1[p, 1] = s0[p, 1]
+            th1[p] = th0[p]
+        c0 = coff[r]
+        for k in range(c0, c0 + np0[r]):
+            pi1[k] = pi0[k]
+            pj1[k] = pj0[k]
+            ft1[k] = ft0[k]
+        np1[r] = np0[r]
+        h1[r, :, :] = h0[r]
+        T1[r] = T0[r]
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def zero_velocities(rve_list, poff, v, om):
+    for q in prange(rve_list.shape[0]):
+        r = rve_list[q]
+        for p in range(poff[r], poff[r + 1]):
+            v[p, 0] = 0.0
+            v[p, 1] = 0.0
+            om[p] = 0.0

@@ -1,0 +1,194 @@
+"""Batch behaviour: trial/commit, active mask, batch of one vs many, input validation,
+critical time step, failed applies, memory."""
+import numpy as np
+import pytest
+
+from dem_kernel import DEMParams, Packing, RVEBatch
+
+
+def shear(n, gxy=1e-4, exx=-5e-5):
+    g = np.zeros((n, 2, 2))
+    g[:, 0, 1] = gxy
+    g[:, 0, 0] = exx
+    return g
+
+
+def test_apply_twice_same_result_then_commit(random100):
+    b = RVEBatch.from_packing(random100, 2, DEMParams())
+    g = shear(2)
+    T = np.array([0.0, 3.0])
+    r1 = b.apply(g, T)
+    r2 = b.apply(g, T)
+    assert np.array_equal(r1.stress, r2.stress)
+    assert np.array_equal(r1.tangent, r2.tangent)
+    assert np.array_equal(r1.steps, r2.steps)
+    # an apply with another increment in between does not leak into the next one
+    b.apply(3 * g, T)
+    r3 = b.apply(g, T)
+    assert np.array_equal(r1.stress, r3.stress)
+    b.commit()
+    c = b.committed_response()
+    assert np.array_equal(c.stress, r1.stress)
+    # zero increment from the new committed state: same stress (already equilibrated)
+    r4 = b.apply(np.zeros((2, 2, 2)), T)
+    assert np.allclose(r4.stress, r1.stress, atol=1e-3 * np.abs(r1.stress).max())
+    # two commits of g vs one of 2g: close (path dependence through friction only)
+    b.commit()
+    r5 = b.apply(g, T)
+    b2 = RVEBatch.from_packing(random100, 2, DEMParams())
+    r6 = b2.apply(2 * g, T)
+    assert np.allclose(r5.stress, r6.stress, rtol=0, atol=0.02 * np.abs(r6.stress).max())
+
+
+def test_batch_of_one_equals_batch_of_many(random100):
+    g = shear(1)
+    T = np.array([2.0])
+    r1 = RVEBatch.from_packing(random100, 1, DEMParams()).apply(g, T)
+    b = RVEBatch.from_packing(random100, 5, DEMParams())
+    G = np.zeros((5, 2, 2))
+    G[3] = g[0]
+    TT = np.zeros(5)
+    TT[3] = 2.0
+    r = b.apply(G, TT)
+    assert np.array_equal(r.stress[3], r1.stress[0])
+    assert np.array_equal(r.tangent[3], r1.tangent[0])
+    assert r.steps[3] == r1.steps[0]
+    c = b.committed_response()
+    assert np.allclose(r.stress[[0, 1, 2, 4]], c.stress[[0, 1, 2, 4]], atol=1e-3 * 2e4)
+
+
+def test_active_mask_and_partial_commit(random100):
+    b = RVEBatch.from_packing(random100, 3, DEMParams())
+    c0 = b.committed_response()
+    act = np.array([True, False, True])
+    r = b.apply(shear(3), np.zeros(3), active=act)
+    assert r.steps[1] == 0 and r.steps[0] > 0
+    assert np.array_equal(r.stress[1], c0.stress[1])
+    b.commit()
+    c1 = b.committed_response()
+    assert np.array_equal(c1.stress[1], c0.stress[1])
+    assert np.array_equal(c1.stress[0], r.stress[0])
+    assert not np.allclose(c1.stress[0], c0.stress[0])
+
+
+def test_validation_errors(random100):
+    b = RVEBatch.from_packing(random100, 2, DEMParams())
+    with pytest.raises(ValueError, match="shape"):
+        b.apply(np.zeros((3, 2, 2)), np.zeros(2))
+    with pytest.raises(ValueError, match="shape"):
+        b.apply(np.zeros((2, 2, 2)), np.zeros(3))
+    g = np.zeros((2, 2, 2))
+    g[0, 0, 0] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        b.apply(g, np.zeros(2))
+    with pytest.raises(ValueError, match="NaN"):
+        b.apply(np.zeros((2, 2, 2)), np.array([0.0, np.inf]))
+    with pytest.raises(ValueError, match="determinant"):
+        b.apply(np.tile(np.diag([-2.0, 0.0]), (2, 1, 1)), np.zeros(2))
+    with pytest.raises(ValueError, match="positive"):
+        Packing(cell=np.eye(2), positions=[[0.1, 0.1]], radius=[-1e-3])
+    with pytest.raises(ValueError):
+        DEMParams(damping=1.2).validate()
+    with pytest.raises(ValueError):
+        RVEBatch.from_packing(random100, 0, DEMParams())
+
+
+def test_time_step_above_critical_is_an_error(random100):
+    b = RVEBatch.from_packing(random100, 1, DEMParams())
+    dtc = b.dt_crit[0]
+    RVEBatch.from_packing(random100, 1, DEMParams(dt=0.5 * dtc))
+    with pytest.raises(ValueError, match="critical"):
+        RVEBatch.from_packing(random100, 1, DEMParams(dt=1.5 * dtc))
+    with pytest.raises(ValueError, match="critical"):
+        RVEBatch.from_packing(random100, 1, DEMParams(dt_safety=2.0))
+
+
+def test_failed_apply_keeps_committed_state(random100):
+    prm = DEMParams(max_steps=5)
+    b = RVEBatch.from_packing(random100, 1, prm)
+    c0 = b.committed_response()
+    s0 = b.committed.s.copy()
+    with pytest.warns(RuntimeWarning, match="max_steps"):
+        r = b.apply(shear(1, 1e-3, -2e-3), np.zeros(1))
+    assert not r.converged[0] and r.status[0] == 1
+    # invalid input after a trial: nothing committed by it
+    with pytest.raises(ValueError):
+        b.apply(np.full((1, 2, 2), np.nan), np.zeros(1))
+    b.commit()
+    assert np.array_equal(b.committed.s, s0)
+    assert np.array_equal(b.committed_response().stress, c0.stress)
+
+
+def test_unstable_dynamics_is_detected(random100):
+    """A huge compression in one step (ramp disabled) is flagged, not silently wrong."""
+    prm = DEMParams(strain_per_step=1.0, max_steps=50)
+    b = RVEBatch.from_packing(random100, 1, prm)
+    with pytest.warns(RuntimeWarning, match="unstable"):
+        r = b.apply(-0.6 * np.eye(2)[None], np.zeros(1))
+    assert not r.converged[0]
+    assert r.status[0] == -3
+
+
+def test_memory_per_particle(random400):
+    b = RVEBatch.from_packing(random400, 50, DEMParams())
+    per = b.memory_bytes() / b.n_particles
+    print(f"\nbytes per particle: {per:.1f}")
+    assert per < 250
+
+
+def test_outputs(random100):
+    b = RVEBatch.from_packing(random100, 2, DEMParams())
+    out = b.outputs()
+    assert out["void_ratio"].shape == (2,) and np.all(out["void_ratio"] > 0.1)
+    assert np.all((out["coordination"] > 3) & (out["coordination"] < 6))
+    assert np.allclose(np.trace(out["fabric"], axis1=1, axis2=2), 1.0)
+    assert np.allclose(np.trace(out["orientation_fabric"], axis1=1, axis2=2), 1.0)
+    assert out["void_ratio"][0] == pytest.approx(random100.void_ratio())
+
+
+def test_same_results_with_one_and_two_threads(random100):
+    import numba
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 threads")
+    g = np.zeros((3, 2, 2))
+    g[:, 0, 1] = [1e-4, -2e-4, 5e-5]
+    T = np.array([0.0, 5.0, -3.0])
+    old = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        r1 = RVEBatch.from_packing(random100, 3, DEMParams()).apply(g, T)
+        numba.set_num_threads(2)
+        r2 = RVEBatch.from_packing(random100, 3, DEMParams()).apply(g, T)
+    finally:
+        numba.set_num_threads(old)
+    assert np.array_equal(r1.stress, r2.stress)
+    assert np.array_equal(r1.steps, r2.steps)
+
+
+def test_heterogeneous_batch_matches_single_batches(random100, square400):
+    g = np.zeros((2, 2, 2))
+    g[:, 0, 0] = -1e-4
+    T = np.array([1.0, 2.0])
+    b = RVEBatch([random100, square400], DEMParams())
+    r = b.apply(g, T)
+    ra = RVEBatch.from_packing(random100, 1, DEMParams()).apply(g[:1], T[:1])
+    rb = RVEBatch.from_packing(square400, 1, DEMParams()).apply(g[1:], T[1:])
+    assert np.array_equal(r.stress[0], ra.stress[0])
+    assert np.array_equal(r.stress[1], rb.stress[0])
+    assert r.heat_capacity[1] == rb.heat_capacity[0]
+
+
+def test_checkpoint_roundtrip(tmp_path, random100):
+    prm = DEMParams(mu=0.3)
+    b = RVEBatch.from_packing(random100, 2, prm)
+    g = shear(2)
+    b.apply(g, np.array([0.0, 4.0]))
+    b.commit()
+    b.save_state(tmp_path / "ck.h5")
+    b2 = RVEBatch.load_state(tmp_path / "ck.h5")
+    assert np.array_equal(b2.committed_response().stress, b.committed_response().stress)
+    T = np.array([1.0, 4.0])
+    r1 = b.apply(g, T)
+    r2 = b2.apply(g, T)
+    assert np.array_equal(r1.stress, r2.stress)
+    assert np.array_equal(r1.steps, r2.steps)

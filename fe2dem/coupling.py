@@ -71,7 +71,7 @@ class Scene:
         conditions, a source or a non-uniform ``T_init``), else "none" (no heat solve).
     dt, n_steps, t0 : time step [s], default number of steps of :meth:`run`, start time.
     family, degree, quadrature_degree : element choice (see :class:`fe2dem.spaces.Spaces`).
-    tangent, eps_f, atol, atol_rel, max_iter, max_cuts, balance_initial_stress :
+    tangent, eps_f, atol, atol_rel, max_iter, max_cuts, balance_initial_stress, acceleration :
         Newton options
         (see :class:`fe2dem.mechanics.MechanicsProblem`).
     dt_policy, critical_factor : Eq. 7 policy ("substep", "refuse", "ignore") and b.
@@ -90,7 +90,8 @@ class Scene:
                  quadrature_degree: int | None = None, tangent="material",
                  eps_f: float = 0.01, atol: float | None = None, atol_rel: float = 1e-10,
                  max_iter: int = 25, balance_initial_stress: bool = False,
-                 max_cuts: int = 6, dt_policy: str = "substep", critical_factor: float = 1.0,
+                 max_cuts: int = 6, acceleration: str | None = None,
+                 dt_policy: str = "substep", critical_factor: float = 1.0,
                  output=None, output_every: int = 1, verbose: bool = True,
                  spaces: Spaces | None = None):
         comm = mesh.comm
@@ -119,7 +120,7 @@ class Scene:
         self.mechanics = MechanicsProblem(self.spaces, facet_tags, material, mechanical_bcs,
                                           body_force=body_force, tangent=tangent, eps_f=eps_f,
                                           atol=atol, atol_rel=atol_rel, max_iter=max_iter,
-                                          max_cuts=max_cuts,
+                                          max_cuts=max_cuts, acceleration=acceleration,
                                           balance_initial_stress=balance_initial_stress,
                                           t0=t0)
         self.dt, self.n_steps = float(dt), int(n_steps)

@@ -96,6 +96,10 @@ class MechanicsProblem:
         spurious deformation. Default False: the first step equilibrates it.
     t0 : float
         Start time (loads of the initial state).
+    acceleration : {None, "aitken"}
+        None: plain (modified) Newton. "aitken": each correction is scaled by Aitken's
+        dynamic relaxation factor, which restores fast convergence when the tangent is
+        too stiff (the affine DEM stiffness, an element-test tangent at a smaller strain).
     """
 
     def __init__(self, spaces: Spaces, facet_tags, material, bcs: Sequence = (),
@@ -103,7 +107,10 @@ class MechanicsProblem:
                  atol: float | None = None, max_iter: int = 25, max_cuts: int = 6,
                  divergence: float = 1e8, petsc_options: dict | None = None,
                  atol_rel: float = 1e-10, balance_initial_stress: bool = False,
-                 t0: float = 0.0):
+                 t0: float = 0.0, acceleration: str | None = None):
+        if acceleration not in (None, "aitken"):
+            raise ValueError(f"acceleration must be None or 'aitken', got {acceleration!r}")
+        self.acceleration = acceleration
         self.spaces, self.material = spaces, material
         self.eps_f, self.atol, self.max_iter = float(eps_f), atol, int(max_iter)
         self.atol_rel = float(atol_rel)
@@ -339,6 +346,7 @@ class MechanicsProblem:
         result.residuals = residuals
         self.last_failure = None
         atol = self.atol
+        omega, previous = 1.0, None          # Aitken relaxation of the corrections
         for it in range(self.max_iter + 1):
             try:
                 self._material_update(T)
@@ -364,11 +372,35 @@ class MechanicsProblem:
             if self.ksp.getConvergedReason() < 0:
                 self.last_failure = f"linear solve failed ({self.ksp.getConvergedReason()})"
                 return False
+            du = self._du.x.petsc_vec
             for z in self.rigid_body_modes:
-                self._du.x.petsc_vec.axpy(-self._du.x.petsc_vec.dot(z), z)
+                du.axpy(-du.dot(z), z)
+            if self.acceleration == "aitken":
+                omega, previous = self._aitken(du, previous, omega)
+                du.scale(omega)
             self._du.x.scatter_forward()
             self.u.x.array[:] -= self._du.x.array
         return False
+
+    @staticmethod
+    def _aitken(du, previous, omega):
+        """Aitken's dynamic relaxation factor for the correction ``du`` (Irons & Tuck):
+        ``omega_k = -omega_{k-1} du_{k-1}.(du_k - du_{k-1}) / |du_k - du_{k-1}|^2``.
+
+        With a tangent that is too stiff (the affine Eq. 18 stiffness of a disordered
+        packing) Newton converges linearly; this scales each correction so that the
+        dominant error mode is removed, at the cost of two dot products. The first
+        correction is taken whole (it carries the Dirichlet increments)."""
+        current = du.copy()
+        if previous is not None:
+            diff = current.copy()
+            diff.axpy(-1.0, previous)
+            den = diff.dot(diff)
+            if den > 0:
+                omega = float(np.clip(-omega * previous.dot(diff) / den, 0.05, 20.0))
+            previous.destroy()
+            diff.destroy()
+        return omega, current
 
     def solve_step(self, t_old: float, t_new: float, T_old: np.ndarray,
                    T_new: np.ndarray) -> NewtonResult:

@@ -289,3 +289,31 @@ def test_jacobian_reused_for_constant_tangent():
     assert s_el.history[0].newton.iterations > 3
     s_mat, _ = _compress(1)
     assert s_mat.mechanics.n_factorizations == s_mat.history[0].newton.iterations
+
+
+def test_aitken_accelerates_a_too_stiff_tangent():
+    """A tangent three times too stiff makes Newton linear (factor 2/3 per iteration);
+    Aitken relaxation of the corrections converges in far fewer iterations to the same
+    solution."""
+    from fe2dem import Pressure, Scene, Temperature, ThermoElastic
+    from meshes import hollow_disk
+
+    mesh, _, ft = hollow_disk.build(3, 12, order=2)
+    E, nu = 8.8e6, 0.372
+    K, G = E / (2 * (1 - nu)), E / (2 * (1 + nu))
+    stiff = 3.0 * np.array([[K + G, K - G, 0], [K - G, K + G, 0], [0, 0, 2 * G]])
+    out = {}
+    for acc in (None, "aitken"):
+        mat = ThermoElastic(E, nu, 1e-4, initial_stress=-20e3)
+        scene = Scene(mesh, ft, mat, heat="steady", tangent=stiff, eps_f=1e-6, max_iter=80,
+                      acceleration=acc, verbose=False,
+                      thermal_bcs=[Temperature(1, 50.0), Temperature(2, 0.0)],
+                      mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)])
+        info = scene.step()
+        out[acc] = (info.newton.iterations, scene.u.x.array.copy())
+    (n_plain, u_plain), (n_aitken, u_aitken) = out[None], out["aitken"]
+    assert n_plain > 25
+    assert n_aitken < 0.4 * n_plain, (n_plain, n_aitken)
+    assert np.abs(u_aitken - u_plain).max() < 1e-5 * np.abs(u_plain).max()
+    with pytest.raises(ValueError, match="acceleration"):
+        Scene(mesh, ft, ThermoElastic(E, nu, 1e-4), acceleration="magic", verbose=False)

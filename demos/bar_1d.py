@@ -1,0 +1,347 @@
+# # Transient heat conduction and thermal stress in a granular bar, with DEM RVEs
+#
+# The first benchmark of Zhao, Zhao & Lai (2020), §3.1: a bar 1 m long and 0.1 m high
+# (10 x 1 eight-node cells, 2 x 2 Gauss points each), held at u_x = 0 at both ends and
+# confined by 100 kPa on its top and bottom, is heated from one end (case 1: T(0) = 0,
+# T(L) = 100 °C) or from both ends (case 2: T(0) = T(L) = 100 °C), starting from
+# T = 0. With the diffusivity k / (rho c) = 1 m²/s the temperature follows the series of
+# Eq. 26, the displacement Eq. 27b and the axial thermal stress Eq. 27a,
+# ``Δσ_x = -K_x β mean(T)``, with K_x = D_1111 of the RVE. At steady state the mean
+# temperature of case 2 is twice that of case 1, so is its thermal stress (paper Fig. 7).
+#
+# This demo illustrates how to
+#
+# - put a DEM RVE (a square lattice of 400 disks, r = 5 mm, consolidated at 100 kPa) at
+#   every Gauss point and impose a diffusivity of the macro heat problem by wrapping the
+#   material (the paper prescribes k / (rho c) = 1 rather than computing it),
+# - march the staggered scheme of §2.3.3 in time (dt = 0.01 s, Eq. 7's limit for this
+#   mesh) and finish with a steady heat solve,
+# - compare T(x, t), u(x, t) and σ_x(t) with Eqs. 26-27 (the paper's Figs. 5-7).
+#
+# Run it with ``python demos/bar_1d.py`` (fast default: both cases, DEM, t = 1 s),
+# ``--material elastic`` (isotropic stand-in with K_x = 8 MPa, no DEM), ``--bc roller``
+# (rollers instead of the pressure on top and bottom: the exact 1D setting), ``--cases 1``.
+# It runs the same under ``mpirun -n N``.
+
+# +
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from fe2dem import Pressure, Roller, Scene, Temperature, ThermoElastic
+from fe2dem import analytical as an
+from fe2dem.spaces import evaluate_at_points
+from meshes import bar
+
+comm = MPI.COMM_WORLD
+rank0 = comm.rank == 0
+
+
+def say(*a):
+    if rank0:
+        print(*a, flush=True)
+
+
+# -
+
+# ## Problem definition
+
+# +
+parser = argparse.ArgumentParser(
+    description="Granular bar of Zhao, Zhao & Lai (2020) §3.1: transient heat conduction "
+                "and thermal stress with DEM RVEs at the Gauss points, against Eqs. 26-27.")
+parser.add_argument("--cases", type=int, nargs="+", choices=(1, 2), default=[1, 2],
+                    help="1: T(0)=0, T(L)=100; 2: T(0)=T(L)=100 (default: both)")
+parser.add_argument("--material", choices=("dem", "elastic"), default="dem",
+                    help="DEM RVEs (default) or an isotropic thermo-elastic stand-in")
+parser.add_argument("--bc", choices=("pressure", "roller"), default="pressure",
+                    help="top and bottom: 100 kPa pressure (paper, default) or rollers "
+                         "(u_y = 0, the exact 1D setting)")
+parser.add_argument("--dt", type=float, default=0.01, help="time step [s] (paper: 0.01)")
+parser.add_argument("--t-end", type=float, default=1.0, help="end of the transient [s]")
+parser.add_argument("--times", type=float, nargs="+", default=[0.03, 0.1, 0.3, 1.0],
+                    help="times of the T(x) and u(x) profiles [s]")
+parser.add_argument("--nx", type=int, default=10, help="cells along the bar (paper: 10)")
+parser.add_argument("--packing", default="square_400_100kPa.h5", help="RVE packing file")
+parser.add_argument("--beta", type=float, default=1e-4, help="thermal expansion [1/K]")
+parser.add_argument("--out", default="output/bar_1d", help="output folder")
+parser.add_argument("--no-plots", action="store_true", help="skip the PNG pictures")
+args = parser.parse_args()
+
+L, H = 1.0, 0.1                   # m
+sigma0 = 100e3                    # Pa, confining pressure (compression positive)
+T_b = 100.0                       # °C, boundary temperature
+beta = args.beta
+n_steps = int(round(args.t_end / args.dt))
+out = Path(args.out)
+if rank0:
+    out.mkdir(parents=True, exist_ok=True)
+wall_start = time.perf_counter()
+# -
+
+# ## Material: the RVE with a prescribed diffusivity
+#
+# The paper fixes k / (rho c) = 1 m²/s for this benchmark, so the wrapper replaces the
+# RVE's conductivity (Eq. 13) and heat capacity by k = I, rho c = 1 and leaves its
+# mechanics alone. The elastic stand-in has nu = 0 and E = 8 MPa, i.e. D_1111 = K + G
+# = 8 MPa ≈ k_n / z_p, the lattice's value, and D_1122 = 0 like the lattice.
+
+# +
+if args.material == "dem":
+    import dem_kernel
+    from fe2dem.dem_material import DEMMaterial
+
+    path = Path(args.packing) if Path(args.packing).exists() else Path(
+        dem_kernel.packing_path(args.packing))
+    if not path.exists():
+        sys.exit(f"bar_1d: packing file {args.packing!r} not found; regenerate the shipped "
+                 "ones with `python -m dem_kernel.make_packings`")
+    packing = dem_kernel.Packing.load(str(path))
+    params = dem_kernel.DEMParams(mu=packing.meta.get("mu_test", 0.001), beta=beta)
+    say(f"RVE {path.name}: {packing.n} grains, friction {params.mu}, z_p = {packing.z_p:g} m")
+
+    class UnitDiffusivity(DEMMaterial):
+        """DEM RVEs with k = I W/(m K) and rho c = 1 J/(m^3 K) (k / rho c = 1 m^2/s)."""
+
+        def committed(self):
+            r = super().committed()
+            r.conductivity[:] = np.eye(2)
+            r.heat_capacity[:] = 1.0
+            return r
+
+    def make_material():
+        return lambda s: UnitDiffusivity(
+            dem_kernel.RVEBatch.from_packing(packing, s.n_points, params))
+else:
+    def make_material():
+        return ThermoElastic(8e6, 0.0, beta, conductivity=1.0, heat_capacity=1.0,
+                             initial_stress=-sigma0)
+# -
+
+# ## Mesh and boundary conditions
+#
+# Facet tags LEFT (x = 0), RIGHT (x = L), BOTTOM, TOP. With pressure on top and bottom
+# and u_x = 0 at the ends, only a vertical rigid translation is left free: it is removed
+# from the Newton updates (and MUMPS is told to expect the null pivot), as the scene
+# does itself for a body held by tractions only.
+
+# +
+mesh, _, facet_tags = bar.build(args.nx, 1, L, H, comm=comm)
+mechanical_bcs = [Roller(bar.LEFT, 0), Roller(bar.RIGHT, 0)]
+if args.bc == "pressure":
+    mechanical_bcs += [Pressure(bar.TOP, sigma0), Pressure(bar.BOTTOM, sigma0)]
+else:
+    mechanical_bcs += [Roller(bar.TOP, 1), Roller(bar.BOTTOM, 1)]
+
+
+def remove_vertical_translation(scene):
+    """Null space of the pressure-confined bar: the vertical translation."""
+    mech = scene.mechanics
+    from dolfinx import fem
+    z = fem.Function(scene.spaces.V)
+    z.interpolate(lambda x: np.vstack([np.zeros(x.shape[1]), np.ones(x.shape[1])]))
+    vec = z.x.petsc_vec.copy()
+    vec.scale(1.0 / vec.norm())
+    mech.rigid_body_modes = [vec]
+    mech._A.setNullSpace(PETSc.NullSpace().create(vectors=[vec]))
+    pc = mech.ksp.getPC()
+    if pc.getType() == "lu" and pc.getFactorSolverType() == "mumps":
+        pc.setFactorSetUpSolverType()
+        pc.getFactorMatrix().setMumpsIcntl(24, 1)          # null pivot detection
+
+
+def gather(a):
+    parts = comm.gather(np.asarray(a), root=0)
+    return np.concatenate(parts) if rank0 else None
+
+
+x_line = np.linspace(0.0, L, 101)
+line = np.stack([x_line, np.full_like(x_line, 0.5 * H)], 1)   # mid-height sample line
+# -
+
+# ## Time stepping, one case
+#
+# Each step: heat solve (backward Euler) with the wrapped diffusivity, temperatures to
+# the Gauss points, Newton on the mechanics with the RVE stiffness (Eq. 18) as tangent,
+# commit. The last step switches the scene to a steady heat solve (t -> infinity).
+
+# +
+def run_case(case: int) -> dict:
+    t_case = time.perf_counter()
+    T_left = 0.0 if case == 1 else T_b
+    scene = Scene(mesh, facet_tags, make_material(), dt=args.dt, T_init=0.0,
+                  heat="transient",
+                  thermal_bcs=[Temperature(bar.LEFT, T_left), Temperature(bar.RIGHT, T_b)],
+                  mechanical_bcs=mechanical_bcs, tangent="material",
+                  balance_initial_stress=True, verbose=False,
+                  output=str(out / f"bar_case{case}"), output_every=max(1, n_steps // 10))
+    if args.bc == "pressure":
+        remove_vertical_translation(scene)
+    X = gather(scene.gauss_points())
+    sigma_init = scene.stress.copy()
+    Kx = comm.allreduce(float(scene.material.committed().tangent[:, 0, 0].sum())) / \
+        comm.allreduce(scene.spaces.n_points)                      # D_1111 (Mandel 00)
+    history = {"t": [0.0], "dsx": [0.0], "dsx_reaction": [0.0], "newton": [], "wall": []}
+    sx_reaction0 = scene.mean_normal_stress(bar.RIGHT)
+    profiles = {}
+    wanted = {int(round(t / args.dt)): t for t in args.times}
+
+    def record(sc, info, label=None):
+        ds = sc.stress[:, 0, 0] - sigma_init[:, 0, 0]
+        n = comm.allreduce(len(ds))
+        history["t"].append(sc.t)
+        history["dsx"].append(comm.allreduce(float(ds.sum())) / n)
+        history["dsx_reaction"].append(sc.mean_normal_stress(bar.RIGHT) - sx_reaction0)
+        history["newton"].append(info.newton.iterations)
+        history["wall"].append(info.wall)
+        key = label if label is not None else wanted.get(sc.step_index)
+        if key is not None:
+            profiles[key] = dict(
+                T_gauss=gather(sc.T_gauss), T_line=evaluate_at_points(sc.T, line),
+                u_line=evaluate_at_points(sc.u, line)[:, 0],
+                ux_gauss=gather(sc.spaces.evaluate(sc.u[0])))
+
+    scene.run(n_steps, callback=record)
+    scene.heat_mode = "steady"                 # step to the steady state
+    record(scene, scene.step(), label="steady")
+    scene.close()
+    if not rank0:
+        return {}
+
+    # -- errors against Eqs. 26-27 (at the Gauss points and on the mid-height line)
+    x = X[:, 0]
+    u_scale = beta * T_b * L / 8               # max |u| of case 1 at steady state
+    res = {"case": case, "Kx_D1111_Pa": Kx, "wall_s": time.perf_counter() - t_case,
+           "steps": n_steps + 1, "newton_iterations_total": int(sum(history["newton"])),
+           "newton_iterations_max": int(max(history["newton"])), "profiles": {}}
+    for key, p in profiles.items():
+        if key == "steady":
+            T_ex = T_b * x / L if case == 1 else np.full_like(x, T_b)
+            u_ex = (beta * T_b * (x_line ** 2 / (2 * L) - x_line / 2) if case == 1
+                    else np.zeros_like(x_line))
+        else:
+            T_ex = an.bar_temperature(x, key, case, T_b, L)
+            u_ex = an.bar_displacement(x_line, key, case, beta, T_b, L)
+        res["profiles"][str(key)] = {
+            "error_T_max_rel": float(np.abs(p["T_gauss"] - T_ex).max() / T_b),
+            "error_u_max_rel": float(np.nanmax(np.abs(p["u_line"] - u_ex)) / u_scale)}
+    t_hist = np.array(history["t"][:-1])
+    s_ex = np.array([an.bar_thermal_stress(t, case, beta, Kx, T_b, L) for t in t_hist])
+    dsx = np.array(history["dsx"][:-1])
+    s_scale = Kx * beta * T_b
+    steady_ex = -Kx * beta * (T_b / 2 if case == 1 else T_b)
+    res.update({
+        "error_sigma_x_max_rel": float(np.abs(dsx - s_ex).max() / s_scale),
+        "thermal_stress_t_end_Pa": float(dsx[-1]),
+        "thermal_stress_steady_Pa": float(history["dsx"][-1]),
+        "thermal_stress_steady_reaction_Pa": float(history["dsx_reaction"][-1]),
+        "thermal_stress_steady_Eq27a_Pa": float(steady_ex),
+        "error_T_max_rel": max(v["error_T_max_rel"] for v in res["profiles"].values()),
+        "error_u_max_rel": max(v["error_u_max_rel"] for v in res["profiles"].values()),
+    })
+    res["_plot"] = dict(profiles=profiles, X=X, history=history)
+    return res
+
+
+results = []
+for case in args.cases:
+    say(f"\n--- case {case}: T(0) = {0.0 if case == 1 else T_b:g}, T(L) = {T_b:g} °C, "
+        f"{n_steps} steps of {args.dt:g} s + steady step, {args.material}, {args.bc} ---")
+    results.append(run_case(case))
+    if rank0:
+        r = results[-1]
+        say(f"case {case}: K_x = D_1111 = {r['Kx_D1111_Pa']:.4g} Pa, Newton its total "
+            f"{r['newton_iterations_total']} (max {r['newton_iterations_max']} per step), "
+            f"max |T - Eq.26| / 100 = {r['error_T_max_rel']:.2e}, max |u - Eq.27b| / "
+            f"(beta T L/8) = {r['error_u_max_rel']:.2e}, max |dsigma_x - Eq.27a| / "
+            f"(K_x beta T) = {r['error_sigma_x_max_rel']:.2e}; steady thermal stress "
+            f"{r['thermal_stress_steady_Pa'] / 1e3:.3f} kPa (Eq. 27a "
+            f"{r['thermal_stress_steady_Eq27a_Pa'] / 1e3:.3f} kPa); {r['wall_s']:.1f} s")
+# -
+
+# ## Post-processing: summary and the paper's Figs. 5-7
+#
+# Stresses are plotted as magnitudes of the (compressive) thermal stress, as in Fig. 7.
+
+# +
+if rank0:
+    wall = time.perf_counter() - wall_start
+    summary = {"material": args.material, "bc": args.bc, "beta": beta, "dt": args.dt,
+               "t_end": args.t_end, "cells": args.nx, "gauss_points": 4 * args.nx,
+               "ranks": comm.size, "wall_time_s": wall,
+               "cases": [{k: v for k, v in r.items() if not k.startswith("_")}
+                         for r in results]}
+    by_case = {r["case"]: r for r in results}
+    if 1 in by_case and 2 in by_case:
+        summary["steady_stress_ratio_case2_case1"] = (
+            by_case[2]["thermal_stress_steady_Pa"] / by_case[1]["thermal_stress_steady_Pa"])
+        say(f"\nsteady thermal stress, case 2 / case 1 = "
+            f"{summary['steady_stress_ratio_case2_case1']:.4f} (paper: 2)")
+    if args.material == "dem":
+        summary["rve"] = {"packing": path.name, "grains": int(packing.n), "mu": params.mu}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+
+    if not args.no_plots:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        xx = np.linspace(0, L, 201)
+        for name, what in (("temperature", "T"), ("displacement", "u")):
+            fig, axes = plt.subplots(1, len(results), figsize=(6 * len(results), 4.3),
+                                     squeeze=False)
+            for ax, r in zip(axes[0], results):
+                case, pl = r["case"], r["_plot"]
+                for key, p in pl["profiles"].items():
+                    if what == "T":
+                        ex = (an.bar_temperature(xx, key, case, T_b, L) if key != "steady"
+                              else (T_b * xx / L if case == 1 else np.full_like(xx, T_b)))
+                        xs, ys = pl["X"][:, 0], p["T_gauss"]
+                    else:
+                        ex = (an.bar_displacement(xx, key, case, beta, T_b, L) * 1e3
+                              if key != "steady" else
+                              (beta * T_b * (xx ** 2 / 2 - xx / 2) * 1e3 if case == 1
+                               else 0 * xx))
+                        xs, ys = pl["X"][:, 0], p["ux_gauss"] * 1e3
+                    lab = f"t = {key:g} s" if key != "steady" else "steady"
+                    line_ = ax.plot(xx, ex, lw=1)[0]
+                    ax.plot(xs, ys, "o", ms=3, color=line_.get_color(), label=lab)
+                ax.set_xlabel("x [m]")
+                ax.set_ylabel("T [°C]" if what == "T" else "u_x [mm]")
+                ax.set_title(f"case {case}: symbols FEMxDEM (Gauss points), lines Eq. "
+                             f"{'26' if what == 'T' else '27b'}", fontsize=9)
+                ax.legend(fontsize=7)
+            fig.tight_layout()
+            fig.savefig(out / f"bar_{name}.png", dpi=110)
+            plt.close(fig)
+
+        fig, ax = plt.subplots(figsize=(6, 4.3))
+        tt = np.linspace(1e-3, args.t_end, 300)
+        for r in results:
+            case, h = r["case"], r["_plot"]["history"]
+            ex = [-an.bar_thermal_stress(t, case, beta, r["Kx_D1111_Pa"], T_b, L) / 1e3
+                  for t in tt]
+            line_ = ax.plot(tt, ex, lw=1, label=f"Eq. 27a, case {case}")[0]
+            ax.plot(h["t"][:-1:2], -np.array(h["dsx"][:-1:2]) / 1e3, "o", ms=3,
+                    color=line_.get_color(), label=f"FEMxDEM, case {case}")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("thermal stress -Δσ_x [kPa] (compression +)")
+        ax.set_title(f"bar, {args.material}, K_x = D_1111", fontsize=9)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out / "bar_stress.png", dpi=110)
+        plt.close(fig)
+    say(f"wrote {out}/summary.json, XDMF files"
+        f"{'' if args.no_plots else ', bar_temperature.png, bar_displacement.png, bar_stress.png'}"
+        f"; wall time {wall:.1f} s on {comm.size} rank(s)")
+# -

@@ -1,0 +1,395 @@
+# # Thermal cycling of a granular column, with a DEM RVE at every Gauss point
+#
+# The column of Zhao, Zhao & Lai (2020), §4.1: a 1 m x 1 m granular column (8 x 8
+# eight-node cells, 256 Gauss points) is heated on one side by a square wave, 100 °C for
+# 10 steps of 3 h, then 0 °C for 10 steps, repeated; the other sides stay at 0 °C. Four
+# cases: the top is either under a constant stress of 20 kPa (CS) or held by rollers (CV,
+# constant volume; rollers on the other sides always), and the heat enters either on the
+# right (R) or on the top (T): CSR, CST, CVR, CVT. The RVE is a random packing of disks
+# (radii uniform in [2.5, 5] mm) consolidated at 20 kPa with friction mu = 0.5. The paper
+# reports the normal stress averaged on the right boundary (NSR) and on the top (NST),
+# which relax with the cycles, and the top-right corner displacement.
+#
+# This demo illustrates how to
+#
+# - calibrate the contact thermal resistance eta of the RVE to the bulk conductivity of
+#   2.4 W/(m K) the paper aims at (PHYSICS.md §1: the printed eta = 1.5e5 K/(W m) gives a
+#   conductivity some 300 times lower),
+# - drive the staggered scheme with a time-dependent (square wave) Dirichlet temperature,
+# - measure boundary stresses with ``Scene.mean_normal_stress`` (consistent reactions)
+#   and a point displacement with ``Scene.displacement_at``,
+# - plot the paper's Figs. 14-17: NSR / NST against time, the CVR-CVT 1:1 plot, the
+#   corner displacement and the displacement fields after cycling.
+#
+# Run it with ``python demos/granular_column.py`` (fast default: 4 x 4 cells, 100-disk
+# RVEs, 2 cycles, beta = 5e-5) or ``--paper`` (8 x 8 cells, 400-disk RVEs, 10 cycles,
+# beta = 1e-5 and 5e-5). ``--cases``, ``--cycles``, ``--beta``, ``--n`` and
+# ``--material elastic`` change single choices. It runs the same under ``mpirun -n N``.
+
+# +
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np
+from mpi4py import MPI
+
+from fe2dem import Pressure, Roller, Scene, Temperature, ThermoElastic, square_wave
+from fe2dem.tangent import isotropic_mandel
+from meshes import column
+
+comm = MPI.COMM_WORLD
+rank0 = comm.rank == 0
+
+
+def say(*a):
+    if rank0:
+        print(*a, flush=True)
+
+
+# -
+
+# ## Problem definition
+
+# +
+CASES = ("CSR", "CST", "CVR", "CVT")
+parser = argparse.ArgumentParser(
+    description="Granular column of Zhao, Zhao & Lai (2020) §4.1: square-wave heating of "
+                "one side with DEM RVEs at the Gauss points; NSR, NST, corner displacement.")
+parser.add_argument("--paper", action="store_true",
+                    help="the paper's configuration: 8 x 8 cells, 400-disk RVEs, 10 cycles, "
+                         "beta = 1e-5 and 5e-5")
+parser.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES),
+                    help="CS/CV: constant stress / constant volume; R/T: heated on the "
+                         "right / top (default: all four)")
+parser.add_argument("--cycles", type=int, default=None,
+                    help="heating-cooling cycles (default 2; --paper: 10)")
+parser.add_argument("--beta", type=float, nargs="+", default=None,
+                    help="thermal expansion of the grains [1/K] (default 5e-5; --paper: 1e-5 5e-5)")
+parser.add_argument("--n", type=int, default=None, help="cells per side (default 4; --paper: 8)")
+parser.add_argument("--steps-per-phase", type=int, default=10,
+                    help="time steps per heating (or cooling) phase (paper: 10)")
+parser.add_argument("--dt-hours", type=float, default=3.0, help="time step [h] (paper: 3)")
+parser.add_argument("--T-high", type=float, default=100.0, help="heating temperature [°C]")
+parser.add_argument("--material", choices=("dem", "elastic"), default="dem",
+                    help="DEM RVEs (default) or an isotropic thermo-elastic stand-in")
+parser.add_argument("--packing", default=None,
+                    help="RVE packing file (default: a 100-disk mu = 0.5 packing, generated "
+                         "if not shipped; --paper: disks_random_400_20kPa_mu05.h5)")
+parser.add_argument("--conductivity", type=float, default=2.4,
+                    help="target bulk conductivity [W/(m K)] for the eta calibration")
+parser.add_argument("--tangent", default="element",
+                    help="Newton tangent: element (isotropic, from element tests; default), "
+                         "material (Eq. 18), initial")
+parser.add_argument("--eps-f", type=float, default=0.01, help="Newton tolerance of Eq. 22")
+parser.add_argument("--atol-rel", type=float, default=1e-2,
+                    help="absolute Newton floor, relative to the internal force norm: the "
+                         "noise floor of the DEM response (relaxed to a finite unbalanced-"
+                         "force ratio) that Eq. 22 cannot go below on small increments")
+parser.add_argument("--ftol", type=float, default=1e-4,
+                    help="DEM equilibrium tolerance (unbalanced-force ratio) of the RVEs")
+parser.add_argument("--out", default="output/granular_column", help="output folder")
+parser.add_argument("--verbose", action="store_true", help="one line per time step")
+parser.add_argument("--no-plots", action="store_true", help="skip the PNG pictures")
+args = parser.parse_args()
+
+sigma0 = 20e3                                   # Pa, confining stress (compression +)
+mu = 0.5
+cycles = args.cycles or (10 if args.paper else 2)
+betas = args.beta or ([1e-5, 5e-5] if args.paper else [5e-5])
+n_cells_side = args.n or (8 if args.paper else 4)
+dt = args.dt_hours * 3600.0
+n_phase = args.steps_per_phase
+out = Path(args.out)
+if rank0:
+    out.mkdir(parents=True, exist_ok=True)
+comm.barrier()
+wall_start = time.perf_counter()
+# -
+
+# ## The RVE: packing, conductivity calibration and element tests
+#
+# k_ij of Eq. 13 (rebuilt, PHYSICS.md §1) is proportional to 1/eta, so one evaluation
+# gives the eta of the target conductivity. The element tests (uniaxial strain 1e-4)
+# give the isotropic K and G used as the Newton tangent: the affine stiffness of
+# Eq. 18 is several times stiffer than the relaxed response of a random packing.
+
+# +
+if args.material == "dem":
+    import dem_kernel
+    from dem_kernel.element_test import element_test
+    from fe2dem.dem_material import DEMMaterial
+
+    name = args.packing or ("disks_random_400_20kPa_mu05.h5" if args.paper
+                            else "disks_random_100_20kPa_mu05.h5")
+    path = Path(name) if Path(name).exists() else Path(dem_kernel.packing_path(name))
+    if not path.exists() and name == "disks_random_100_20kPa_mu05.h5":
+        path = out / name                       # not shipped: generate it once
+        if rank0 and not path.exists():
+            say(f"generating {name} (100 disks, mu_prep = 0.5, 20 kPa) ...")
+            pk = dem_kernel.random_disk_packing(n=100, r_min=2.5e-3, r_max=5e-3, stress=sigma0,
+                                                mu_prep=mu, seed=105)
+            pk.meta["mu_test"] = mu
+            pk.save(str(path))
+        comm.barrier()
+    if not path.exists():
+        sys.exit(f"granular_column: packing file {name!r} not found")
+    packing = dem_kernel.Packing.load(str(path))
+    base = dem_kernel.DEMParams(mu=mu, c_s=800.0)
+    k_uncal = 0.5 * np.trace(dem_kernel.RVEBatch.from_packing(packing, 1, base)
+                             .committed_response().conductivity[0])
+    eta = dem_kernel.calibrate_eta(packing, args.conductivity, base)
+    say(f"RVE {path.name}: {packing.n} disks, mu = {mu}, void ratio {packing.void_ratio():.3f}; "
+        f"bulk conductivity at eta = {base.eta:.3g} K/(W m): {k_uncal:.3g} W/(m K); "
+        f"calibrated eta = {eta:.4g} K/(W m) for {args.conductivity} W/(m K)")
+    test = element_test(packing, dem_kernel.DEMParams(mu=mu), strain=1e-4)
+    say(f"element tests at strain 1e-4: K = {test.K:.4g} Pa, G = {test.G:.4g} Pa, "
+        f"nu = {test.nu:.3f}, E = {test.E:.4g} Pa")
+
+
+def make_material(beta):
+    if args.material == "dem":
+        params = dem_kernel.DEMParams(mu=mu, c_s=800.0, beta=beta, eta=eta, ftol=args.ftol)
+        tangent = (isotropic_mandel(test.K, test.G) if args.tangent == "element"
+                   else args.tangent)
+        return (lambda s: DEMMaterial(dem_kernel.RVEBatch.from_packing(packing, s.n_points,
+                                                                        params))), tangent
+    return ThermoElastic(2.5e6, 0.6, beta, conductivity=args.conductivity,
+                         heat_capacity=1.68e6, initial_stress=-sigma0), "material"
+# -
+
+# ## Mesh, boundary conditions and the square wave
+#
+# Facet tags LEFT, RIGHT, BOTTOM, TOP. Rollers on the left, right and bottom; the top
+# carries the 20 kPa pressure (CS) or a roller (CV). The heated side follows the square
+# wave (closed at the end of each phase, so the 10th step of a phase still heats); the
+# three other sides stay at 0 °C.
+
+# +
+mesh, _, facet_tags = column.build(n_cells_side, comm=comm)
+SIDES = {"L": column.LEFT, "R": column.RIGHT, "B": column.BOTTOM, "T": column.TOP}
+wave = square_wave(n_phase * dt, n_phase * dt, args.T_high)
+corner = np.array([[1.0, 1.0]])
+
+
+def boundary_conditions(case):
+    heated = SIDES[case[2]]
+    thermal = [Temperature(heated, wave)] + [Temperature(t, 0.0) for t in SIDES.values()
+                                             if t != heated]
+    mech = [Roller(column.LEFT, 0), Roller(column.RIGHT, 0), Roller(column.BOTTOM, 1)]
+    mech.append(Pressure(column.TOP, sigma0) if case[:2] == "CS" else Roller(column.TOP, 1))
+    return thermal, mech
+
+
+def gather(a):
+    parts = comm.gather(np.asarray(a), root=0)
+    return np.concatenate(parts) if rank0 else None
+# -
+
+# ## Cycling one case
+#
+# Each step is the staggered scheme of §2.3.3: conductivity and heat capacity from the
+# committed RVEs, a backward Euler heat step, the Gauss-point temperatures, Newton on
+# the mechanics (every iteration re-applies the whole increment to the committed RVEs),
+# commit. After each step the boundary stresses (compression positive, as in the paper)
+# and the corner displacement are recorded.
+
+# +
+def run_case(case: str, beta: float) -> dict:
+    t0 = time.perf_counter()
+    thermal, mech = boundary_conditions(case)
+    material, tangent = make_material(beta)
+    scene = Scene(mesh, facet_tags, material, dt=dt, thermal_bcs=thermal, mechanical_bcs=mech,
+                  tangent=tangent, eps_f=args.eps_f, atol_rel=args.atol_rel,
+                  balance_initial_stress=True,
+                  verbose=rank0 and args.verbose,
+                  output=str(out / f"column_{case}_beta{beta:g}"), output_every=n_phase)
+    hist = {"t_h": [0.0], "NSR": [-scene.mean_normal_stress(column.RIGHT)],
+            "NST": [-scene.mean_normal_stress(column.TOP)],
+            "corner": [scene.displacement_at(corner)[0].tolist()], "newton": []}
+    X = gather(scene.gauss_points())
+    void0 = gather(scene.material.outputs().get("void_ratio", np.zeros(scene.spaces.n_points)))
+
+    def record(sc, info):
+        hist["t_h"].append(sc.t / 3600.0)
+        hist["NSR"].append(-sc.mean_normal_stress(column.RIGHT))
+        hist["NST"].append(-sc.mean_normal_stress(column.TOP))
+        hist["corner"].append(sc.displacement_at(corner)[0].tolist())
+        hist["newton"].append(info.newton.iterations)
+
+    scene.run(2 * n_phase * cycles, callback=record)
+    scene.close()
+    U = gather(scene.spaces.evaluate(scene.u))
+    void = gather(scene.material.outputs().get("void_ratio", np.zeros(scene.spaces.n_points)))
+    if not rank0:
+        return {}
+    nsr, nst = np.array(hist["NSR"]), np.array(hist["NST"])
+    c = np.array(hist["corner"])
+    per = 2 * n_phase
+    last = slice(len(nsr) - per - 1, len(nsr))                  # last cycle, both ends
+    heated_on_right = case[2] == "R"
+    ns_heated = nsr if heated_on_right else nst
+    res = {
+        "case": case, "beta": beta, "wall_s": time.perf_counter() - t0,
+        "steps": len(hist["newton"]), "newton_iterations_total": int(sum(hist["newton"])),
+        "newton_iterations_max": int(max(hist["newton"])),
+        "NSR_initial_Pa": float(nsr[0]), "NST_initial_Pa": float(nst[0]),
+        # rise of the boundary stresses during the first heating phase
+        "NSR_rise_first_heating_Pa": float(nsr[n_phase] - nsr[0]),
+        "NST_rise_first_heating_Pa": float(nst[n_phase] - nst[0]),
+        "NSR_peak_first_cycle_Pa": float(nsr[:per + 1].max()),
+        "NSR_peak_last_cycle_Pa": float(nsr[last].max()),
+        "NSR_end_Pa": float(nsr[-1]), "NST_end_Pa": float(nst[-1]),
+        "heated_side_peak_first_cycle_Pa": float(ns_heated[:per + 1].max()),
+        "heated_side_peak_last_cycle_Pa": float(ns_heated[last].max()),
+        "corner_ux_end_m": float(c[-1, 0]), "corner_uy_end_m": float(c[-1, 1]),
+        "corner_uy_swing_last_cycle_m": float(np.ptp(c[last, 1])),
+        "corner_ux_swing_last_cycle_m": float(np.ptp(c[last, 0])),
+        "void_ratio_mean_initial": float(void0.mean()),
+        "void_ratio_mean_end": float(void.mean()),
+    }
+    res["_plot"] = dict(hist=hist, X=X, U=U, void=void)
+    say(f"{case}, beta = {beta:g}: {res['steps']} steps, Newton its {res['newton_iterations_total']}"
+        f" (max {res['newton_iterations_max']}), NSR {nsr[0] / 1e3:.2f} -> peak "
+        f"{res['NSR_peak_first_cycle_Pa'] / 1e3:.2f} (1st cycle), {res['NSR_peak_last_cycle_Pa'] / 1e3:.2f}"
+        f" kPa (last), end {nsr[-1] / 1e3:.2f} kPa; NST end {nst[-1] / 1e3:.2f} kPa; corner "
+        f"u = ({c[-1, 0] * 1e3:.3f}, {c[-1, 1] * 1e3:.3f}) mm, u_y swing "
+        f"{res['corner_uy_swing_last_cycle_m'] * 1e3:.3f} mm; void ratio {void0.mean():.4f} -> "
+        f"{void.mean():.4f}; {res['wall_s']:.1f} s")
+    return res
+
+
+results = []
+for beta in betas:
+    for case in args.cases:
+        results.append(run_case(case, beta))
+# -
+
+# ## Post-processing: the paper's checks, summary and pictures
+#
+# - CV gives a higher NSR plateau than CS (the top cannot rise to relieve the stress),
+# - heating on the right raises NSR more than heating on top,
+# - CVR and CVT are rotations of each other: NSR of one against NST of the other lies on
+#   the 1:1 line (for an isotropic RVE),
+# - the corner displacement swings more in CSR than in CST (paper: about 2.5 times).
+
+# +
+if rank0:
+    wall = time.perf_counter() - wall_start
+    by = {(r["case"], r["beta"]): r for r in results}
+    checks = {}
+    for beta in betas:
+        b = f"{beta:g}"
+        g = lambda c, k: by[(c, beta)][k] if (c, beta) in by else None
+        if g("CSR", "NSR_rise_first_heating_Pa") is not None and g("CST", "NSR_rise_first_heating_Pa") is not None:
+            checks[f"NSR_rise_R_over_T_CS_beta{b}"] = (g("CSR", "NSR_rise_first_heating_Pa")
+                                                      / g("CST", "NSR_rise_first_heating_Pa"))
+            if g("CST", "corner_uy_swing_last_cycle_m"):
+                checks[f"corner_swing_CSR_over_CST_beta{b}"] = (
+                    g("CSR", "corner_uy_swing_last_cycle_m") / g("CST", "corner_uy_swing_last_cycle_m"))
+        if g("CVR", "NSR_rise_first_heating_Pa") is not None and g("CVT", "NSR_rise_first_heating_Pa") is not None:
+            checks[f"NSR_rise_R_over_T_CV_beta{b}"] = (g("CVR", "NSR_rise_first_heating_Pa")
+                                                      / g("CVT", "NSR_rise_first_heating_Pa"))
+            a = np.array(by[("CVR", beta)]["_plot"]["hist"]["NSR"])
+            c = np.array(by[("CVT", beta)]["_plot"]["hist"]["NST"])
+            checks[f"CVR_NSR_vs_CVT_NST_max_rel_diff_beta{b}"] = float(
+                np.abs(a - c).max() / np.abs(a - a[0]).max())
+        if g("CVR", "NSR_peak_first_cycle_Pa") is not None and g("CSR", "NSR_peak_first_cycle_Pa") is not None:
+            checks[f"NSR_peak_CVR_over_CSR_beta{b}"] = (g("CVR", "NSR_peak_first_cycle_Pa")
+                                                       / g("CSR", "NSR_peak_first_cycle_Pa"))
+    for k, v in checks.items():
+        say(f"{k}: {v:.3f}")
+    summary = {"material": args.material, "cells": n_cells_side ** 2,
+               "gauss_points": 4 * n_cells_side ** 2, "cycles": cycles,
+               "steps_per_phase": n_phase, "dt_s": dt, "ranks": comm.size,
+               "wall_time_s": wall, "checks": checks,
+               "cases": [{k: v for k, v in r.items() if not k.startswith("_")} for r in results]}
+    if args.material == "dem":
+        summary["rve"] = {"packing": path.name, "grains": int(packing.n), "mu": mu,
+                          "eta_calibrated": eta, "conductivity_at_eta_1.5e5": float(k_uncal),
+                          "element_test_1e-4": {"K": test.K, "G": test.G, "nu": test.nu,
+                                                "E": test.E}}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+
+    if not args.no_plots:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        style = {"CSR": "C0-", "CST": "C1-", "CVR": "C2-", "CVT": "C3-"}
+        # Figs. 14-15: NSR and NST against time
+        fig, ax = plt.subplots(len(betas), 2, figsize=(11, 3.8 * len(betas)), squeeze=False)
+        for i, beta in enumerate(betas):
+            for r in results:
+                if r["beta"] != beta:
+                    continue
+                h = r["_plot"]["hist"]
+                ax[i, 0].plot(h["t_h"], np.array(h["NSR"]) / 1e3, style[r["case"]], label=r["case"])
+                ax[i, 1].plot(h["t_h"], np.array(h["NST"]) / 1e3, style[r["case"]], label=r["case"])
+            for a, lab in zip(ax[i], ("NSR", "NST")):
+                a.set_xlabel("t [h]")
+                a.set_ylabel(f"{lab} [kPa] (compression +)")
+                a.set_title(f"{lab}, beta = {beta:g} /K", fontsize=9)
+                a.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out / "column_nsr_nst.png", dpi=100)
+        plt.close(fig)
+
+        # the CVR-CVT 1:1 plot
+        pairs = [beta for beta in betas if ("CVR", beta) in by and ("CVT", beta) in by]
+        if pairs:
+            fig, ax = plt.subplots(figsize=(4.6, 4.4))
+            lo, hi = np.inf, -np.inf
+            for beta in pairs:
+                a = np.array(by[("CVR", beta)]["_plot"]["hist"]["NSR"]) / 1e3
+                c = np.array(by[("CVT", beta)]["_plot"]["hist"]["NST"]) / 1e3
+                ax.plot(a, c, "o", ms=3, label=f"beta = {beta:g}")
+                lo, hi = min(lo, a.min(), c.min()), max(hi, a.max(), c.max())
+            ax.plot([lo, hi], [lo, hi], "k--", lw=1, label="1:1")
+            ax.set_xlabel("NSR of CVR [kPa]")
+            ax.set_ylabel("NST of CVT [kPa]")
+            ax.legend(fontsize=7)
+            fig.tight_layout()
+            fig.savefig(out / "column_cv_1to1.png", dpi=100)
+            plt.close(fig)
+
+        # Fig. 17: corner displacement
+        fig, ax = plt.subplots(1, 2, figsize=(11, 3.8))
+        for r in results:
+            h = r["_plot"]["hist"]
+            c = np.array(h["corner"]) * 1e3
+            ls = "-" if r["beta"] == betas[-1] else ":"
+            for k in range(2):
+                ax[k].plot(h["t_h"], c[:, k], style[r["case"]][:2] + ls,
+                           label=f"{r['case']}, beta={r['beta']:g}")
+        for k, lab in enumerate(("u_x", "u_y")):
+            ax[k].set_xlabel("t [h]")
+            ax[k].set_ylabel(f"top-right corner {lab} [mm]")
+            ax[k].legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out / "column_corner.png", dpi=100)
+        plt.close(fig)
+
+        # Fig. 16: displacement fields after cycling (largest beta)
+        last = [r for r in results if r["beta"] == betas[-1]]
+        fig, ax = plt.subplots(1, len(last), figsize=(3.8 * len(last), 3.6), squeeze=False)
+        for a, r in zip(ax[0], last):
+            X, U = r["_plot"]["X"], r["_plot"]["U"]
+            m = a.tricontourf(X[:, 0], X[:, 1], np.hypot(U[:, 0], U[:, 1]) * 1e3, levels=20)
+            a.quiver(X[:, 0], X[:, 1], U[:, 0], U[:, 1], color="w", width=0.004)
+            fig.colorbar(m, ax=a, label="|u| [mm]")
+            a.set_aspect("equal")
+            a.set_title(f"{r['case']} after {cycles} cycles", fontsize=9)
+        fig.tight_layout()
+        fig.savefig(out / "column_displacement.png", dpi=100)
+        plt.close(fig)
+    say(f"wrote {out}/summary.json, XDMF files"
+        f"{'' if args.no_plots else ', column_*.png'}; wall time {wall:.1f} s on "
+        f"{comm.size} rank(s)")
+# -

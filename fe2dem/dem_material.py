@@ -120,3 +120,39 @@ class DEMMaterial:
 
     def outputs(self) -> dict[str, np.ndarray]:
         return dict(self.batch.outputs())
+
+    # -- checkpoints (fe2dem.checkpoint) ---------------------------------------------
+    _ARRAYS = ("_pending", "_T_rve", "_rve_stress")
+
+    def state(self) -> dict[str, np.ndarray]:
+        """Adapter arrays of the committed state; the RVEs go through
+        :meth:`save_rves` (their own HDF5 file)."""
+        c = self._committed
+        out = {name: getattr(self, name).copy() for name in self._ARRAYS}
+        out.update(stress=c.stress, tangent=c.tangent, conductivity=c.conductivity,
+                   heat_capacity=c.heat_capacity)
+        return out
+
+    def set_state(self, state: dict) -> None:
+        if state["_pending"].shape[0] != self.n_points:
+            raise ValueError(f"checkpoint holds {state['_pending'].shape[0]} Gauss points, "
+                             f"this material {self.n_points}")
+        for name in self._ARRAYS:
+            setattr(self, name, np.array(state[name], copy=True))
+        self._committed = MaterialResponse(*(np.array(state[k], copy=True) for k in
+                                             ("stress", "tangent", "conductivity",
+                                              "heat_capacity")))
+        self._trial = None
+
+    def save_rves(self, path) -> None:
+        """Write the committed RVE states (positions, contacts, histories) to ``path``."""
+        self.batch.save_state(path)
+
+    def load_rves(self, path) -> None:
+        """Replace the batch by the one saved in ``path`` (same number of RVEs)."""
+        from dem_kernel import RVEBatch
+        batch = RVEBatch.load_state(path)
+        if batch.n_rve != self.n_points:
+            raise ValueError(f"checkpoint holds {batch.n_rve} RVEs, this material "
+                             f"{self.n_points}")
+        self.batch = batch

@@ -130,9 +130,26 @@ class ThermoElastic:
             "temperature": self._T.copy(),
         }
 
+    def state(self) -> dict[str, np.ndarray]:
+        """Committed state (for checkpoints, :mod:`fe2dem.checkpoint`)."""
+        self._require()
+        return {"eps": self._eps.copy(), "T": self._T.copy(),
+                "sigma_init": self.sigma_init.copy()}
+
+    def set_state(self, state: dict) -> None:
+        """Restore a state written by :meth:`state`."""
+        self._require()
+        if state["eps"].shape != self._eps.shape:
+            raise ValueError(f"checkpoint holds {state['eps'].shape[0]} Gauss points, "
+                             f"this material {self.n_points}")
+        self._eps, self._T = state["eps"].copy(), state["T"].copy()
+        self.sigma_init = state["sigma_init"].copy()
+        self._trial = (self._eps.copy(), self._T.copy())
+
     def _require(self):
         if self.n_points is None:
             raise RuntimeError("ThermoElastic: call allocate(n_points) (the Scene does it)")
 
 
 __all__ = ["ThermoElastic"]
+

@@ -1,0 +1,102 @@
+"""Checkpoint and restart of a :class:`fe2dem.coupling.Scene` (issue #6).
+
+A checkpoint holds everything a run needs to go on as if it had never stopped: time
+and step counters, the committed displacement, the temperature fields, the Gauss-point
+temperatures and stresses, and the material's committed state — for DEM RVEs their
+positions, cells, contact lists and tangential spring histories (paper §2.3.4 notes
+that RVE histories can be dumped to disk).
+
+Files: one HDF5 file per MPI rank, ``<prefix>.rank<r>of<size>.h5`` (plus
+``<prefix>.rank<r>of<size>.rves.h5`` for DEM RVEs). A run resumes on the same mesh
+and the same number of ranks (the partition, hence the local arrays, must match; this
+is checked).
+
+    scene.run(10)
+    save_checkpoint(scene, "out/ckpt")
+    ...                       # later, a new process: build the same scene, then
+    load_checkpoint(scene, "out/ckpt")
+    scene.run(10)             # same results as 20 uninterrupted steps
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+FORMAT = "fe2dem.checkpoint/1"
+
+
+def _files(scene, prefix) -> tuple[Path, Path]:
+    comm = scene.comm
+    base = f"{prefix}.rank{comm.rank}of{comm.size}"
+    return Path(base + ".h5"), Path(base + ".rves.h5")
+
+
+def _fields(scene) -> dict:
+    return {"u_n": scene.mechanics.u_n, "u": scene.mechanics.u,
+            "T": scene.heat.T, "T_n": scene.heat.T_n}
+
+
+def save_checkpoint(scene, prefix) -> None:
+    """Write the committed state of ``scene`` under ``prefix`` (collective)."""
+    material = scene.material
+    if not hasattr(material, "state"):
+        raise TypeError(f"material {type(material).__name__} has no state()/set_state(): "
+                        "it cannot be checkpointed")
+    main, rves = _files(scene, prefix)
+    main.parent.mkdir(parents=True, exist_ok=True)
+    tmp = main.with_suffix(".tmp")
+    with h5py.File(tmp, "w") as f:
+        f.attrs["format"] = FORMAT
+        f.attrs["t"] = scene.t
+        f.attrs["step_index"] = scene.step_index
+        f.attrs["mechanics_t"] = scene.mechanics.t
+        f.attrs["n_points"] = scene.spaces.n_points
+        for name, fn in _fields(scene).items():
+            f["fields/" + name] = fn.x.array
+        f["T_gauss"] = np.asarray(scene.T_gauss)
+        f["committed_stress"] = scene.mechanics.committed_stress
+        for k, v in material.state().items():
+            f["material/" + k] = v
+    if hasattr(material, "save_rves"):
+        material.save_rves(rves.with_suffix(".tmp"))
+        os.replace(rves.with_suffix(".tmp"), rves)
+    os.replace(tmp, main)          # the main file last: its presence means complete
+    scene.comm.Barrier()
+
+
+def load_checkpoint(scene, prefix) -> None:
+    """Restore ``scene`` (built like the one that was saved) from ``prefix``."""
+    main, rves = _files(scene, prefix)
+    if not main.exists():
+        raise FileNotFoundError(f"no checkpoint {main} (was it written with "
+                                f"{scene.comm.size} rank(s)?)")
+    with h5py.File(main, "r") as f:
+        if f.attrs.get("format") != FORMAT:
+            raise ValueError(f"{main} is not an fe2dem checkpoint")
+        if int(f.attrs["n_points"]) != scene.spaces.n_points:
+            raise ValueError(f"{main} holds {int(f.attrs['n_points'])} Gauss points, this "
+                             f"scene {scene.spaces.n_points}: different mesh or partition")
+        fields = {k: f["fields/" + k][()] for k in f["fields"]}
+        for name, fn in _fields(scene).items():
+            if fields[name].shape != fn.x.array.shape:
+                raise ValueError(f"{main}: field {name} has {fields[name].size} values, "
+                                 f"this scene {fn.x.array.size}")
+        state = {k: f["material/" + k][()] for k in f["material"]}
+        T_gauss = f["T_gauss"][()]
+        stress = f["committed_stress"][()]
+        t, step, t_mech = (f.attrs["t"], int(f.attrs["step_index"]), f.attrs["mechanics_t"])
+    material = scene.material
+    if hasattr(material, "load_rves"):
+        material.load_rves(rves)
+    material.set_state(state)
+    for name, fn in _fields(scene).items():
+        fn.x.array[:] = fields[name]
+    scene.T_gauss = T_gauss
+    scene.mechanics.committed_stress = stress
+    scene.mechanics.t = t_mech
+    scene.t = scene.heat.t = float(t)
+    scene.step_index = step

@@ -80,8 +80,9 @@ parser.add_argument("--tangent", default="element",
 parser.add_argument("--element-strain", type=float, default=None,
                     help="strain of the element tests that give E for Eq. 29 "
                          "(default: a quarter of the inner thermal strain, beta*T0/4)")
-parser.add_argument("--no-aitken", action="store_true",
-                    help="plain Newton (default: Aitken relaxation of the Newton corrections)")
+parser.add_argument("--aitken", action="store_true",
+                    help="Aitken relaxation of the Newton corrections (helps a smooth material "
+                         "with a too-stiff tangent; not the DEM's noisy response)")
 parser.add_argument("--eps-f", type=float, default=0.01, help="Newton tolerance of Eq. 22")
 parser.add_argument("--dem-ftol", type=float, default=None,
                     help="DEM equilibrium tolerance (unbalanced-force ratio, default 1e-4)")
@@ -195,7 +196,7 @@ def run_case(T0: float) -> dict:
                   mechanical_bcs=[Pressure(hollow_disk.INNER, sigma0),
                                   Pressure(hollow_disk.OUTER, sigma0)],
                   tangent=tangent, eps_f=args.eps_f, balance_initial_stress=True,
-                  acceleration=None if args.no_aitken else "aitken",
+                  acceleration="aitken" if args.aitken else None,
                   output=str(out / f"hollow_disk_T{T0:g}"), verbose=rank0)
     stress_initial = scene.stress.copy()
     info = scene.step()

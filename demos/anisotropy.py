@@ -16,8 +16,10 @@
 #   orientation distribution of its grains (a rose histogram) before and after cycling.
 #
 # Run it with ``python demos/anisotropy.py`` (fast default: 2 x 2 cells, 1 cycle of
-# 2 x 3 steps of 10 h, beta = 5e-5) or ``--paper`` (8 x 8 cells, 20 cycles of 2 x 10
-# steps of 3 h, beta = 5e-5 and 1e-4). It runs the same under ``mpirun -n N``.
+# 2 x 3 steps of 10 h, beta = 1e-5) or ``--paper`` (8 x 8 cells, 20 cycles of 2 x 10
+# steps of 3 h, beta = 5e-5 and 1e-4). It runs the same under ``mpirun -n N``. The fast
+# default uses the smaller beta because, at beta = 5e-5, the first step of RVE B (vertical
+# ellipses) needs many Newton cuts, each with expensive ellipse contacts (minutes).
 
 # +
 from __future__ import annotations
@@ -60,7 +62,7 @@ parser.add_argument("--paper", action="store_true",
 parser.add_argument("--rves", nargs="+", choices=tuple(RVES), default=list(RVES),
                     help="RVE types (default: A B C)")
 parser.add_argument("--beta", type=float, nargs="+", default=None,
-                    help="thermal expansion [1/K] (default 5e-5; --paper: 5e-5 1e-4)")
+                    help="thermal expansion [1/K] (default 1e-5; --paper: 5e-5 1e-4)")
 parser.add_argument("--cycles", type=int, default=None, help="cycles (default 1; --paper: 20)")
 parser.add_argument("--n", type=int, default=None, help="cells per side (default 2; --paper: 8)")
 parser.add_argument("--steps-per-phase", type=int, default=None,
@@ -72,6 +74,10 @@ parser.add_argument("--T-high", type=float, default=100.0, help="heating tempera
 parser.add_argument("--conductivity", type=float, default=2.4,
                     help="target bulk conductivity [W/(m K)] for the eta calibration")
 parser.add_argument("--eps-f", type=float, default=0.01, help="Newton tolerance of Eq. 22")
+parser.add_argument("--skip-tol", type=float, default=1e-5,
+                    help="Gauss points whose strain and thermal strain increments are below "
+                         "this reuse their committed response through the element-test "
+                         "tangent instead of running DEM (DEMMaterial skip_tol; 0: never)")
 parser.add_argument("--atol-rel", type=float, default=1e-2,
                     help="absolute Newton floor, relative to the internal force norm: the "
                          "noise floor of the DEM response (relaxed to a finite unbalanced-"
@@ -87,7 +93,7 @@ from fe2dem.dem_material import DEMMaterial
 
 sigma0, mu = 20e3, 0.5
 cycles = args.cycles or (20 if args.paper else 1)
-betas = args.beta or ([5e-5, 1e-4] if args.paper else [5e-5])
+betas = args.beta or ([5e-5, 1e-4] if args.paper else [1e-5])
 n_side = args.n or (8 if args.paper else 2)
 n_phase = args.steps_per_phase or (10 if args.paper else 3)
 dt = 3600.0 * (args.dt_hours or (3.0 if args.paper else 10.0))
@@ -162,7 +168,8 @@ def run(key: str, beta: float) -> dict:
     params = dem_kernel.DEMParams(mu=mu, c_s=800.0, beta=beta, eta=etas[key])
     scene = Scene(mesh, facet_tags,
                   lambda s: DEMMaterial(dem_kernel.RVEBatch.from_packing(packings[key],
-                                                                          s.n_points, params)),
+                                                                          s.n_points, params),
+                                        skip_tol=args.skip_tol, skip_tangent=tangents[key]),
                   dt=dt, thermal_bcs=thermal, mechanical_bcs=mechanical,
                   tangent=tangents[key], eps_f=args.eps_f, atol_rel=args.atol_rel,
                   balance_initial_stress=True,
@@ -249,14 +256,14 @@ if rank0:
         plt.close(fig)
 
         last = [r for r in results if r["beta"] == betas[-1]]        # Fig. 20
-        fig, ax = plt.subplots(2, len(last), figsize=(3.6 * len(last), 6.4), squeeze=False)
-        for j, r in enumerate(last):
+        fig, ax = plt.subplots(1, len(last), figsize=(3.8 * len(last), 3.5), squeeze=False)
+        for a, r in zip(ax[0], last):
             p = r["_plot"]
-            for i, (v, when) in enumerate(((p["void0"], "initial"), (p["void1"], "after cycling"))):
-                m = ax[i, j].tricontourf(p["X"][:, 0], p["X"][:, 1], v, levels=12)
-                fig.colorbar(m, ax=ax[i, j], label="void ratio")
-                ax[i, j].set_aspect("equal")
-                ax[i, j].set_title(f"RVE {r['rve']}, {when}", fontsize=9)
+            m = a.tricontourf(p["X"][:, 0], p["X"][:, 1], p["void1"] - p["void0"], levels=12)
+            fig.colorbar(m, ax=a, label="change of void ratio")
+            a.set_aspect("equal")
+            a.set_title(f"RVE {r['rve']}: e after cycling - e0 (e0 = {p['void0'].mean():.4f})",
+                        fontsize=8)
         fig.tight_layout()
         fig.savefig(out / "aniso_void_ratio.png", dpi=100)
         plt.close(fig)

@@ -19,9 +19,16 @@
 # - compare T(x, t), u(x, t) and σ_x(t) with Eqs. 26-27 (the paper's Figs. 5-7).
 #
 # Run it with ``python demos/bar_1d.py`` (fast default: both cases, DEM, t = 1 s),
-# ``--material elastic`` (isotropic stand-in with K_x = 8 MPa, no DEM), ``--bc roller``
-# (rollers instead of the pressure on top and bottom: the exact 1D setting), ``--cases 1``.
+# ``--material elastic`` (isotropic stand-in with K_x = 8 MPa, no DEM), ``--bc pressure``
+# (the paper's 100 kPa on top and bottom instead of rollers), ``--cases 1``.
 # It runs the same under ``mpirun -n N``.
+#
+# Boundary conditions: the default puts rollers (u_y = 0) on top and bottom, the exact
+# 1D setting of Eqs. 26-27. The paper's pressure on top and bottom works with the elastic
+# stand-in, but not with the square lattice at mu = 0.001: its contacts slide at once in
+# shear, so its relaxed shear stiffness is nil and a vertical displacement varying along
+# the bar, u_y(x), costs no energy; Newton then fails within a few steps (t ≈ 0.06 s).
+# Under rollers that mode is blocked and, as D_1122 = 0 for the lattice, σ_x is the same.
 
 # +
 from __future__ import annotations
@@ -64,9 +71,11 @@ parser.add_argument("--cases", type=int, nargs="+", choices=(1, 2), default=[1, 
                     help="1: T(0)=0, T(L)=100; 2: T(0)=T(L)=100 (default: both)")
 parser.add_argument("--material", choices=("dem", "elastic"), default="dem",
                     help="DEM RVEs (default) or an isotropic thermo-elastic stand-in")
-parser.add_argument("--bc", choices=("pressure", "roller"), default="pressure",
-                    help="top and bottom: 100 kPa pressure (paper, default) or rollers "
-                         "(u_y = 0, the exact 1D setting)")
+parser.add_argument("--bc", choices=("pressure", "roller"), default="roller",
+                    help="top and bottom: rollers (u_y = 0, the exact 1D setting; default) or "
+                         "the paper's 100 kPa pressure (elastic material only: the "
+                         "near-frictionless square lattice has no shear stiffness, and "
+                         "u_y(x) becomes a mechanism)")
 parser.add_argument("--dt", type=float, default=0.01, help="time step [s] (paper: 0.01)")
 parser.add_argument("--t-end", type=float, default=1.0, help="end of the transient [s]")
 parser.add_argument("--times", type=float, nargs="+", default=[0.03, 0.1, 0.3, 1.0],

@@ -21,10 +21,20 @@
 # - plot the paper's Figs. 14-17: NSR / NST against time, the CVR-CVT 1:1 plot, the
 #   corner displacement and the displacement fields after cycling.
 #
-# Run it with ``python demos/granular_column.py`` (fast default: 4 x 4 cells, 100-disk
-# RVEs, 2 cycles, beta = 5e-5) or ``--paper`` (8 x 8 cells, 400-disk RVEs, 10 cycles,
-# beta = 1e-5 and 5e-5). ``--cases``, ``--cycles``, ``--beta``, ``--n`` and
-# ``--material elastic`` change single choices. It runs the same under ``mpirun -n N``.
+# Run it with ``python demos/granular_column.py`` (fast default: 4 x 4 cells, 2 cycles
+# of 2 x 5 steps of 6 h, i.e. the paper's 30 h phases, beta = 1e-5) or ``--paper``
+# (8 x 8 cells, 10 cycles of 2 x 10 steps of 3 h, beta = 1e-5 and 5e-5). Both use the
+# shipped 400-disk RVE: 100-disk RVEs (``--packing disks_random_100_20kPa_mu05.h5``,
+# generated on first use) respond too jerkily for Newton at mu = 0.5. ``--cases``,
+# ``--cycles``, ``--beta``, ``--n`` and ``--material elastic`` change single choices.
+# It runs the same under ``mpirun -n N``.
+#
+# Newton and the DEM noise floor: a frictional packing relaxed from rest lands on one of
+# many neighbouring equilibria, so the RVE stress carries a noise of a few hundred Pa
+# that no Newton iteration removes. Eq. 22 (relative to R0) cannot be met on the small
+# increments late in a phase; ``--atol-rel`` (default 1e-2 of the internal force norm,
+# about 150-200 N/m here) is the absolute floor below which a step is accepted, and
+# ``--skip-tol`` keeps the RVEs that are barely loaded out of the DEM altogether.
 
 # +
 from __future__ import annotations
@@ -73,21 +83,26 @@ parser.add_argument("--cycles", type=int, default=None,
 parser.add_argument("--beta", type=float, nargs="+", default=None,
                     help="thermal expansion of the grains [1/K] (default 5e-5; --paper: 1e-5 5e-5)")
 parser.add_argument("--n", type=int, default=None, help="cells per side (default 4; --paper: 8)")
-parser.add_argument("--steps-per-phase", type=int, default=10,
-                    help="time steps per heating (or cooling) phase (paper: 10)")
-parser.add_argument("--dt-hours", type=float, default=3.0, help="time step [h] (paper: 3)")
+parser.add_argument("--steps-per-phase", type=int, default=None,
+                    help="time steps per heating (or cooling) phase (default 5; --paper: 10)")
+parser.add_argument("--dt-hours", type=float, default=None,
+                    help="time step [h] (default 6; --paper: 3)")
 parser.add_argument("--T-high", type=float, default=100.0, help="heating temperature [°C]")
 parser.add_argument("--material", choices=("dem", "elastic"), default="dem",
                     help="DEM RVEs (default) or an isotropic thermo-elastic stand-in")
 parser.add_argument("--packing", default=None,
-                    help="RVE packing file (default: a 100-disk mu = 0.5 packing, generated "
-                         "if not shipped; --paper: disks_random_400_20kPa_mu05.h5)")
+                    help="RVE packing file (default: disks_random_400_20kPa_mu05.h5; "
+                         "disks_random_100_20kPa_mu05.h5 is generated if asked for)")
 parser.add_argument("--conductivity", type=float, default=2.4,
                     help="target bulk conductivity [W/(m K)] for the eta calibration")
 parser.add_argument("--tangent", default="element",
                     help="Newton tangent: element (isotropic, from element tests; default), "
                          "material (Eq. 18), initial")
 parser.add_argument("--eps-f", type=float, default=0.01, help="Newton tolerance of Eq. 22")
+parser.add_argument("--skip-tol", type=float, default=1e-5,
+                    help="Gauss points whose strain and thermal strain increments are below "
+                         "this reuse their committed response through the element-test "
+                         "tangent instead of running DEM (DEMMaterial skip_tol; 0: never)")
 parser.add_argument("--atol-rel", type=float, default=1e-2,
                     help="absolute Newton floor, relative to the internal force norm: the "
                          "noise floor of the DEM response (relaxed to a finite unbalanced-"
@@ -102,10 +117,10 @@ args = parser.parse_args()
 sigma0 = 20e3                                   # Pa, confining stress (compression +)
 mu = 0.5
 cycles = args.cycles or (10 if args.paper else 2)
-betas = args.beta or ([1e-5, 5e-5] if args.paper else [5e-5])
+betas = args.beta or ([1e-5, 5e-5] if args.paper else [1e-5])
 n_cells_side = args.n or (8 if args.paper else 4)
-dt = args.dt_hours * 3600.0
-n_phase = args.steps_per_phase
+dt = 3600.0 * (args.dt_hours or (3.0 if args.paper else 6.0))
+n_phase = args.steps_per_phase or (10 if args.paper else 5)
 out = Path(args.out)
 if rank0:
     out.mkdir(parents=True, exist_ok=True)
@@ -126,8 +141,7 @@ if args.material == "dem":
     from dem_kernel.element_test import element_test
     from fe2dem.dem_material import DEMMaterial
 
-    name = args.packing or ("disks_random_400_20kPa_mu05.h5" if args.paper
-                            else "disks_random_100_20kPa_mu05.h5")
+    name = args.packing or "disks_random_400_20kPa_mu05.h5"
     path = Path(name) if Path(name).exists() else Path(dem_kernel.packing_path(name))
     if not path.exists() and name == "disks_random_100_20kPa_mu05.h5":
         path = out / name                       # not shipped: generate it once
@@ -159,7 +173,9 @@ def make_material(beta):
         tangent = (isotropic_mandel(test.K, test.G) if args.tangent == "element"
                    else args.tangent)
         return (lambda s: DEMMaterial(dem_kernel.RVEBatch.from_packing(packing, s.n_points,
-                                                                        params))), tangent
+                                                                        params),
+                                      skip_tol=args.skip_tol,
+                                      skip_tangent=isotropic_mandel(test.K, test.G))), tangent
     return ThermoElastic(2.5e6, 0.6, beta, conductivity=args.conductivity,
                          heat_capacity=1.68e6, initial_stress=-sigma0), "material"
 # -
@@ -359,19 +375,16 @@ if rank0:
             fig.savefig(out / "column_cv_1to1.png", dpi=100)
             plt.close(fig)
 
-        # Fig. 17: corner displacement
-        fig, ax = plt.subplots(1, 2, figsize=(11, 3.8))
+        # Fig. 17: corner displacement (u_x = 0 there: rollers on the right)
+        fig, ax = plt.subplots(figsize=(6, 3.8))
         for r in results:
             h = r["_plot"]["hist"]
-            c = np.array(h["corner"]) * 1e3
             ls = "-" if r["beta"] == betas[-1] else ":"
-            for k in range(2):
-                ax[k].plot(h["t_h"], c[:, k], style[r["case"]][:2] + ls,
-                           label=f"{r['case']}, beta={r['beta']:g}")
-        for k, lab in enumerate(("u_x", "u_y")):
-            ax[k].set_xlabel("t [h]")
-            ax[k].set_ylabel(f"top-right corner {lab} [mm]")
-            ax[k].legend(fontsize=7)
+            ax.plot(h["t_h"], np.array(h["corner"])[:, 1] * 1e3, style[r["case"]][:2] + ls,
+                    label=f"{r['case']}, beta={r['beta']:g}")
+        ax.set_xlabel("t [h]")
+        ax.set_ylabel("top-right corner u_y [mm]")
+        ax.legend(fontsize=7)
         fig.tight_layout()
         fig.savefig(out / "column_corner.png", dpi=100)
         plt.close(fig)

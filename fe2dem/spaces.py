@@ -170,7 +170,8 @@ def evaluate_at_points(f: fem.Function, points: np.ndarray) -> np.ndarray:
     comm = mesh.comm
     first = np.zeros(len(pts))
     rank_found = np.where(found > 0, comm.rank, comm.size)
-    owner = comm.allreduce(rank_found, op=MPI.MIN)
+    owner = np.empty_like(rank_found)
+    comm.Allreduce(rank_found, owner, op=MPI.MIN)      # element-wise (buffer) minimum
     first[:] = (owner == comm.rank)
     vals = comm.allreduce(vals * first[:, None], op=MPI.SUM)
     vals[owner == comm.size] = np.nan

@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from .material import MaterialResponse, mandel_to_stress, tensor_to_mandel
+from dem_kernel.contacts import STATUS_UNSTABLE
 
 _I_MANDEL = np.array([1.0, 1.0, 0.0])
 
@@ -60,6 +61,7 @@ class DEMMaterial:
         self.last_steps = np.zeros(n, dtype=np.int64)
         self.total_steps = 0
         self.skipped = 0                       # Gauss-point updates served without DEM
+        self.not_converged = 0                 # RVEs of the last update that hit max_steps
         # loading not yet applied to each RVE, and the temperature its state is at
         self._pending = np.zeros((n, 2, 2))
         self._T_rve = np.array(batch.committed.T, dtype=float)
@@ -90,6 +92,14 @@ class DEMMaterial:
                               np.abs(self.beta * (temperature - self._T_rve)))
             act &= load >= self.skip_tol
         r = self.batch.apply(total, temperature, active=act)
+        status = np.asarray(r.status)
+        if np.any(status == STATUS_UNSTABLE):
+            # the DEM exploded: a failure of this trial, not a result (Newton cuts the step)
+            raise FloatingPointError(
+                f"DEM unstable at {int(np.sum(status == STATUS_UNSTABLE))} Gauss point(s) "
+                "(overlap above a quarter of the centre distance or NaN): the strain or "
+                "temperature increment is too large for the RVE")
+        self.not_converged = int(np.sum(act & ~np.asarray(r.converged)))
         resp = self._convert(r)
         idle = ~act
         if np.any(idle):

@@ -5,7 +5,7 @@ relaxed to equilibrium:
 
     K + G = d sigma_11 / d eps_11        K - G = d sigma_22 / d eps_11
 
-then ``nu = (K - G) / (K + G)`` and ``E = 2 K (1 - nu)`` (2D, PHYSICS.md §2). A third RVE
+then ``nu = (K - G) / (K + G)`` and ``E = 2 K (1 - nu)`` (2D, docs/physics.md §2). A third RVE
 in simple shear gives ``G_shear = d sigma_12 / d gamma`` as a check of isotropy.
 """
 from __future__ import annotations

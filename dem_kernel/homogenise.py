@@ -1,7 +1,7 @@
 """Homogenised response of RVEs: Love stress (Eq. 17), stiffness (Eq. 18), conductivity
 (Eq. 13 rebuilt), heat capacity, void ratio, coordination, fabrics.
 
-Conventions (PHYSICS.md §2): tension positive. For a contact between p = i and q = j
+Conventions (docs/physics.md §2): tension positive. For a contact between p = i and q = j
 (i < j) with branch vector ``l = x_j - x_i`` and ``f`` the force on i from j,
 ``sigma_ab = (1/V) sum_c f_a l_b``; a compressed packing has negative mean stress.
 ``V = cell area * z_p``.

@@ -25,7 +25,7 @@ class DEMParams:
         Temperature at which the packing's shapes are the reference shapes.
     eta : float
         Thermal resistance per unit length of the heat pipes, K/(W m) (Eq. 13 rebuilt,
-        PHYSICS.md §1).
+        docs/physics.md §1).
     z_p : float or None
         Out-of-plane thickness, m. ``None``: take the packing's own ``z_p``.
     damping : float

@@ -13,7 +13,7 @@
 # This demo illustrates how to
 #
 # - calibrate the contact thermal resistance eta of the RVE to the bulk conductivity of
-#   2.4 W/(m K) the paper aims at (PHYSICS.md §1: the printed eta = 1.5e5 K/(W m) gives a
+#   2.4 W/(m K) the paper aims at (docs/physics.md §1: the printed eta = 1.5e5 K/(W m) gives a
 #   conductivity some 300 times lower),
 # - drive the staggered scheme with a time-dependent (square wave) Dirichlet temperature,
 # - measure boundary stresses with ``Scene.mean_normal_stress`` (consistent reactions)
@@ -130,7 +130,7 @@ wall_start = time.perf_counter()
 
 # ## The RVE: packing, conductivity calibration and element tests
 #
-# k_ij of Eq. 13 (rebuilt, PHYSICS.md §1) is proportional to 1/eta, so one evaluation
+# k_ij of Eq. 13 (rebuilt, docs/physics.md §1) is proportional to 1/eta, so one evaluation
 # gives the eta of the target conductivity. The element tests (uniaxial strain 1e-4)
 # give the isotropic K and G used as the Newton tangent: the affine stiffness of
 # Eq. 18 is several times stiffer than the relaxed response of a random packing.

@@ -46,7 +46,7 @@ class DEMMaterial:
     Notes
     -----
     ``update`` hands the batch the whole increment since the RVE's last commit; the batch
-    always restarts from its committed state (PHYSICS.md §2, Newton trial states).
+    always restarts from its committed state (docs/physics.md §2, Newton trial states).
     """
 
     def __init__(self, batch, skip_tol: float = 0.0, skip_tangent=None):
@@ -74,7 +74,7 @@ class DEMMaterial:
         return MaterialResponse(
             stress=np.asarray(r.stress, dtype=float),
             tangent=tensor_to_mandel(r.tangent),  # Eq. 18, minor-symmetrised
-            conductivity=np.asarray(r.conductivity, dtype=float),  # Eq. 13 (PHYSICS.md §1)
+            conductivity=np.asarray(r.conductivity, dtype=float),  # Eq. 13 (docs/physics.md §1)
             heat_capacity=np.asarray(r.heat_capacity, dtype=float),
         )
 

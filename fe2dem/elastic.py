@@ -4,7 +4,7 @@ stand-in for the DEM).
     sigma = sigma_init + C : (eps - beta (T - T_ref) I)
 
 2D law (``plane="2d"``, default). The paper's granular assembly is two-dimensional; its
-elastic constants come from 2D element tests (PHYSICS.md §2): ``nu = (K - G)/(K + G)``,
+elastic constants come from 2D element tests (docs/physics.md §2): ``nu = (K - G)/(K + G)``,
 ``E = 2K(1 - nu)``, i.e. ``K = E/(2(1 - nu))``, ``G = E/(2(1 + nu))`` and::
 
     C = K 1⊗1 + 2G (I - ½ 1⊗1),    thermal stress  -2 K beta ΔT 1.

@@ -7,7 +7,7 @@ from quadrature Functions in Mandel form (``eps_m(v) = [e_xx, e_yy, sqrt2 e_xy]`
     J(du; v) = ∫ eps_m(v) . D_q eps_m(du) dx
 
 Newton (hand-written, :mod:`dolfinx.fem.petsc` assembly, one direct LU solve per
-iteration). Trial/commit (PHYSICS.md §2): every iteration hands the material the whole
+iteration). Trial/commit (docs/physics.md §2): every iteration hands the material the whole
 step increment ``grad(u_k - u_n)`` from the last converged state; the material is
 committed only when the step converged. Convergence (Eq. 22): ``||R_k|| <= eps_f
 ||R_0||`` or ``||R_k|| <= atol``. ``R_0`` is the residual at the start of the step with the

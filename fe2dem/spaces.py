@@ -24,7 +24,7 @@ from mpi4py import MPI
 
 #: Quadrature degree that gives the "natural" rule of each (cell, family, degree).
 #: Serendipity 2 on quads: 2x2 Gauss points (the paper's pairing). Lagrange 2 on
-#: quads (9 nodes) needs 3x3 points (degree 4) to avoid spurious modes (PHYSICS.md).
+#: quads (9 nodes) needs 3x3 points (degree 4) to avoid spurious modes (docs/physics.md).
 _DEFAULT_QDEG = {
     ("quadrilateral", "S", 1): 2, ("quadrilateral", "S", 2): 2,
     ("quadrilateral", "Lagrange", 1): 2, ("quadrilateral", "Lagrange", 2): 4,

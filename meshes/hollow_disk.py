@@ -5,7 +5,7 @@ graded geometrically so that the radial size grows by the factor ``grading`` fro
 inner to the outer surface (finest at r0). The defaults give the paper's 400 cells
 (radial x circumferential 0.11 x 0.08 m at r0 to 1.09 x 0.79 m at r1; the paper's
 unstructured mesh: 0.06 x 0.09 m to 0.58 x 1.33 m); they reproduce the errors quoted in
-PHYSICS.md §2 (T: 3.3e-3 straight, 2.6e-4 curved).
+docs/physics.md §2 (T: 3.3e-3 straight, 2.6e-4 curved).
 ``order=2`` gives curved (second-order, 9-node) cells whose nodes lie on the circles.
 """
 

@@ -31,7 +31,7 @@ def test_conductivity_symmetric_positive_isotropic(random400):
     w = np.linalg.eigvalsh(k)
     assert w.min() > 0
     assert (w.max() - w.min()) / w.mean() < 0.10
-    # PHYSICS.md §1: about 0.01 W/(m K) with the paper's eta
+    # docs/physics.md §1: about 0.01 W/(m K) with the paper's eta
     assert 3e-3 < w.mean() < 3e-2
     eta = calibrate_eta(random400, 2.4, prm)
     k2 = RVEBatch.from_packing(random400, 1, DEMParams(eta=eta)).committed_response().conductivity[0]

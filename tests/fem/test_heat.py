@@ -119,7 +119,7 @@ def test_nan_temperature_refused():
 
 
 def test_distorted_cells_serendipity_vs_lagrange():
-    """PHYSICS.md §2: on non-parallelogram cells S2 loses quadratics, Q2 keeps them.
+    """docs/physics.md §2: on non-parallelogram cells S2 loses quadratics, Q2 keeps them.
     T = x^2 + y^2 (source -4 k) is exact with Lagrange 2, not with S2."""
     from mpi4py import MPI
     mesh, _, ft = column.build(4)

@@ -84,7 +84,7 @@ def test_initial_residual_vanishes():
 
 
 def test_hollow_disk_400_cells_curved():
-    """The paper's 400 cells (10 x 40), curved cells: within the PHYSICS.md figures
+    """The paper's 400 cells (10 x 40), curved cells: within the docs/physics.md figures
     (T 2.1e-4, sigma_r / sigma_theta 0.04 %); straight cells: T 3.3e-3, 0.17 / 0.29 %."""
     scene = solve(10, 40, order=2)
     e = errors(scene)
@@ -93,7 +93,7 @@ def test_hollow_disk_400_cells_curved():
     e1 = errors(solve(10, 40, order=1))
     assert e1["T"] < 3.5e-3 and e1["sigma_r"] < 1.8e-3 and e1["sigma_theta"] < 3e-3, e1
     assert scene.history[-1].newton.iterations == 1
-    # qualitative checks of PHYSICS.md §2: peak radial compression inside the wall
+    # qualitative checks of docs/physics.md §2: peak radial compression inside the wall
     # near 2 r0, hoop stress back to -sigma0 near 4.3-4.5 r0
     r = np.linspace(R0, R1, 4001)
     sr, st = an.hollow_disk_stress(r, T0, E, BETA, R0, R1, S0)

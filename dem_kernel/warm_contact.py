@@ -21,46 +21,11 @@ import math
 
 from numba import njit
 
-from .superellipse import contact_superellipse
+from .superellipse import _support_local, contact_superellipse
 
 SEP_OFFSET = 100.0
 NEWTON_MAX = 8
 NEWTON_TOL = 1e-11
-_RHO_BIG = 1e30
-
-
-@njit(cache=True, error_model="numpy")
-def _support_local(nx, ny, rx, ry, eps):
-    """Support of the centred superellipse for a unit body-frame normal:
-    ``(h, sx, sy, rho)`` (support value, support point, radius of curvature there).
-
-    ``h = ((rx|nx|)^q + (ry|ny|)^q)^(1/q)``, ``q = 2/(2 - eps)``; the support point is
-    ``grad h``; ``rho = (q-1) (rx ry)^2 (rx|nx| ry|ny|)^(q-2) / h^(2q-1)``.
-    """
-    if eps == 1.0:
-        a = rx * nx
-        b = ry * ny
-        h = math.sqrt(a * a + b * b)
-        return h, rx * a / h, ry * b / h, (rx * ry) ** 2 / (h * h * h)
-    q = 2.0 / (2.0 - eps)
-    a = rx * abs(nx)
-    b = ry * abs(ny)
-    aq = a ** q
-    bq = b ** q
-    S = aq + bq
-    h = S ** (1.0 / q)
-    sx = math.copysign(rx * aq * h / (S * a), nx) if a > 0.0 else 0.0
-    sy = math.copysign(ry * bq * h / (S * b), ny) if b > 0.0 else 0.0
-    ab = a * b
-    if ab > 0.0:
-        rho = (q - 1.0) * (rx * ry) ** 2 * (aq * bq / (ab * ab)) * h / (S * S)
-        if rho > _RHO_BIG:
-            rho = _RHO_BIG
-    elif q < 2.0:
-        rho = _RHO_BIG
-    else:
-        rho = 0.0
-    return h, sx, sy, rho
 
 
 @njit(cache=True, error_model="numpy")

@@ -117,3 +117,13 @@ def check_tags(facet_tags, tags, comm: MPI.Comm, what: str = "boundary condition
     if missing:
         raise ValueError(f"{what}: facet tag(s) {missing} not found in the mesh "
                          f"(tags present: {sorted(present)})")
+
+
+def interpolate_field(g, condition, t: float, what: str) -> None:
+    """Interpolate ``condition.function(x, t)`` (a ``*Field`` condition) into the
+    Function ``g``, refusing non-finite values (collective)."""
+    g.interpolate(lambda x: condition.function(x, t))
+    finite = bool(np.all(np.isfinite(g.x.array)))
+    if not g.function_space.mesh.comm.allreduce(finite, op=MPI.LAND):
+        raise ValueError(f"{what} field on tag {condition.tag}: value at t = {t:g} "
+                         "is not finite")

@@ -228,11 +228,7 @@ class MechanicsProblem:
         """Evaluate every boundary/body load at time ``t`` (refusing NaN/inf)."""
         for c, g, _ in self._dirichlet:
             if isinstance(c, _bcs.DisplacementField):
-                g.interpolate(lambda x, c=c: c.function(x, t))
-                finite = bool(np.all(np.isfinite(g.x.array)))
-                if not self.spaces.mesh.comm.allreduce(finite, op=MPI.LAND):
-                    raise ValueError(f"displacement field on tag {c.tag}: value at "
-                                     f"t = {t:g} is not finite")
+                _bcs.interpolate_field(g, c, t, "displacement")
             elif c.component is None:
                 v = _bcs.evaluate(c.value, t, f"displacement on tag {c.tag}", (2,))
                 g.x.array[:] = v[0] * self._unit[0][2].x.array + v[1] * self._unit[1][2].x.array

@@ -193,11 +193,7 @@ class HeatProblem:
     def _solve(self, mode: str, dt: float | None, t: float) -> None:
         for c, g, _ in self._dirichlet:
             if isinstance(c, _bcs.TemperatureField):
-                g.interpolate(lambda x, c=c: c.function(x, t))
-                finite = bool(np.all(np.isfinite(g.x.array)))
-                if not self.spaces.mesh.comm.allreduce(finite, op=MPI.LAND):
-                    raise ValueError(f"temperature field on tag {c.tag}: value at "
-                                     f"t = {t:g} is not finite")
+                _bcs.interpolate_field(g, c, t, "temperature")
             else:
                 v = _bcs.evaluate(c.value, t, f"temperature on tag {c.tag}")
                 g.x.array[:] = v * self._one.x.array

@@ -84,6 +84,9 @@ parser.add_argument("--aitken", action="store_true",
                     help="Aitken relaxation of the Newton corrections (helps a smooth material "
                          "with a too-stiff tangent; not the DEM's noisy response)")
 parser.add_argument("--eps-f", type=float, default=0.01, help="Newton tolerance of Eq. 22")
+parser.add_argument("--stall-tol", type=float, default=0.03,
+                    help="accept Newton's best iterate once ||R||/||R0|| stalls below this "
+                         "(the DEM's noise floor; 0: Eq. 22 only)")
 parser.add_argument("--dem-ftol", type=float, default=None,
                     help="DEM equilibrium tolerance (unbalanced-force ratio, default 1e-4)")
 parser.add_argument("--strain-per-step", type=float, default=None,
@@ -197,6 +200,7 @@ def run_case(T0: float) -> dict:
                                   Pressure(hollow_disk.OUTER, sigma0)],
                   tangent=tangent, eps_f=args.eps_f, balance_initial_stress=True,
                   acceleration="aitken" if args.aitken else None,
+                  stall_tol=args.stall_tol or None,
                   output=str(out / f"hollow_disk_T{T0:g}"), verbose=rank0)
     stress_initial = scene.stress.copy()
     info = scene.step()
@@ -231,6 +235,7 @@ def run_case(T0: float) -> dict:
     res = {
         "T0": T0, "E": E, "nu": nu, "wall_s": time.perf_counter() - t_case,
         "newton_iterations": info.newton.iterations, "newton_cuts": info.newton.cuts,
+        "newton_stalled": info.newton.stalled,
         "residuals": [float(v) for v in info.newton.residuals],
         "dem_steps_total": int(steps), "dem_state_bytes": int(dem_bytes),
         "error_T_max_rel": float(np.abs(Tg - T_ex).max() / T0),

@@ -48,6 +48,7 @@ class NewtonResult:
     residuals: list = field(default_factory=list)   # ||R|| of the last sub-increment
     cuts: int = 0                          # how many times the increment was halved
     increments: int = 0                    # committed sub-increments
+    stalled: bool = False                  # accepted by the stall test, not by Eq. 22
 
     @property
     def relative_residual(self) -> float:
@@ -96,6 +97,13 @@ class MechanicsProblem:
         spurious deformation. Default False: the first step equilibrates it.
     t0 : float
         Start time (loads of the initial state).
+    stall_tol, stall_window : float or None, int
+        Noise floor of a DEM response. A DEM RVE's stress is not a smooth function of
+        its strain at the level of its grain rearrangements, so ||R|| can stall above
+        ``eps_f * ||R0||``. With ``stall_tol`` set, an iterate is also accepted when
+        ``||R|| <= stall_tol * ||R0||`` and the last ``stall_window`` iterations did not
+        bring ||R|| 10 % below its previous best: the best iterate is then taken (the
+        step's ``NewtonResult.stalled`` is True). None (default): Eq. 22 only.
     acceleration : {None, "aitken"}
         None: plain (modified) Newton. "aitken": each correction is scaled by Aitken's
         dynamic relaxation factor, which restores fast convergence when the tangent is
@@ -107,10 +115,14 @@ class MechanicsProblem:
                  atol: float | None = None, max_iter: int = 25, max_cuts: int = 6,
                  divergence: float = 1e8, petsc_options: dict | None = None,
                  atol_rel: float = 1e-10, balance_initial_stress: bool = False,
-                 t0: float = 0.0, acceleration: str | None = None):
+                 t0: float = 0.0, acceleration: str | None = None,
+                 stall_tol: float | None = None, stall_window: int = 2):
         if acceleration not in (None, "aitken"):
             raise ValueError(f"acceleration must be None or 'aitken', got {acceleration!r}")
         self.acceleration = acceleration
+        if stall_tol is not None and not (np.isfinite(stall_tol) and stall_tol > 0):
+            raise ValueError(f"stall_tol must be a positive number or None, got {stall_tol!r}")
+        self.stall_tol, self.stall_window = stall_tol, int(stall_window)
         self.spaces, self.material = spaces, material
         self.eps_f, self.atol, self.max_iter = float(eps_f), atol, int(max_iter)
         self.atol_rel = float(atol_rel)
@@ -343,6 +355,7 @@ class MechanicsProblem:
         self.last_failure = None
         atol = self.atol
         omega, previous = 1.0, None          # Aitken relaxation of the corrections
+        best = (np.inf, None)                # lowest residual so far and its iterate
         for it in range(self.max_iter + 1):
             try:
                 self._material_update(T)
@@ -357,6 +370,15 @@ class MechanicsProblem:
             if it == 0 and atol is None:
                 atol = self.atol_rel * max(self.internal_force_norm(), nrm)
             if nrm <= atol or (it > 0 and nrm <= self.eps_f * residuals[0]):
+                return True
+            if nrm < best[0]:
+                best = (nrm, self.u.x.array.copy())
+            if self._stalled(residuals):
+                if nrm > best[0]:       # go back to the best iterate (one more update)
+                    self.u.x.array[:] = best[1]
+                    self._material_update(T)
+                    residuals.append(best[0])
+                result.stalled = True
                 return True
             if it == self.max_iter or nrm > self.divergence * max(residuals[0], atol):
                 self.last_failure = ("iteration cap" if it == self.max_iter
@@ -377,6 +399,15 @@ class MechanicsProblem:
             self._du.x.scatter_forward()
             self.u.x.array[:] -= self._du.x.array
         return False
+
+    def _stalled(self, residuals) -> bool:
+        """The stall test of ``stall_tol`` (see the class docstring)."""
+        w = self.stall_window
+        if self.stall_tol is None or len(residuals) < w + 2:
+            return False
+        best_before = min(residuals[1:-w])
+        return (min(residuals[1:]) <= self.stall_tol * residuals[0]
+                and min(residuals[-w:]) > 0.9 * best_before)
 
     @staticmethod
     def _aitken(du, previous, omega):

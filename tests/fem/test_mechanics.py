@@ -317,3 +317,54 @@ def test_aitken_accelerates_a_too_stiff_tangent():
     assert np.abs(u_aitken - u_plain).max() < 1e-5 * np.abs(u_plain).max()
     with pytest.raises(ValueError, match="acceleration"):
         Scene(mesh, ft, ThermoElastic(E, nu, 1e-4), acceleration="magic", verbose=False)
+
+
+class NoisyElastic:
+    """A thermo-elastic material whose stress carries a deterministic 'noise' that is
+    not a smooth function of the strain (as a DEM RVE's is at the level of its grain
+    rearrangements): Newton's residual cannot go below it."""
+
+    def __init__(self, base, amplitude):
+        self.base, self.amplitude = base, amplitude
+
+    def __getattr__(self, name):
+        return getattr(self.base, name)
+
+    def update(self, grad_du, temperature, active=None):
+        r = self.base.update(grad_du, temperature, active)
+        phase = np.sin(1e9 * grad_du[:, 0, 0] + 7e8 * grad_du[:, 1, 1])
+        r.stress = r.stress + self.amplitude * phase[:, None, None] * np.eye(2)
+        return r
+
+
+def test_stall_test_accepts_the_best_iterate_at_a_noise_floor():
+    """With a stress noise above what Eq. 22 needs, plain Newton hits its cap; with
+    stall_tol the step is accepted at its best iterate after a few iterations, close to
+    the noise-free solution."""
+    from fe2dem import Pressure, Scene, Temperature, ThermoElastic
+    from meshes import hollow_disk
+
+    from fe2dem.spaces import Spaces
+    mesh, _, ft = hollow_disk.build(3, 12, order=2)
+    n_points = Spaces(mesh).n_points
+
+    def scene(noise, **kw):
+        mat = ThermoElastic(8.8e6, 0.372, 1e-4, initial_stress=-20e3)
+        mat.allocate(n_points)
+        return Scene(mesh, ft, NoisyElastic(mat, noise) if noise else mat, heat="steady",
+                     eps_f=1e-4, max_iter=12, max_cuts=0, verbose=False,
+                     thermal_bcs=[Temperature(1, 50.0), Temperature(2, 0.0)],
+                     mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)], **kw)
+    exact = scene(0.0)
+    exact.step()
+    with pytest.raises(ConvergenceError):
+        scene(300.0).step()
+    noisy = scene(300.0, stall_tol=0.05)
+    info = noisy.step()
+    assert info.newton.stalled and info.newton.iterations < 12
+    r = info.newton.residuals
+    assert r[-1] == min(r[1:])                          # the best iterate was taken
+    du = np.abs(noisy.u.x.array - exact.u.x.array).max()
+    assert du < 0.05 * np.abs(exact.u.x.array).max()
+    with pytest.raises(ValueError, match="stall_tol"):
+        scene(0.0, stall_tol=-1.0)

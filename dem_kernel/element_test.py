@@ -30,7 +30,7 @@ class ElementTest:
     K, G, nu, E  : 2D bulk and shear moduli, Poisson ratio, Young's modulus (x/y mean)
     G_shear      : d s12 / d gamma in simple shear
     strain       : magnitude of the test strain
-    steps        : (3,) DEM steps of the x, y and shear tests
+    steps        : (3,) or (5,) DEM steps of the x, y and shear (and extension) tests
     converged    : all three relaxations reached ftol
     """
 
@@ -53,7 +53,7 @@ class ElementTest:
 
 
 def element_test(packing: Packing, params: DEMParams | None = None, strain: float = 1e-4,
-                 temperature: float | None = None) -> ElementTest:
+                 temperature: float | None = None, symmetric: bool = False) -> ElementTest:
     """Run the x, y and shear element tests on one packing (a batch of three RVEs).
 
     Parameters
@@ -64,24 +64,37 @@ def element_test(packing: Packing, params: DEMParams | None = None, strain: floa
         Magnitude of the uniaxial compression (and of the shear strain gamma).
     temperature : float, optional
         RVE temperature during the test (default T_ref: no thermal load).
+    symmetric : bool
+        Also test in uniaxial extension and average the compression and extension
+        moduli: the secant constants of a loading that is not one-signed (a granular
+        packing is stiffer in compression than in extension once the strain is past its
+        elastic range).
     """
     if not (strain > 0):
         raise ValueError("strain must be positive (it is applied as a compression)")
     if params is None:
         params = DEMParams(mu=packing.meta.get("mu_test", DEMParams().mu))
-    b = RVEBatch.from_packing(packing, 3, params)
+    n = 5 if symmetric else 3
+    b = RVEBatch.from_packing(packing, n, params)
     s0 = b.committed_response().stress
-    g = np.zeros((3, 2, 2))
+    g = np.zeros((n, 2, 2))
     g[0, 0, 0] = -strain
     g[1, 1, 1] = -strain
     g[2, 0, 1] = strain                          # simple shear, gamma = strain
-    T = np.full(3, params.T_ref if temperature is None else float(temperature))
+    if symmetric:
+        g[3, 0, 0] = g[4, 1, 1] = strain         # uniaxial extension along x and y
+    T = np.full(n, params.T_ref if temperature is None else float(temperature))
     r = b.apply(g, T)
     ds = r.stress - s0
     KpG_x = ds[0, 0, 0] / -strain
     KmG_x = ds[0, 1, 1] / -strain
     KpG_y = ds[1, 1, 1] / -strain
     KmG_y = ds[1, 0, 0] / -strain
+    if symmetric:
+        KpG_x = 0.5 * (KpG_x + ds[3, 0, 0] / strain)
+        KmG_x = 0.5 * (KmG_x + ds[3, 1, 1] / strain)
+        KpG_y = 0.5 * (KpG_y + ds[4, 1, 1] / strain)
+        KmG_y = 0.5 * (KmG_y + ds[4, 0, 0] / strain)
     KpG = 0.5 * (KpG_x + KpG_y)
     KmG = 0.5 * (KmG_x + KmG_y)
     K = 0.5 * (KpG + KmG)

@@ -141,7 +141,7 @@ def elastic_constants(T0):
         return 8.8e6, 0.372, None, None
     small = element_test(packing, params, strain=1e-4)          # for the Newton tangent
     strain = args.element_strain or 0.25 * beta * T0
-    c = element_test(packing, params, strain=strain)            # secant, for Eq. 29
+    c = element_test(packing, params, strain=strain, symmetric=True)  # secant, for Eq. 29
     for s, k in ((1e-4, small), (strain, c)):
         say(f"element tests at strain {s:.2e}: K = {k.K:.4g} Pa, G = {k.G:.4g} Pa, "
             f"nu = {k.nu:.3f}, E = {k.E:.4g} Pa (x/y anisotropy {100 * k.anisotropy():.1f} %)")

@@ -72,3 +72,20 @@ def test_relaxed_tangent(random100, square400):
     assert D[0, 0, 0, 0, 0] < c.tangent[0, 0, 0, 0, 0]
     b.commit()
     assert np.array_equal(b.committed_response().stress, c.stress)
+
+
+def test_symmetric_element_test(random100, square400):
+    """Averaging compression and extension: the same as compression alone for a linear
+    (square-lattice) RVE; for a random packing past its elastic range, the mean of the
+    compression test and an extension test run by hand."""
+    from dem_kernel.element_test import element_test
+    prm = DEMParams(mu=0.001)
+    a, b = (element_test(square400, prm, strain=1e-4, symmetric=s) for s in (False, True))
+    assert abs(b.KpG_x / a.KpG_x - 1) < 1e-6 and abs(b.E / a.E - 1) < 1e-6
+    a, b = (element_test(random100, prm, strain=1e-3, symmetric=s) for s in (False, True))
+    assert len(b.steps) == 5 and b.converged
+    batch = RVEBatch.from_packing(random100, 1, prm)
+    s0 = batch.committed_response().stress[0]
+    ext = (batch.apply(1e-3 * np.diag([1.0, 0.0])[None], np.zeros(1)).stress[0] - s0) / 1e-3
+    assert abs(b.KpG_x - 0.5 * (a.KpG_x + ext[0, 0])) < 1e-6 * a.KpG_x
+    assert abs(b.KmG_x - 0.5 * (a.KmG_x + ext[1, 1])) < 1e-6 * a.KpG_x

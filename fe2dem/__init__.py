@@ -9,7 +9,8 @@ Modules, one idea each: ``material`` (the Gauss-point material door), ``spaces``
 (function and quadrature spaces, Gauss-point arrays), ``bcs`` (boundary conditions and
 loads), ``thermal`` (heat conduction, Eq. 7), ``mechanics`` (residual, Jacobian, Newton),
 ``tangent`` (tangent choices), ``elastic`` (thermo-elastic material), ``coupling``
-(the staggered Scene), ``io`` (XDMF / HDF5), ``analytical`` (Eqs. 26-30).
+(the staggered Scene), ``io`` (XDMF / HDF5), ``analytical`` (Eqs. 26-30),
+``dem_material`` (DEM RVEs behind the door), ``checkpoint`` (save / resume a Scene).
 
 Example (the hollow disk of §3.2)::
 
@@ -39,6 +40,8 @@ _API = {
     "DisplacementField": "bcs", "Roller": "bcs", "Traction": "bcs", "Pressure": "bcs",
     "square_wave": "bcs",
     "GaussPointMaterial": "material", "MaterialResponse": "material",
+    "DEMMaterial": "dem_material", "isotropic_mandel": "tangent",
+    "save_checkpoint": "checkpoint", "load_checkpoint": "checkpoint",
 }
 
 __all__ = sorted(_API)

@@ -114,6 +114,13 @@ wall_start = time.perf_counter()
 # ``K + G = dσ11/dε11`` and ``K − G = dσ22/dε11``, then ``ν = (K−G)/(K+G)`` and
 # ``E = 2K(1−ν)``. With the elastic material the paper's values (E = 8.8 MPa,
 # ν = 0.372) are used and no DEM is run at all.
+#
+# A granular packing is not linear: its E halves between 1e-4 and 1e-3 strain. Eq. 29
+# is therefore compared with the secant E measured at the strain level of the case
+# (β T0 / 4 by default, compression and extension averaged), while Newton gets the
+# small-strain constants as an isotropic tangent (``--tangent element``). The DEM's own
+# Eq. 18 stiffness (``--tangent material``) is affine: for a disordered packing it is
+# several times too stiff in shear and Newton then converges slowly.
 
 # +
 if args.material == "dem":
@@ -181,7 +188,9 @@ say(f"mesh: {n_cells} quadrilaterals ({n_radial} x {n_circ}), geometry order {ar
 # points, (5-7) the Newton loop on Eq. 20b — every iteration hands each RVE the whole
 # displacement-gradient increment and its temperature, the RVE relaxes to equilibrium
 # from its committed state and returns stress and tangent — until Eq. 22 holds, then
-# commits.
+# commits. The stress of an RVE is not a smooth function of its strain at the level of
+# its grain rearrangements, so the residual can stall a little above Eq. 22's 1 %:
+# ``--stall-tol`` then accepts Newton's best iterate (and the summary says so).
 
 # +
 def gather(a):

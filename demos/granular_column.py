@@ -103,6 +103,9 @@ parser.add_argument("--skip-tol", type=float, default=1e-5,
                     help="Gauss points whose strain and thermal strain increments are below "
                          "this reuse their committed response through the element-test "
                          "tangent instead of running DEM (DEMMaterial skip_tol; 0: never)")
+parser.add_argument("--stall-tol", type=float, default=0.0,
+                    help="accept Newton's best iterate once ||R||/||R0|| stalls below this "
+                         "(the DEM's noise floor; 0: off)")
 parser.add_argument("--atol-rel", type=float, default=1e-2,
                     help="absolute Newton floor, relative to the internal force norm: the "
                          "noise floor of the DEM response (relaxed to a finite unbalanced-"
@@ -223,6 +226,7 @@ def run_case(case: str, beta: float) -> dict:
     material, tangent = make_material(beta)
     scene = Scene(mesh, facet_tags, material, dt=dt, thermal_bcs=thermal, mechanical_bcs=mech,
                   tangent=tangent, eps_f=args.eps_f, atol_rel=args.atol_rel,
+                  stall_tol=args.stall_tol or None,
                   balance_initial_stress=True,
                   verbose=rank0 and args.verbose,
                   output=str(out / f"column_{case}_beta{beta:g}"), output_every=n_phase)

@@ -9,11 +9,12 @@ ENV DEBIAN_FRONTEND=noninteractive \
 RUN apt-get update && apt-get install -y --no-install-recommends \
         python3-dolfinx python3-numba python3-gmsh python3-h5py python3-pyvista \
         python3-pytest python3-mpi4py python3-petsc4py python3-pip python3-matplotlib \
-        python3-meshio python3-scipy python3-psutil xvfb xauth openmpi-bin make procps \
+        python3-meshio python3-scipy python3-psutil python3-setuptools xvfb xauth \
+        openmpi-bin make procps \
     && rm -rf /var/lib/apt/lists/* && mkdir -p /var/cache/numba
 
 WORKDIR /opt/fe2dem
 COPY . .
-RUN pip install --no-deps --break-system-packages -e .
+RUN pip install --no-deps --no-build-isolation --break-system-packages -e .
 
 CMD ["python3", "demos/hollow_disk.py"]

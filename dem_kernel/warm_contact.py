@@ -21,29 +21,11 @@ import math
 
 from numba import njit
 
-from .superellipse import _support_local, contact_superellipse
+from .superellipse import _eval, _support_local, contact_superellipse
 
 SEP_OFFSET = 100.0
 NEWTON_MAX = 8
 NEWTON_TOL = 1e-11
-
-
-@njit(cache=True, error_model="numpy")
-def _eval(phi, dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
-    """delta(phi), delta'(phi), delta''(phi) for the normal angle phi (d = c_b - c_a):
-    ``delta = h_a + h_b - n.d``, ``delta' = (p_a - p_b).t``, ``delta'' = rho_a + rho_b - delta``.
-    """
-    nx = math.cos(phi)
-    ny = math.sin(phi)
-    lax = ca * nx + sa * ny
-    lay = -sa * nx + ca * ny
-    lbx = cb * nx + sb * ny
-    lby = -sb * nx + cb * ny
-    ha, sxa, sya, rhoa = _support_local(lax, lay, rxa, rya, epsa)
-    hb, sxb, syb, rhob = _support_local(lbx, lby, rxb, ryb, epsb)
-    delta = ha + hb - (nx * dx + ny * dy)
-    g = (-lay * sxa + lax * sya) + (-lby * sxb + lbx * syb) - (-ny * dx + nx * dy)
-    return delta, g, rhoa + rhob - delta
 
 
 @njit(cache=True, error_model="numpy")

@@ -110,3 +110,14 @@ def check_cell(h: np.ndarray) -> None:
     det = h[..., 0, 0] * h[..., 1, 1] - h[..., 0, 1] * h[..., 1, 0]
     if np.any(det <= 0):
         raise ValueError("cell matrix must have a positive determinant")
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def min_image(s, i, j, h):
+    """Branch vector x_j - x_i of grains i, j at fractional positions ``s`` in the
+    periodic cell ``h`` (minimum image; exact for sheared cells within the cut-off)."""
+    ds0 = s[j, 0] - s[i, 0]
+    ds1 = s[j, 1] - s[i, 1]
+    ds0 -= math.floor(ds0 + 0.5)
+    ds1 -= math.floor(ds1 + 0.5)
+    return h[0, 0] * ds0 + h[0, 1] * ds1, h[1, 0] * ds0 + h[1, 1] * ds1

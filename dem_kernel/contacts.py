@@ -18,13 +18,21 @@ import math
 import numpy as np
 from numba import njit
 
-from .cell import perpendicular_widths
+from .cell import min_image, perpendicular_widths
 
 STATUS_OK = 0
 STATUS_NOT_CONVERGED = 1
 STATUS_PAIR_OVERFLOW = -1
 STATUS_CELL_TOO_SMALL = -2
 STATUS_UNSTABLE = -3
+
+
+@njit(cache=True, inline="always")
+def _bin(s, i, n0, n1):
+    """Cell-list bin (b0, b1) of grain i on an n0 x n1 grid of the unit cell."""
+    b0 = int(s[i, 0] * n0)
+    b1 = int(s[i, 1] * n1)
+    return min(b0, n0 - 1), min(b1, n1 - 1)
 
 
 @njit(cache=True, error_model="numpy")
@@ -74,12 +82,7 @@ def build_pairs(s, reach, h, skin, out_i, out_j, head, nxt):
         head[b] = -1
     # fill bins in reverse so each bin's list is in increasing particle order
     for i in range(n - 1, -1, -1):
-        b0 = int(s[i, 0] * n0)
-        b1 = int(s[i, 1] * n1)
-        if b0 >= n0:
-            b0 = n0 - 1
-        if b1 >= n1:
-            b1 = n1 - 1
+        b0, b1 = _bin(s, i, n0, n1)
         b = b0 * n1 + b1
         nxt[i] = head[b]
         head[b] = i
@@ -87,12 +90,7 @@ def build_pairs(s, reach, h, skin, out_i, out_j, head, nxt):
     d1 = 1 if n1 >= 3 else 0
     npair = 0
     for i in range(n):
-        b0 = int(s[i, 0] * n0)
-        b1 = int(s[i, 1] * n1)
-        if b0 >= n0:
-            b0 = n0 - 1
-        if b1 >= n1:
-            b1 = n1 - 1
+        b0, b1 = _bin(s, i, n0, n1)
         start = npair
         for e0 in range(-d0, d0 + 1):
             c0 = (b0 + e0) % n0
@@ -101,12 +99,7 @@ def build_pairs(s, reach, h, skin, out_i, out_j, head, nxt):
                 j = head[c0 * n1 + c1]
                 while j >= 0:
                     if j > i:
-                        ds0 = s[j, 0] - s[i, 0]
-                        ds1 = s[j, 1] - s[i, 1]
-                        ds0 -= math.floor(ds0 + 0.5)
-                        ds1 -= math.floor(ds1 + 0.5)
-                        lx = h[0, 0] * ds0 + h[0, 1] * ds1
-                        ly = h[1, 0] * ds0 + h[1, 1] * ds1
+                        lx, ly = min_image(s, i, j, h)
                         rr = reach[i] + reach[j] + skin
                         if lx * lx + ly * ly < rr * rr:
                             if npair >= cap:

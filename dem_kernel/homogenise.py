@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .integrate import pair_geometry
+from .integrate import pair_geometry, shape_slices
 
 #: a contact with |f_t| >= mu f_n (1 - SLIP_TOL) counts as sliding (k_t = 0 in Eq. 18);
 #: the margin keeps the tangent from flickering when a relaxation step moves a contact
@@ -98,12 +98,7 @@ def homogenise_batch(rve_list, kind, poff, coff, s, th, rx, ry, ep, pi, pj, ft, 
         p1 = poff[r + 1]
         c0 = coff[r]
         c1 = coff[r + 1]
-        if kind == 1:
-            ry_r = ry[p0:p1]
-            ep_r = ep[p0:p1]
-        else:
-            ry_r = ry[0:1]
-            ep_r = ep[0:1]
+        ry_r, ep_r = shape_slices(kind, ry, ep, p0, p1)
         hc, e, z, nc = homogenise_rve(
             kind, s[p0:p1], th[p0:p1], rx[p0:p1], ry_r,
             ep_r, pi[c0:c1], pj[c0:c1], ft[c0:c1], npair[r], h[r], a[r],

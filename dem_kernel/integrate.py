@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .cell import inv2_into, polar2_into, ramp_F
+from .cell import inv2_into, min_image, polar2_into, ramp_F
 from .contacts import (STATUS_NOT_CONVERGED, STATUS_OK, STATUS_PAIR_OVERFLOW,
                        STATUS_UNSTABLE, rebuild_pairs)
 from .superellipse import contact_superellipse
@@ -27,6 +27,15 @@ from .warm_contact import contact_warm
 
 KIND_DISK = 0
 KIND_SUPERELLIPSE = 1
+
+
+@njit(cache=True, inline="always")
+def shape_slices(kind, ry, ep, p0, p1):
+    """Second semi-axes and squareness of grains p0:p1 of an RVE (disks store none:
+    a length-1 placeholder)."""
+    if kind == KIND_SUPERELLIPSE:
+        return ry[p0:p1], ep[p0:p1]
+    return ry[0:1], ep[0:1]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -54,12 +63,7 @@ def branch(k, pi, pj, s, h):
     """Particles of pair k and their branch vector l = x_j - x_i (minimum image)."""
     i = pi[k]
     j = pj[k]
-    ds0 = s[j, 0] - s[i, 0]
-    ds1 = s[j, 1] - s[i, 1]
-    ds0 -= math.floor(ds0 + 0.5)
-    ds1 -= math.floor(ds1 + 0.5)
-    lx = h[0, 0] * ds0 + h[0, 1] * ds1
-    ly = h[1, 0] * ds0 + h[1, 1] * ds1
+    lx, ly = min_image(s, i, j, h)
     return i, j, lx, ly
 
 
@@ -339,12 +343,7 @@ def relax_batch(rve_list, nworkers, kind, poff, coff, s, v, th, om, rx, ry, ep, 
             c1 = coff[r + 1]
             n = p1 - p0
             cap = c1 - c0
-            if kind == KIND_SUPERELLIPSE:
-                ry_r = ry[p0:p1]
-                ep_r = ep[p0:p1]
-            else:
-                ry_r = ry[0:1]
-                ep_r = ep[0:1]
+            ry_r, ep_r = shape_slices(kind, ry, ep, p0, p1)
             st, steps, npr, ratio = relax_rve(
                 kind, s[p0:p1], v[p0:p1], th[p0:p1], om[p0:p1],
                 rx[p0:p1], ry_r, ep_r, reach_ref[p0:p1],

@@ -7,7 +7,8 @@ Usage (the door between macro and micro, DESIGN.md)::
     batch.commit()                                       # accept the trial
 
 ``apply`` may be called any number of times between commits (Newton iterations); each
-call starts again from the committed state. Only RVEs marked ``active`` are computed;
+call starts again from the committed state, or with ``start="trial"`` continues from the
+last trial. Only RVEs marked ``active`` are computed;
 the others return their committed response.
 """
 from __future__ import annotations
@@ -296,6 +297,8 @@ class RVEBatch:
         self._steps = np.zeros(n, np.int64)
         self._ratio = np.zeros(n)
         self._a_arr = np.ones(n)
+        self._h_start = np.zeros((n, 2, 2))
+        self._g_trial = np.zeros((n, 2, 2))     # grad_du of the current trial states
 
     def _empty_response(self):
         n = self.n_rve
@@ -354,7 +357,35 @@ class RVEBatch:
             act = act.astype(bool)
         return g, T, act
 
-    def apply(self, grad_du, temperature, active=None) -> Response:
+    def _set_load(self, rves, g, T, cont):
+        """Ramp data of ``apply`` for RVEs ``rves``: polar decomposition of the cell
+        increment, grain length factors, ramp lengths and start cells. RVEs flagged in
+        ``cont`` start from their trial state (``apply(start="trial")``)."""
+        p = self.params
+        c_r = cont[rves]
+        F = np.eye(2) + g[rves]
+        # continued RVEs: the increment from their trial cell, F_new F_last^-1
+        Fl = np.eye(2) + self._g_trial[rves]
+        F = np.where(c_r[:, None, None], F @ np.linalg.inv(Fl), F)
+        theta = np.arctan2(F[:, 1, 0] - F[:, 0, 1], F[:, 0, 0] + F[:, 1, 1])
+        c, s = np.cos(theta), np.sin(theta)
+        RT = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], -2)
+        U = RT @ F
+        U = 0.5 * (U + U.swapaxes(-1, -2))
+        a0 = self._a(np.where(c_r, self.trial.T[rves], self.committed.T[rves]))
+        a1 = self._a(T[rves])
+        strain = np.abs(U - np.eye(2)).max(axis=(1, 2))
+        thermal = np.abs(a1 / a0 - 1.0)
+        nramp = np.maximum(1, np.ceil(np.maximum(strain, thermal) / p.strain_per_step))
+        self._theta[rves] = theta
+        self._U[rves] = U
+        self._a0[rves] = a0
+        self._a1[rves] = a1
+        self._nramp[rves] = np.minimum(nramp, p.max_steps).astype(np.int64)
+        self._h_start[rves] = np.where(c_r[:, None, None], self.trial.h[rves],
+                                       self.committed.h[rves])
+
+    def apply(self, grad_du, temperature, active=None, start: str = "committed") -> Response:
         """Trial response to a displacement-gradient increment and a temperature.
 
         Parameters
@@ -366,11 +397,23 @@ class RVEBatch:
             Absolute temperature of each RVE (grain sizes follow Eq. 16).
         active : (n,) bool, optional
             RVEs to recompute; the others keep (and return) their committed response.
+        start : {"committed", "trial"}
+            "committed" (default): every RVE starts again from its committed state, so
+            the trial depends on ``grad_du`` alone. "trial": an RVE computed by the last
+            ``apply`` continues from that trial state and is loaded only by the
+            difference ``(I + grad_du)(I + grad_du_last)^-1`` (and the temperature
+            change); the others start from their committed state. Newton iterations
+            then cost a short relaxation of a small perturbation instead of a whole
+            ramp, at the price of a trial that depends (through friction) on the path
+            of the iterates. See ``docs/performance.md``.
 
         Returns
         -------
         Response
         """
+        if start not in ("committed", "trial"):
+            raise ValueError(f"start must be 'committed' or 'trial', got {start!r}")
+        cont = self._dirty.copy() if start == "trial" else np.zeros(self.n_rve, bool)
         self._dirty[:] = False          # a failed call leaves nothing to commit
         g, T, act = self._check_inputs(grad_du, temperature, active)
         p = self.params
@@ -381,25 +424,11 @@ class RVEBatch:
         unb = np.zeros(n)
         status = np.zeros(n, np.int64)
         if rves.size:
-            F = np.eye(2) + g[rves]
-            theta = np.arctan2(F[:, 1, 0] - F[:, 0, 1], F[:, 0, 0] + F[:, 1, 1])
-            c, s = np.cos(theta), np.sin(theta)
-            RT = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], -2)
-            U = RT @ F
-            U = 0.5 * (U + U.swapaxes(-1, -2))
-            a0 = self._a(self.committed.T[rves])
-            a1 = self._a(T[rves])
-            strain = np.abs(U - np.eye(2)).max(axis=(1, 2))
-            thermal = np.abs(a1 / a0 - 1.0)
-            nramp = np.maximum(1, np.ceil(np.maximum(strain, thermal) / p.strain_per_step))
-            nramp = np.minimum(nramp, p.max_steps).astype(np.int64)
-            self._theta[rves] = theta
-            self._U[rves] = U
-            self._a0[rves] = a0
-            self._a1[rves] = a1
-            self._nramp[rves] = nramp
+            cont &= act
+            self._set_load(rves, g, T, cont)
             for attempt in range(8):
-                self._copy(rves, self.committed, self.trial)
+                self._copy(np.flatnonzero(act & ~cont).astype(np.int64), self.committed,
+                           self.trial)
                 zero_velocities(rves, self.poff, self.trial.v, self.trial.om)
                 if numba.get_num_threads() != self._nw:
                     self._alloc_work()
@@ -408,7 +437,7 @@ class RVEBatch:
                 self._status[rves] = 0
                 relax_batch(rves, self._nw, self.kind, self.poff, self.coff, tr.s, tr.v, tr.th,
                             tr.om, self.rx, self.ry, self.ep, self.reach_ref, self.invm,
-                            self.invI, tr.pi, tr.pj, tr.ft, tr.npair, self.committed.h, tr.h,
+                            self.invI, tr.pi, tr.pj, tr.ft, tr.npair, self._h_start, tr.h,
                             self._theta, self._U, self._a0, self._a1, self._nramp,
                             p.kn, p.kt, p.mu, p.damping, self.dt, p.ftol, int(p.min_steps),
                             int(p.max_steps), self.skin, w["f"], w["tq"], w["disp"],
@@ -416,6 +445,9 @@ class RVEBatch:
                             w["mats"], w["psi"], self._status, self._steps, self._ratio)
                 if np.any(self._status[rves] == STATUS_PAIR_OVERFLOW):
                     self._grow_pairs()
+                    if np.any(cont):     # the continued trial states are spoilt: restart
+                        cont[:] = False
+                        self._set_load(rves, g, T, cont)
                     continue
                 break
             else:
@@ -441,6 +473,7 @@ class RVEBatch:
             self._resp_t[k][idle] = self._resp_c[k][idle]
         for k in self._out_t:
             self._out_t[k][idle] = self._out_c[k][idle]
+        self._g_trial[act] = g[act]
         self._dirty[:] = act
         return Response(stress=self._resp_t["stress"].copy(),
                         tangent=self._resp_t["tangent"].copy(),
@@ -503,6 +536,11 @@ class RVEBatch:
     def update(self, grad_du, temperature, active=None) -> Response:
         """Alias of ``apply`` (the Gauss-point material interface of DESIGN.md)."""
         return self.apply(grad_du, temperature, active)
+
+    def discard(self) -> None:
+        """Forget the trial states: nothing to commit, the next ``apply`` starts from the
+        committed states whatever its ``start``."""
+        self._dirty[:] = False
 
     def commit(self) -> None:
         """Accept the trial state of the RVEs computed by the last ``apply``."""

@@ -91,6 +91,12 @@ parser.add_argument("--dem-ftol", type=float, default=None,
                     help="DEM equilibrium tolerance (unbalanced-force ratio, default 1e-4)")
 parser.add_argument("--strain-per-step", type=float, default=None,
                     help="DEM loading rate: strain applied per DEM step (default 2e-5)")
+parser.add_argument("--warm-start", action=argparse.BooleanOptionalAction, default=False,
+                    help="Newton iterations continue each RVE from its previous trial "
+                         "instead of its committed state (cheaper; default off)")
+parser.add_argument("--predictor", action=argparse.BooleanOptionalAction, default=False,
+                    help="first Newton iterate from the tangent (no DEM run at the committed "
+                         "displacement; default off)")
 parser.add_argument("--out", default="output/hollow_disk", help="output folder")
 parser.add_argument("--no-plots", action="store_true", help="skip the PNG pictures")
 args = parser.parse_args()
@@ -161,7 +167,8 @@ def make_material_and_tangent(E, nu, K, G):
 
         def factory(spaces):
             return DEMMaterial(dem_kernel.RVEBatch.from_packing(packing, spaces.n_points,
-                                                                params))
+                                                                params),
+                               warm_start=args.warm_start)
         return factory, tangent
     tangent = "material" if args.tangent == "element" else args.tangent
     return ThermoElastic(E, nu, beta, conductivity=2.4, heat_capacity=2.12e6,
@@ -209,7 +216,7 @@ def run_case(T0: float) -> dict:
                                   Pressure(hollow_disk.OUTER, sigma0)],
                   tangent=tangent, eps_f=args.eps_f, balance_initial_stress=True,
                   acceleration="aitken" if args.aitken else None,
-                  stall_tol=args.stall_tol or None,
+                  stall_tol=args.stall_tol or None, predictor=args.predictor,
                   output=str(out / f"hollow_disk_T{T0:g}"), verbose=rank0)
     stress_initial = scene.stress.copy()
     info = scene.step()

@@ -42,17 +42,27 @@ class DEMMaterial:
         every point always runs.
     skip_tangent : (3, 3) or (n, 3, 3) array, optional
         Mandel tangent of that extrapolation (default: the RVE's committed Eq. 18 tangent).
+    warm_start : bool, optional
+        False (default): every ``update`` restarts each RVE from its committed state
+        (the trial is a function of the increment alone, as in the paper). True: after
+        the first update of a Newton loop each RVE continues from its previous trial and
+        relaxes only the change of the increment (``RVEBatch.apply(start="trial")``):
+        later iterations cost a fraction of the first; the trial then depends slightly,
+        through friction, on the iterates' path (measured in docs/performance.md).
 
     Notes
     -----
-    ``update`` hands the batch the whole increment since the RVE's last commit; the batch
-    always restarts from its committed state (docs/physics.md §2, Newton trial states).
+    ``update`` hands the batch the whole increment since the RVE's last commit;
+    :meth:`discard` (called by the Newton solver before every attempt) forgets the
+    trial, so the first update of an attempt always starts from the committed states.
     """
 
-    def __init__(self, batch, skip_tol: float = 0.0, skip_tangent=None):
+    def __init__(self, batch, skip_tol: float = 0.0, skip_tangent=None,
+                 warm_start: bool = False):
         if not (np.isfinite(skip_tol) and skip_tol >= 0):
             raise ValueError(f"skip_tol must be a finite number >= 0, got {skip_tol!r}")
         self.batch = batch
+        self.warm_start = bool(warm_start)
         self.n_points = n = int(batch.n_rve)
         self.beta = float(batch.params.beta)
         self.skip_tol = float(skip_tol)
@@ -91,9 +101,12 @@ class DEMMaterial:
             load = np.maximum(np.abs(total).max(axis=(1, 2)),
                               np.abs(self.beta * (temperature - self._T_rve)))
             act &= load >= self.skip_tol
-        r = self.batch.apply(total, temperature, active=act)
+        start = "trial" if (self.warm_start and self._trial is not None) else "committed"
+        self._trial = None
+        r = self.batch.apply(total, temperature, active=act, start=start)
         status = np.asarray(r.status)
         if np.any(status == STATUS_UNSTABLE):
+            self.batch.discard()
             # the DEM exploded: a failure of this trial, not a result (Newton cuts the step)
             raise FloatingPointError(
                 f"DEM unstable at {int(np.sum(status == STATUS_UNSTABLE))} Gauss point(s) "
@@ -103,18 +116,51 @@ class DEMMaterial:
         resp = self._convert(r)
         idle = ~act
         if np.any(idle):
-            c = self._committed
-            D = (c.tangent if self.skip_tangent is None else self.skip_tangent)[idle]
-            eps = 0.5 * (total[idle] + total[idle].swapaxes(1, 2))
-            e = np.stack([eps[:, 0, 0], eps[:, 1, 1], np.sqrt(2.0) * eps[:, 0, 1]], 1)
-            e -= self.beta * (temperature[idle] - self._T_rve[idle])[:, None] * _I_MANDEL
-            resp.stress[idle] = self._rve_stress[idle] + mandel_to_stress(np.einsum("nab,nb->na", D, e))
-            resp.tangent[idle] = D
+            self._extrapolate(resp, idle, total, temperature)
             self.skipped += int(idle.sum())
         self._trial = (resp, act, total, temperature)
         self.last_steps = np.asarray(r.steps)
         self.total_steps += int(np.sum(r.steps))
         return resp.copy()
+
+    def _extrapolate(self, resp, pts, total, temperature, tangent=None):
+        """Response at points ``pts`` through the tangent, without DEM:
+        ``sigma = sigma_rve + D : (eps - beta dT I)`` (the RVE's free thermal strain is
+        exactly ``beta dT I``: every length of the packing scales with Eq. 16)."""
+        if tangent is None:
+            tangent = self._committed.tangent if self.skip_tangent is None else self.skip_tangent
+        D = np.broadcast_to(tangent, (self.n_points, 3, 3))[pts]
+        eps = 0.5 * (total[pts] + total[pts].swapaxes(1, 2))
+        e = np.stack([eps[:, 0, 0], eps[:, 1, 1], np.sqrt(2.0) * eps[:, 0, 1]], 1)
+        e -= self.beta * (temperature[pts] - self._T_rve[pts])[:, None] * _I_MANDEL
+        resp.stress[pts] = self._rve_stress[pts] + mandel_to_stress(np.einsum("nab,nb->na", D, e))
+        resp.tangent[pts] = D
+
+    def predict(self, grad_du, temperature, tangent=None) -> MaterialResponse:
+        """Extrapolated response of every point (no DEM run, nothing to commit): the
+        predictor of ``MechanicsProblem(predictor=True)``.
+
+        Parameters
+        ----------
+        grad_du, temperature : as for :meth:`update`
+        tangent : (3, 3) or (n, 3, 3) Mandel array, optional
+            Tangent of the extrapolation (the solver passes its Newton tangent); default
+            as for skipped points (``skip_tangent`` or the committed Eq. 18 tangent).
+        """
+        n = self.n_points
+        grad_du = np.ascontiguousarray(grad_du, dtype=float).reshape(n, 2, 2)
+        temperature = np.ascontiguousarray(temperature, dtype=float).reshape(n)
+        self.discard()
+        resp = self._committed.copy()
+        self._extrapolate(resp, np.ones(n, bool), grad_du + self._pending, temperature,
+                          tangent)
+        return resp
+
+    def discard(self) -> None:
+        """Forget the trial: nothing to commit, the next update starts from the committed
+        RVE states."""
+        self.batch.discard()
+        self._trial = None
 
     def commit(self) -> None:
         if self._trial is None:

@@ -17,7 +17,10 @@ Conventions
   3x3 matrix whose norm is physical.
 * Trial/commit: :meth:`GaussPointMaterial.update` always starts from the state of the
   last :meth:`GaussPointMaterial.commit`, however often it is called (Newton
-  iterations); only ``commit`` makes a trial state permanent.
+  iterations); only ``commit`` makes a trial state permanent. A material may keep
+  internal trial data to make the next update cheaper (``DEMMaterial(warm_start=True)``);
+  it then offers an optional ``discard()``, which the Newton solver calls before every
+  attempt so that each attempt starts from the committed state.
 """
 
 from __future__ import annotations

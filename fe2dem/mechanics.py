@@ -104,6 +104,12 @@ class MechanicsProblem:
         ``||R|| <= stall_tol * ||R0||`` and the last ``stall_window`` iterations did not
         bring ||R|| 10 % below its previous best: the best iterate is then taken (the
         step's ``NewtonResult.stalled`` is True). None (default): Eq. 22 only.
+    predictor : bool
+        Materials with a ``predict`` method (``DEMMaterial``): the first iterate of
+        every increment takes the material's extrapolation through its committed tangent
+        (no DEM run) instead of an update at the committed displacement, so the first
+        real RVE update already sees a near-equilibrium strain. Saves one material update
+        per increment; R0 of Eq. 22 is then the predicted residual. Default False.
     acceleration : {None, "aitken"}
         None: plain (modified) Newton. "aitken": each correction is scaled by Aitken's
         dynamic relaxation factor, which restores fast convergence when the tangent is
@@ -116,13 +122,15 @@ class MechanicsProblem:
                  divergence: float = 1e8, petsc_options: dict | None = None,
                  atol_rel: float = 1e-10, balance_initial_stress: bool = False,
                  t0: float = 0.0, acceleration: str | None = None,
-                 stall_tol: float | None = None, stall_window: int = 2):
+                 stall_tol: float | None = None, stall_window: int = 2,
+                 predictor: bool = False):
         if acceleration not in (None, "aitken"):
             raise ValueError(f"acceleration must be None or 'aitken', got {acceleration!r}")
         self.acceleration = acceleration
         if stall_tol is not None and not (np.isfinite(stall_tol) and stall_tol > 0):
             raise ValueError(f"stall_tol must be a positive number or None, got {stall_tol!r}")
         self.stall_tol, self.stall_window = stall_tol, int(stall_window)
+        self.predictor = bool(predictor)
         self.spaces, self.material = spaces, material
         self.eps_f, self.atol, self.max_iter = float(eps_f), atol, int(max_iter)
         self.atol_rel = float(atol_rel)
@@ -256,14 +264,19 @@ class MechanicsProblem:
             bc.value = _bcs.evaluate(f, t, "body force", (2,))
 
     # -- assembly ------------------------------------------------------------------
-    def _material_update(self, T: np.ndarray):
-        """Trial response for grad(u - u_n) and T; raises FloatingPointError on every
-        process if the material failed (ArithmeticError) or gave non-finite values on any."""
+    def _material_update(self, T: np.ndarray, predict: bool = False):
+        """Trial response for grad(u - u_n) and T (``predict``: the material's cheap
+        ``predict`` instead of ``update``); raises FloatingPointError on every process if
+        the material failed (ArithmeticError) or gave non-finite values on any."""
         grad_du = self._grad_du()
         set_values(self.spaces, self.grad_du_q, grad_du)
         set_values(self.spaces, self.temperature_q, T)
         try:
-            resp = self.material.update(grad_du, T)
+            if predict:     # through the Newton tangent of the committed state
+                D_c = self.tangent(self.material.committed(), grad_du, T)
+                resp = self.material.predict(grad_du, T, tangent=D_c)
+            else:
+                resp = self.material.update(grad_du, T)
             D = self.tangent(resp, grad_du, T)
             ok = bool(np.all(np.isfinite(resp.stress)) and np.all(np.isfinite(D)))
             why = "non-finite stress or tangent"
@@ -350,15 +363,20 @@ class MechanicsProblem:
         committed state; True if converged (material not yet committed)."""
         self.set_loads(t)
         self.u.x.array[:] = self.u_n.x.array
+        discard = getattr(self.material, "discard", None)
+        if discard is not None:          # a new attempt starts from the committed state
+            discard()
         residuals = []
         result.residuals = residuals
         self.last_failure = None
         atol = self.atol
         omega, previous = 1.0, None          # Aitken relaxation of the corrections
         best = (np.inf, None)                # lowest residual so far and its iterate
+        predictor = self.predictor and hasattr(self.material, "predict")
         for it in range(self.max_iter + 1):
+            predicted = predictor and it == 0
             try:
-                self._material_update(T)
+                self._material_update(T, predict=predicted)
             except ArithmeticError:
                 return False
             b = self.assemble_residual()
@@ -369,9 +387,11 @@ class MechanicsProblem:
                 return False
             if it == 0 and atol is None:
                 atol = self.atol_rel * max(self.internal_force_norm(), nrm)
-            if nrm <= atol or (it > 0 and nrm <= self.eps_f * residuals[0]):
+            if predicted:
+                pass            # a prediction is never accepted: always correct it once
+            elif nrm <= atol or (it > 0 and nrm <= self.eps_f * residuals[0]):
                 return True
-            if nrm < best[0]:
+            elif nrm < best[0]:
                 best = (nrm, self.u.x.array.copy())
             if self._stalled(residuals):
                 if nrm > best[0]:       # go back to the best iterate (one more update)

@@ -88,3 +88,50 @@ def test_unstable_rve_is_a_failed_trial_not_a_result(packing):
         m.update(-0.6 * np.eye(2)[None], np.zeros(1))
     m.commit()
     assert np.array_equal(m.committed().stress, s0)
+
+
+def test_predict_extrapolates_through_the_tangent_and_runs_no_dem(packing):
+    """``predict`` = committed stress + D : (eps - beta dT I), no DEM, nothing to commit."""
+    from fe2dem.tangent import isotropic_mandel
+    m = make(packing, 2)
+    c = m.committed()
+    D = isotropic_mandel(2e6, 1e6)
+    g = np.zeros((2, 2, 2))
+    g[:, 0, 0], g[:, 0, 1] = -2e-4, 1e-4
+    T = np.array([0.0, 10.0])
+    r = m.predict(g, T, tangent=D)
+    eps = np.array([-2e-4, 0.0, np.sqrt(2) * 0.5e-4])
+    for k in range(2):
+        e = eps - m.beta * T[k] * np.array([1.0, 1.0, 0.0])
+        ds = D @ e
+        expect = c.stress[k] + np.array([[ds[0], ds[2] / np.sqrt(2)], [ds[2] / np.sqrt(2), ds[1]]])
+        assert np.allclose(r.stress[k], expect, rtol=1e-12, atol=1e-9)
+    assert m.total_steps == 0
+    m.commit()
+    assert np.array_equal(m.committed().stress, c.stress)
+
+
+def _compressed_column(packing, warm=False, **kw):
+    from fe2dem import Displacement, Roller, Scene
+    from fe2dem.tangent import isotropic_mandel
+    from meshes import column
+    mesh, _, ft = column.build(2)
+    scene = Scene(mesh, ft, lambda sp: make(packing, sp.n_points, warm_start=warm),
+                  tangent=isotropic_mandel(5e6, 2e6), stall_tol=0.03, verbose=False,
+                  mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
+                                  Displacement(column.TOP, -1e-3, component=1)], **kw)
+    scene.step()
+    return scene
+
+
+def test_warm_start_and_predictor_save_dem_steps_same_answer(packing):
+    """A column compressed by 0.1 %: continuing the RVEs between Newton iterations and
+    predicting the first iterate from the tangent give the stress of the plain Newton
+    loop (within the DEM's noise floor) for fewer DEM steps and material updates."""
+    plain = _compressed_column(packing)
+    fast = _compressed_column(packing, warm=True, predictor=True)
+    s0 = make(packing, 1).committed().stress[0]
+    ds = np.abs(plain.stress - s0).max()                  # the stress change of the step
+    assert np.abs(fast.stress - plain.stress).max() < 0.05 * ds
+    steps = [s.material.total_steps for s in (plain, fast)]
+    assert steps[1] < 0.7 * steps[0], steps

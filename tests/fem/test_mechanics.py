@@ -368,3 +368,46 @@ def test_stall_test_accepts_the_best_iterate_at_a_noise_floor():
     assert du < 0.05 * np.abs(exact.u.x.array).max()
     with pytest.raises(ValueError, match="stall_tol"):
         scene(0.0, stall_tol=-1.0)
+
+
+class PredictingNonlinear(NonlinearElastic):
+    """NonlinearElastic with a ``predict`` (linear extrapolation through the tangent it
+    is given), counting how often each is called."""
+
+    def __init__(self, n):
+        super().__init__(n)
+        self.predictions = 0
+
+    def predict(self, grad_du, T, tangent=None):
+        self.predictions += 1
+        c = self.committed()
+        eps = 0.5 * (grad_du + grad_du.swapaxes(1, 2))
+        e = np.stack([eps[:, 0, 0], eps[:, 1, 1], np.sqrt(2) * eps[:, 0, 1]], 1)
+        ds = np.einsum("nab,nb->na", np.broadcast_to(tangent, (len(e), 3, 3)), e)
+        c.stress = c.stress + np.stack([np.stack([ds[:, 0], ds[:, 2] / np.sqrt(2)], -1),
+                                        np.stack([ds[:, 2] / np.sqrt(2), ds[:, 1]], -1)], -2)
+        return c
+
+
+def test_predictor_replaces_the_first_update_and_is_never_accepted():
+    """With ``predictor=True`` the first iterate of each increment comes from the
+    material's ``predict`` (one fewer update), the converged state is the same, and a
+    step with no load change still ends on a real update."""
+    from fe2dem import Displacement
+    from fe2dem.spaces import Spaces
+    mesh, ft = distorted_column(3)
+    n = Spaces(mesh).n_points
+    out = []
+    for predictor in (False, True):
+        mat = PredictingNonlinear(n)
+        scene = Scene(mesh, ft, mat, dt=0.5, eps_f=1e-10, verbose=False, predictor=predictor,
+                      mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
+                                      Displacement(column.TOP, lambda t: -0.02 * min(t, 0.5), 1)])
+        scene.run(2)                        # the second step changes no load
+        its = sum(h.newton.iterations for h in scene.history)
+        out.append((scene.stress.copy(), mat.calls, mat.predictions, its))
+    (s_plain, calls_plain, pred_plain, its_plain), (s_pred, calls, preds, its) = out
+    assert pred_plain == 0 and preds == 2
+    assert np.allclose(s_pred, s_plain, rtol=1e-7, atol=1e-8 * np.abs(s_plain).max())
+    assert calls == its and calls_plain == its_plain + 2       # one update per iteration
+    assert calls >= 2                                           # both steps ended on updates

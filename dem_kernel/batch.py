@@ -30,6 +30,7 @@ from .params import DEMParams
 from .state import MechState, copy_rves, zero_velocities
 
 _MAX_BINS_SIDE = 64
+_SCHEMES = {"damped": 0, "fire": 1}       # DEMParams.relaxation -> relax_rve's scheme
 
 
 @dataclass
@@ -440,7 +441,8 @@ class RVEBatch:
                             self.invI, tr.pi, tr.pj, tr.ft, tr.npair, self._h_start, tr.h,
                             self._theta, self._U, self._a0, self._a1, self._nramp,
                             p.kn, p.kt, p.mu, p.damping, self.dt, p.ftol, int(p.min_steps),
-                            int(p.max_steps), self.skin, w["f"], w["tq"], w["disp"],
+                            int(p.max_steps), self.skin, _SCHEMES[p.relaxation],
+                            float(p.fire_dt_max), w["f"], w["tq"], w["disp"],
                             w["reach"], w["ti"], w["tj"], w["tft"], w["head"], w["nxt"],
                             w["mats"], w["psi"], self._status, self._steps, self._ratio)
                 if np.any(self._status[rves] == STATUS_PAIR_OVERFLOW):
@@ -674,6 +676,74 @@ class RVEBatch:
         return Packing(cell=h, positions=pos, radius=self.rx[sl].copy(),
                        orientation=st.th[sl].copy(), z_p=float(self.z_p[r]),
                        kind=self.kind_name, pairs=pairs[keep], ft=ft[keep], **kw)
+
+    def copy_trial(self, src, dst) -> None:
+        """Give RVEs ``dst`` the trial of RVEs ``src``, as if they had computed it.
+
+        Copies the trial state (positions, orientations, velocities, pair lists and
+        tangential histories, cell, temperature), the trial response and outputs, the
+        load of the last ``apply`` and whether there is something to commit: a later
+        ``commit`` accepts the copies, ``apply(start="trial")`` continues from them. This
+        shares one computation between RVEs known to be identical (same grains, same
+        committed state, same load); the copies report 0 DEM steps.
+
+        Parameters
+        ----------
+        src, dst : (m,) int
+            RVE indices, pairwise. ``src`` may repeat, ``dst`` may not.
+
+        Raises
+        ------
+        ValueError
+            If a pair differs in particle count, pair capacity (``np.diff(poff)``,
+            ``np.diff(coff)``) or grains (sizes, masses, time step, skin).
+        """
+        src = np.asarray(src, dtype=np.int64).reshape(-1)
+        dst = np.asarray(dst, dtype=np.int64).reshape(-1)
+        if src.shape != dst.shape:
+            raise ValueError(f"src and dst must have the same length, got {src.size} "
+                             f"and {dst.size}")
+        if src.size == 0:
+            return
+        n = self.n_rve
+        if np.any((src < 0) | (src >= n) | (dst < 0) | (dst >= n)):
+            raise ValueError(f"RVE indices must lie in [0, {n})")
+        if np.unique(dst).size != dst.size:
+            raise ValueError("dst lists an RVE more than once")
+        npart = np.diff(self.poff)
+        bad = (npart[src] != npart[dst]) | (np.diff(self.coff)[src] != np.diff(self.coff)[dst])
+        if np.any(bad):
+            k = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"cannot copy RVE {src[k]} to RVE {dst[k]}: different particle "
+                             "count or pair capacity")
+
+        def span(off, rves, length):
+            """Flat indices off[r] + 0..length-1 of every listed RVE, concatenated."""
+            end = np.cumsum(length)
+            return np.repeat(off[rves] - end + length, length) + np.arange(int(end[-1]))
+
+        ps = span(self.poff, src, npart[src])
+        pd = span(self.poff, dst, npart[src])
+        grains = [self.rx, self.invm, self.invI]
+        if self.kind != KIND_DISK:
+            grains += [self.ry, self.ep]
+        if (any(np.any(a[ps] != a[pd]) for a in grains)
+                or any(np.any(a[src] != a[dst]) for a in (self.dt, self.z_p, self.skin))):
+            raise ValueError("cannot copy the trial between RVEs of different grains")
+        tr = self.trial
+        for a in (tr.s, tr.th, tr.v, tr.om):
+            a[pd] = a[ps]
+        m = tr.npair[src]
+        cs = span(self.coff, src, m)
+        cd = span(self.coff, dst, m)
+        for a in (tr.pi, tr.pj, tr.ft):
+            a[cd] = a[cs]
+        for a in (tr.npair, tr.h, tr.T, self._g_trial, self._dirty, self._status, self._ratio):
+            a[dst] = a[src]
+        for d in (self._resp_t, self._out_t):
+            for a in d.values():
+                a[dst] = a[src]
+        self._steps[dst] = 0
 
 
 def calibrate_eta(packing: Packing, target_conductivity: float,

@@ -195,6 +195,60 @@ def leapfrog(s, v, th, om, invm, invI, f, tq, hinv, damp, dt, disp):
 
 
 @njit(cache=True, error_model="numpy")
+def fire_power(v, om, f, tq):
+    """Power of the forces on the current velocities, P = sum f.v + tq om (FIRE)."""
+    P = 0.0
+    for p in range(v.shape[0]):
+        P += f[p, 0] * v[p, 0] + f[p, 1] * v[p, 1] + tq[p] * om[p]
+    return P
+
+
+@njit(cache=True, error_model="numpy")
+def fire_update(s, v, th, om, invm, invI, f, tq, hinv, dt, alpha, mix, disp):
+    """One FIRE step (Bitzek et al. 2006; semi-implicit Euler as in FIRE 2.0, Guénolé et
+    al. 2020): ``v += dt F/m``, then, when ``mix``, ``v <- (1 - alpha) v + alpha |v| F^``
+    in the kinetic-energy metric (translations and spins together), then ``x += dt v``.
+    Returns (sum |f|, max accumulated displacement)."""
+    n = s.shape[0]
+    sum_f = 0.0
+    vn2 = 0.0
+    fn2 = 0.0
+    for p in range(n):
+        fx = f[p, 0]
+        fy = f[p, 1]
+        sum_f += math.sqrt(fx * fx + fy * fy)
+        v[p, 0] += fx * invm[p] * dt
+        v[p, 1] += fy * invm[p] * dt
+        om[p] += tq[p] * invI[p] * dt
+        if mix:
+            vn2 += (v[p, 0] ** 2 + v[p, 1] ** 2) / invm[p]
+            fn2 += (fx * fx + fy * fy) * invm[p] + tq[p] * tq[p] * invI[p]
+            if invI[p] > 0.0:
+                vn2 += om[p] * om[p] / invI[p]
+    cv = 1.0
+    cf = 0.0
+    if mix and fn2 > 0.0:
+        cv = 1.0 - alpha
+        cf = alpha * math.sqrt(vn2 / fn2)
+    dmax = 0.0
+    for p in range(n):
+        v[p, 0] = cv * v[p, 0] + cf * f[p, 0] * invm[p]
+        v[p, 1] = cv * v[p, 1] + cf * f[p, 1] * invm[p]
+        om[p] = cv * om[p] + cf * tq[p] * invI[p]
+        dx = v[p, 0] * dt
+        dy = v[p, 1] * dt
+        s0 = s[p, 0] + hinv[0, 0] * dx + hinv[0, 1] * dy
+        s1 = s[p, 1] + hinv[1, 0] * dx + hinv[1, 1] * dy
+        s[p, 0] = s0 - math.floor(s0)
+        s[p, 1] = s1 - math.floor(s1)
+        th[p] += om[p] * dt
+        disp[p] += math.sqrt(dx * dx + dy * dy)
+        if disp[p] > dmax:
+            dmax = disp[p]
+    return sum_f, dmax
+
+
+@njit(cache=True, error_model="numpy")
 def set_reach(reach, reach_ref, a):
     for p in range(reach.shape[0]):
         reach[p] = a * reach_ref[p]
@@ -204,9 +258,14 @@ def set_reach(reach, reach_ref, a):
 def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
               pi, pj, ft, npair,
               h0, hout, theta, U, a0, a1, n_ramp,
-              kn, kt, mu, damp, dt, ftol, min_steps, max_steps, skin,
+              kn, kt, mu, damp, dt, ftol, min_steps, max_steps, skin, scheme, dt_max,
               f, tq, disp, reach, tmp_i, tmp_j, tmp_ft, head, nxt, mats, psi):
     """Ramp a load onto one RVE and relax it to equilibrium.
+
+    The ramp always uses the damped leapfrog at ``dt``; after the ramp ``scheme`` 0
+    keeps it, ``scheme`` 1 relaxes with FIRE (undamped dynamics with velocity mixing,
+    adaptive step between ``dt / 50`` and ``dt_max``, velocities zeroed whenever the
+    power P = F.v turns negative).
 
     Parameters
     ----------
@@ -261,6 +320,11 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
     ratio = 0.0
     steps = 0
     status = STATUS_NOT_CONVERGED
+    # FIRE state (Guénolé et al. 2020, Table 1 defaults)
+    dt_c = dt                 # step of the current update
+    dt_prev = dt              # step that produced the current velocities/displacements
+    alpha = 0.1
+    n_pos = 0
     for step in range(max_steps):
         if step < n_ramp:
             frac = (step + 1.0) / n_ramp
@@ -306,8 +370,29 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
             inv2_into(h_rb, h_rb_inv)
             a_rb = a
         sum_fc, n_c, max_pen = compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft,
-                                              npair, h, dU, a, kn, kt, mu, dt, f, tq, psi)
-        sum_f, dmax = leapfrog(s, v, th, om, invm, invI, f, tq, hinv, damp, dt, disp)
+                                              npair, h, dU, a, kn, kt, mu, dt_prev, f, tq,
+                                              psi)
+        if scheme == 0 or step < n_ramp:
+            sum_f, dmax = leapfrog(s, v, th, om, invm, invI, f, tq, hinv, damp, dt, disp)
+            dt_prev = dt
+        else:
+            P = fire_power(v, om, f, tq)
+            if P > 0.0:
+                n_pos += 1
+                if n_pos > 5:
+                    dt_c = min(1.1 * dt_c, dt_max)
+                    alpha *= 0.99
+            else:
+                n_pos = 0
+                dt_c = max(0.5 * dt_c, 0.02 * dt)
+                alpha = 0.1
+                for p in range(n):
+                    v[p, 0] = 0.0
+                    v[p, 1] = 0.0
+                    om[p] = 0.0
+            sum_f, dmax = fire_update(s, v, th, om, invm, invI, f, tq, hinv, dt_c, alpha,
+                                      P > 0.0, disp)
+            dt_prev = dt_c
         steps += 1
         if n_c > 0:
             ratio = (sum_f / n) / (sum_fc / n_c)
@@ -326,7 +411,7 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
 @njit(cache=True, parallel=True, error_model="numpy")
 def relax_batch(rve_list, nworkers, kind, poff, coff, s, v, th, om, rx, ry, ep, reach_ref,
                 invm, invI, pi, pj, ft, npair, h_commit, h_out, theta, U, a0, a1, n_ramp,
-                kn, kt, mu, damp, dt, ftol, min_steps, max_steps, skin,
+                kn, kt, mu, damp, dt, ftol, min_steps, max_steps, skin, scheme, dt_max_factor,
                 w_f, w_tq, w_disp, w_reach, w_ti, w_tj, w_tft, w_head, w_nxt, w_mats,
                 w_psi, out_status, out_steps, out_ratio):
     """Relax the RVEs listed in ``rve_list`` over ``nworkers`` threads (cyclic split).
@@ -350,6 +435,7 @@ def relax_batch(rve_list, nworkers, kind, poff, coff, s, v, th, om, rx, ry, ep, 
                 invm[p0:p1], invI[p0:p1], pi[c0:c1], pj[c0:c1], ft[c0:c1], npair[r],
                 h_commit[r], h_out[r], theta[r], U[r], a0[r], a1[r], n_ramp[r],
                 kn, kt, mu, damp, dt[r], ftol, min_steps, max_steps, skin[r],
+                scheme, dt_max_factor * dt[r],
                 w_f[w, :n], w_tq[w, :n], w_disp[w, :n], w_reach[w, :n],
                 w_ti[w, :cap], w_tj[w, :cap], w_tft[w, :cap], w_head[w], w_nxt[w, :n],
                 w_mats[w], w_psi[w, :cap])

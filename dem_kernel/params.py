@@ -57,6 +57,12 @@ class DEMParams:
         Neighbour-pair slots allocated per particle (grown automatically on overflow).
     min_steps : int
         Least number of relaxation steps after the ramp before convergence is tested.
+    relaxation : {"damped", "fire"}
+        Relaxation after the load ramp: "damped" (default) keeps the leapfrog with local
+        damping; "fire" minimises with FIRE (Bitzek et al. 2006), undamped dynamics with
+        velocity mixing and an adaptive step, which reaches equilibrium in fewer steps.
+    fire_dt_max : float
+        Largest FIRE step as a multiple of the DEM time step.
     """
 
     kn: float = 1.0e6
@@ -79,6 +85,8 @@ class DEMParams:
     skin: float = 0.1
     pair_capacity: float = 3.0
     min_steps: int = 0
+    relaxation: str = "fire"
+    fire_dt_max: float = 1.2
 
     def validate(self) -> None:
         """Raise ``ValueError`` on non-physical values."""
@@ -99,6 +107,12 @@ class DEMParams:
             raise ValueError(f"DEMParams.z_p must be positive, got {self.z_p!r}")
         if self.dt is not None and not (math.isfinite(self.dt) and self.dt > 0):
             raise ValueError(f"DEMParams.dt must be positive, got {self.dt!r}")
+        if self.relaxation not in ("damped", "fire"):
+            raise ValueError(f"DEMParams.relaxation must be 'damped' or 'fire', "
+                             f"got {self.relaxation!r}")
+        if not (math.isfinite(self.fire_dt_max) and 0 < self.fire_dt_max * self.dt_safety <= 1):
+            raise ValueError("DEMParams.fire_dt_max must be positive and keep FIRE's largest "
+                             "step at or below the critical step (fire_dt_max * dt_safety <= 1)")
         if int(self.max_steps) < 1 or int(self.min_steps) < 0:
             raise ValueError("DEMParams.max_steps must be >= 1 and min_steps >= 0")
 

@@ -85,6 +85,14 @@ parser.add_argument("--atol-rel", type=float, default=1e-2,
                     help="absolute Newton floor, relative to the internal force norm: the "
                          "noise floor of the DEM response (relaxed to a finite unbalanced-"
                          "force ratio) that Eq. 22 cannot go below on small increments")
+parser.add_argument("--warm-start", action=argparse.BooleanOptionalAction, default=False,
+                    help="Newton iterations continue each RVE from its previous trial "
+                         "(default off: with friction 0.5 the iterates' path changes the "
+                         "CV case's NSR rise by 12 %%)")
+parser.add_argument("--predictor", action=argparse.BooleanOptionalAction, default=True,
+                    help="first Newton iterate of a step from the tangent (no DEM run)")
+parser.add_argument("--relaxation", choices=("damped", "fire"), default="fire",
+                    help="DEM relaxation after the load ramp")
 parser.add_argument("--verbose", action="store_true", help="one line per time step")
 parser.add_argument("--out", default="output/anisotropy", help="output folder")
 parser.add_argument("--no-plots", action="store_true", help="skip the PNG pictures")
@@ -168,13 +176,16 @@ def orientations(scene, where):
 # +
 def run(key: str, beta: float) -> dict:
     t0 = time.perf_counter()
-    params = dem_kernel.DEMParams(mu=mu, c_s=800.0, beta=beta, eta=etas[key])
+    params = dem_kernel.DEMParams(mu=mu, c_s=800.0, beta=beta, eta=etas[key],
+                                  relaxation=args.relaxation)
     scene = Scene(mesh, facet_tags,
                   lambda s: DEMMaterial(dem_kernel.RVEBatch.from_packing(packings[key],
                                                                           s.n_points, params),
-                                        skip_tol=args.skip_tol, skip_tangent=tangents[key]),
+                                        skip_tol=args.skip_tol, skip_tangent=tangents[key],
+                                        warm_start=args.warm_start),
                   dt=dt, thermal_bcs=thermal, mechanical_bcs=mechanical,
                   tangent=tangents[key], eps_f=args.eps_f, atol_rel=args.atol_rel,
+                  predictor=args.predictor,
                   stall_tol=args.stall_tol or None,
                   balance_initial_stress=True,
                   verbose=rank0 and args.verbose,

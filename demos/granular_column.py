@@ -113,6 +113,14 @@ parser.add_argument("--atol-rel", type=float, default=1e-2,
 parser.add_argument("--ftol", type=float, default=1e-4,
                     help="DEM equilibrium tolerance (unbalanced-force ratio) of the RVEs")
 parser.add_argument("--out", default="output/granular_column", help="output folder")
+parser.add_argument("--warm-start", action=argparse.BooleanOptionalAction, default=False,
+                    help="Newton iterations continue each RVE from its previous trial "
+                         "(default off: with friction 0.5 the iterates' path changes the "
+                         "CV case's NSR rise by 12 %%)")
+parser.add_argument("--predictor", action=argparse.BooleanOptionalAction, default=True,
+                    help="first Newton iterate of a step from the tangent (no DEM run)")
+parser.add_argument("--relaxation", choices=("damped", "fire"), default="fire",
+                    help="DEM relaxation after the load ramp")
 parser.add_argument("--verbose", action="store_true", help="one line per time step")
 parser.add_argument("--no-plots", action="store_true", help="skip the PNG pictures")
 args = parser.parse_args()
@@ -172,13 +180,15 @@ if args.material == "dem":
 
 def make_material(beta):
     if args.material == "dem":
-        params = dem_kernel.DEMParams(mu=mu, c_s=800.0, beta=beta, eta=eta, ftol=args.ftol)
+        params = dem_kernel.DEMParams(mu=mu, c_s=800.0, beta=beta, eta=eta, ftol=args.ftol,
+                                      relaxation=args.relaxation)
         tangent = (isotropic_mandel(test.K, test.G) if args.tangent == "element"
                    else args.tangent)
         return (lambda s: DEMMaterial(dem_kernel.RVEBatch.from_packing(packing, s.n_points,
                                                                         params),
                                       skip_tol=args.skip_tol,
-                                      skip_tangent=isotropic_mandel(test.K, test.G))), tangent
+                                      skip_tangent=isotropic_mandel(test.K, test.G),
+                                      warm_start=args.warm_start)), tangent
     return ThermoElastic(2.5e6, 0.6, beta, conductivity=args.conductivity,
                          heat_capacity=1.68e6, initial_stress=-sigma0), "material"
 # -
@@ -226,7 +236,7 @@ def run_case(case: str, beta: float) -> dict:
     material, tangent = make_material(beta)
     scene = Scene(mesh, facet_tags, material, dt=dt, thermal_bcs=thermal, mechanical_bcs=mech,
                   tangent=tangent, eps_f=args.eps_f, atol_rel=args.atol_rel,
-                  stall_tol=args.stall_tol or None,
+                  stall_tol=args.stall_tol or None, predictor=args.predictor,
                   balance_initial_stress=True,
                   verbose=rank0 and args.verbose,
                   output=str(out / f"column_{case}_beta{beta:g}"), output_every=n_phase)

@@ -91,12 +91,15 @@ parser.add_argument("--dem-ftol", type=float, default=None,
                     help="DEM equilibrium tolerance (unbalanced-force ratio, default 1e-4)")
 parser.add_argument("--strain-per-step", type=float, default=None,
                     help="DEM loading rate: strain applied per DEM step (default 2e-5)")
-parser.add_argument("--warm-start", action=argparse.BooleanOptionalAction, default=False,
+parser.add_argument("--warm-start", action=argparse.BooleanOptionalAction, default=True,
                     help="Newton iterations continue each RVE from its previous trial "
-                         "instead of its committed state (cheaper; default off)")
-parser.add_argument("--predictor", action=argparse.BooleanOptionalAction, default=False,
+                         "instead of its committed state (default on)")
+parser.add_argument("--predictor", action=argparse.BooleanOptionalAction, default=True,
                     help="first Newton iterate from the tangent (no DEM run at the committed "
-                         "displacement; default off)")
+                         "displacement; default on)")
+parser.add_argument("--relaxation", choices=("damped", "fire"), default=None,
+                    help="DEM relaxation after the load ramp: damped leapfrog or FIRE "
+                         "(default fire)")
 parser.add_argument("--out", default="output/hollow_disk", help="output folder")
 parser.add_argument("--no-plots", action="store_true", help="skip the PNG pictures")
 args = parser.parse_args()
@@ -142,7 +145,8 @@ if args.material == "dem":
                  "regenerate the shipped ones with `python -m dem_kernel.make_packings`")
     packing = dem_kernel.Packing.load(str(path))
     controls = {k: v for k, v in (("ftol", args.dem_ftol),
-                                  ("strain_per_step", args.strain_per_step)) if v is not None}
+                                  ("strain_per_step", args.strain_per_step),
+                                  ("relaxation", args.relaxation)) if v is not None}
     params = dem_kernel.DEMParams(mu=packing.meta.get("mu_test", 0.001), beta=beta, **controls)
     say(f"RVE {path.name}: {packing.n} grains, test friction {params.mu}")
 

@@ -93,7 +93,7 @@ class Scene:
                  eps_f: float = 0.01, atol: float | None = None, atol_rel: float = 1e-10,
                  max_iter: int = 25, balance_initial_stress: bool = False,
                  max_cuts: int = 6, acceleration: str | None = None,
-                 stall_tol: float | None = None, predictor: bool = False,
+                 stall_tol: float | None = None, predictor: bool = True,
                  dt_policy: str = "substep", critical_factor: float = 1.0,
                  output=None, output_every: int = 1, verbose: bool = True,
                  spaces: Spaces | None = None):

@@ -17,6 +17,20 @@ linearly, ``sigma = sigma_c + D : (eps - beta dT I)`` with ``D`` the tangent cho
 the RVE, whole, as soon as the accumulated loading exceeds the tolerance. The error this
 introduces is of the order of ``|D| * skip_tol`` per point, so the tolerance ties
 directly to the stress accuracy asked for.
+
+Sharing identical Gauss points
+------------------------------
+With ``share_identical=True`` Gauss points whose RVEs are identical — same packing, same
+loading history so far — are computed once. Every point carries a history label: at
+construction, points whose RVEs have the same grains and bitwise-identical committed
+states share one (all points of ``RVEBatch.from_packing``). An ``update`` runs DEM on one
+representative of each set of active points with the same label and bitwise-identical
+input (increment since the last commit, temperature) and copies its trial to the others
+(``RVEBatch.copy_trial``); the answer is the one every point would have computed, bit
+for bit. Labels split as soon as inputs differ (or a point is skipped while the others
+run), so histories that diverged are never shared again. Useful where many points see
+the same loading (uniform fields, symmetric or unloaded regions); costs a sort of the
+inputs per update.
 """
 
 from __future__ import annotations
@@ -27,6 +41,61 @@ from .material import MaterialResponse, mandel_to_stress, tensor_to_mandel
 from dem_kernel.contacts import STATUS_UNSTABLE
 
 _I_MANDEL = np.array([1.0, 1.0, 0.0])
+
+
+def _spans(off, length):
+    """Flat indices off[r] + 0..length[r]-1 of every RVE r, and the RVE of each."""
+    end = np.cumsum(length)
+    idx = np.repeat(off - end + length, length) + np.arange(int(end[-1]) if end.size else 0)
+    return idx, np.repeat(np.arange(length.size), length)
+
+
+def _history_labels(batch) -> np.ndarray:
+    """Label per RVE, equal for RVEs with the same grains and bitwise-identical committed
+    states. RVEs are grouped by their sizes, per-RVE data and a fingerprint of their
+    particles and contacts, then checked against the first RVE of their group; one that
+    differs (a fingerprint collision) gets a label of its own."""
+    n, c = batch.n_rve, batch.committed
+    npart, m = np.diff(batch.poff), c.npair.astype(np.int64)
+    cols = [c.s, c.th[:, None], batch.rx[:, None], batch.invm[:, None], batch.invI[:, None]]
+    if batch.kind_name != "disk":
+        cols += [batch.ry[:, None], batch.ep[:, None]]
+    P = np.concatenate(cols, axis=1).view(np.uint64)      # particle bits, (N, k)
+
+    def contacts(idx):
+        return np.stack([c.pi[idx].astype(np.uint64), c.pj[idx].astype(np.uint64),
+                         c.ft[idx].view(np.uint64)], axis=1)
+
+    ci, c_rve = _spans(batch.coff[:-1], m)
+    C = contacts(ci)                                      # used pair slots, (M, 3)
+    p_rve = np.repeat(np.arange(n), npart)
+
+    def fingerprint(X, rve, start, count):
+        # rows mixed with their index in the RVE, summed per RVE (uint64 wraps around)
+        w = np.uint64(0x9E3779B97F4A7C15) * (2 * np.arange(X.shape[1], dtype=np.uint64) + 1)
+        local = np.arange(X.shape[0], dtype=np.uint64) - start[rve].astype(np.uint64)
+        h = (X * w).sum(axis=1, dtype=np.uint64) + local * np.uint64(0xBF58476D1CE4E5B9)
+        h ^= h >> np.uint64(31)
+        h *= np.uint64(0x94D049BB133111EB)
+        cs = np.concatenate([np.zeros(1, np.uint64), np.cumsum(h, dtype=np.uint64)])
+        end = np.cumsum(count)
+        return (cs[end] - cs[end - count]).view(np.int64)
+
+    per_rve = np.concatenate([c.h.reshape(n, 4), c.T[:, None], batch.dt[:, None],
+                              batch.z_p[:, None], batch.skin[:, None]], axis=1)
+    key = np.concatenate([np.stack([npart, np.diff(batch.coff), m,
+                                    fingerprint(P, p_rve, batch.poff, npart),
+                                    fingerprint(C, c_rve, np.cumsum(m) - m, m)], axis=1),
+                          per_rve.view(np.int64)], axis=1)
+    _, first, label = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    label = label.reshape(n)
+    lead = first[label]
+    # every RVE checked against the first of its group, bit for bit
+    bad = np.zeros(n, bool)
+    bad[p_rve[np.any(P != P[_spans(batch.poff[lead], npart)[0]], axis=1)]] = True
+    bad[c_rve[np.any(C != contacts(_spans(batch.coff[lead], m)[0]), axis=1)]] = True
+    label[bad] = n + np.arange(int(bad.sum()))
+    return label
 
 
 class DEMMaterial:
@@ -43,12 +112,26 @@ class DEMMaterial:
     skip_tangent : (3, 3) or (n, 3, 3) array, optional
         Mandel tangent of that extrapolation (default: the RVE's committed Eq. 18 tangent).
     warm_start : bool, optional
-        False (default): every ``update`` restarts each RVE from its committed state
-        (the trial is a function of the increment alone, as in the paper). True: after
-        the first update of a Newton loop each RVE continues from its previous trial and
-        relaxes only the change of the increment (``RVEBatch.apply(start="trial")``):
-        later iterations cost a fraction of the first; the trial then depends slightly,
-        through friction, on the iterates' path (measured in docs/performance.md).
+        False (default): every ``update`` restarts each RVE from its committed state, so
+        the trial is a function of the increment alone (as in the paper). True: after
+        the first update of a Newton attempt each RVE continues from its previous trial
+        and relaxes only the change of the increment (``RVEBatch.apply(start="trial")``):
+        later iterations cost a fraction of the first, but the trial then carries the
+        slips of the iterates' path. Measured (docs/performance.md): harmless for the
+        near-frictionless hollow disk (mu = 0.001: same errors, half the DEM steps), 12 %
+        on the NSR rise of the column's CV case with mu = 0.5.
+    share_identical : bool, optional
+        Compute the RVEs of points with the same history label and bitwise-identical
+        inputs once and copy the result to the others (module docstring). False
+        (default): every active point runs its own RVE. Results are identical either way.
+
+    Attributes
+    ----------
+    last_steps : (n,) int
+        DEM steps of each point in the last update (0: skipped or served by a copy).
+    total_steps, skipped, shared : int
+        DEM steps so far; Gauss-point updates served without DEM through the tangent
+        (``skip_tol``) and by a copy of an identical point (``share_identical``).
 
     Notes
     -----
@@ -58,11 +141,12 @@ class DEMMaterial:
     """
 
     def __init__(self, batch, skip_tol: float = 0.0, skip_tangent=None,
-                 warm_start: bool = False):
+                 warm_start: bool = False, share_identical: bool = False):
         if not (np.isfinite(skip_tol) and skip_tol >= 0):
             raise ValueError(f"skip_tol must be a finite number >= 0, got {skip_tol!r}")
         self.batch = batch
         self.warm_start = bool(warm_start)
+        self.share_identical = bool(share_identical)
         self.n_points = n = int(batch.n_rve)
         self.beta = float(batch.params.beta)
         self.skip_tol = float(skip_tol)
@@ -71,12 +155,17 @@ class DEMMaterial:
         self.last_steps = np.zeros(n, dtype=np.int64)
         self.total_steps = 0
         self.skipped = 0                       # Gauss-point updates served without DEM
+        self.shared = 0                        # ... served by a copy of an identical point
         self.not_converged = 0                 # RVEs of the last update that hit max_steps
         # loading not yet applied to each RVE, and the temperature its state is at
         self._pending = np.zeros((n, 2, 2))
         self._T_rve = np.array(batch.committed.T, dtype=float)
         self._committed = self._convert(batch.committed_response())
         self._rve_stress = self._committed.stress.copy()   # stress of each RVE's own state
+        # history labels: equal labels = identical RVE, pending load and temperature
+        self._label = _history_labels(batch) if self.share_identical else np.arange(n)
+        self._label_t = self._label             # labels of the current trials
+        self._ran = np.zeros(n, bool)           # points run by DEM in this attempt
         self._trial = None
 
     @staticmethod
@@ -100,10 +189,35 @@ class DEMMaterial:
         if self.skip_tol > 0:
             load = np.maximum(np.abs(total).max(axis=(1, 2)),
                               np.abs(self.beta * (temperature - self._T_rve)))
-            act &= load >= self.skip_tol
+            # a point that ran once in this Newton attempt keeps running: an active set
+            # that changes between iterations can make Newton cycle between two states
+            act &= (load >= self.skip_tol) | self._ran
         start = "trial" if (self.warm_start and self._trial is not None) else "committed"
         self._trial = None
-        r = self.batch.apply(total, temperature, active=act, start=start)
+        run, copied = act, None
+        if self.share_identical:
+            # one representative per (label, active, bitwise input); a continued trial
+            # (warm start) carries the labels of the last update
+            base = self._label_t if start == "trial" else self._label
+            key = np.concatenate([base[:, None], act[:, None].astype(np.int64),
+                                  total.reshape(n, 4).view(np.int64),
+                                  temperature.view(np.int64)[:, None]], axis=1)
+            _, first, group = np.unique(key, axis=0, return_index=True, return_inverse=True)
+            group = group.reshape(n)
+            rep = first[group]
+            copied = act & (rep != np.arange(n))
+            run = act & ~copied
+        r = self.batch.apply(total, temperature, active=run, start=start)
+        if copied is not None:
+            dst = np.flatnonzero(copied)
+            if dst.size:
+                src = rep[dst]
+                self.batch.copy_trial(src, dst)
+                for a in (r.stress, r.tangent, r.conductivity, r.heat_capacity,
+                          r.converged, r.unbalanced, r.status):
+                    a[dst] = a[src]
+                r.steps[dst] = 0
+            self._label_t = group
         status = np.asarray(r.status)
         if np.any(status == STATUS_UNSTABLE):
             self.batch.discard()
@@ -112,6 +226,8 @@ class DEMMaterial:
                 f"DEM unstable at {int(np.sum(status == STATUS_UNSTABLE))} Gauss point(s) "
                 "(overlap above a quarter of the centre distance or NaN): the strain or "
                 "temperature increment is too large for the RVE")
+        if copied is not None:
+            self.shared += int(copied.sum())
         self.not_converged = int(np.sum(act & ~np.asarray(r.converged)))
         resp = self._convert(r)
         idle = ~act
@@ -119,6 +235,7 @@ class DEMMaterial:
             self._extrapolate(resp, idle, total, temperature)
             self.skipped += int(idle.sum())
         self._trial = (resp, act, total, temperature)
+        self._ran |= act
         self.last_steps = np.asarray(r.steps)
         self.total_steps += int(np.sum(r.steps))
         return resp.copy()
@@ -160,6 +277,7 @@ class DEMMaterial:
         """Forget the trial: nothing to commit, the next update starts from the committed
         RVE states."""
         self.batch.discard()
+        self._ran[:] = False
         self._trial = None
 
     def commit(self) -> None:
@@ -171,14 +289,16 @@ class DEMMaterial:
         self._pending[act] = 0.0
         self._pending[~act] = total[~act]
         self._T_rve[act] = temperature[act]
+        self._label = self._label_t
         self._committed = resp
+        self._ran[:] = False
         self._trial = None
 
     def outputs(self) -> dict[str, np.ndarray]:
         return dict(self.batch.outputs())
 
     # -- checkpoints (fe2dem.checkpoint) ---------------------------------------------
-    _ARRAYS = ("_pending", "_T_rve", "_rve_stress")
+    _ARRAYS = ("_pending", "_T_rve", "_rve_stress", "_label")
 
     def state(self) -> dict[str, np.ndarray]:
         """Adapter arrays of the committed state; the RVEs go through
@@ -193,11 +313,15 @@ class DEMMaterial:
         if state["_pending"].shape[0] != self.n_points:
             raise ValueError(f"checkpoint holds {state['_pending'].shape[0]} Gauss points, "
                              f"this material {self.n_points}")
+        state = dict(state)
+        state.setdefault("_label", np.arange(self.n_points))   # older checkpoints: none shared
         for name in self._ARRAYS:
             setattr(self, name, np.array(state[name], copy=True))
         self._committed = MaterialResponse(*(np.array(state[k], copy=True) for k in
                                              ("stress", "tangent", "conductivity",
                                               "heat_capacity")))
+        self._label_t = self._label
+        self._ran = np.zeros(self.n_points, bool)
         self._trial = None
 
     def save_rves(self, path) -> None:

@@ -109,7 +109,8 @@ class MechanicsProblem:
         every increment takes the material's extrapolation through its committed tangent
         (no DEM run) instead of an update at the committed displacement, so the first
         real RVE update already sees a near-equilibrium strain. Saves one material update
-        per increment; R0 of Eq. 22 is then the predicted residual. Default False.
+        per increment; R0 of Eq. 22 is then the predicted residual. Default True
+        (no effect on materials without ``predict``).
     acceleration : {None, "aitken"}
         None: plain (modified) Newton. "aitken": each correction is scaled by Aitken's
         dynamic relaxation factor, which restores fast convergence when the tangent is
@@ -123,7 +124,7 @@ class MechanicsProblem:
                  atol_rel: float = 1e-10, balance_initial_stress: bool = False,
                  t0: float = 0.0, acceleration: str | None = None,
                  stall_tol: float | None = None, stall_window: int = 2,
-                 predictor: bool = False):
+                 predictor: bool = True):
         if acceleration not in (None, "aitken"):
             raise ValueError(f"acceleration must be None or 'aitken', got {acceleration!r}")
         self.acceleration = acceleration
@@ -404,8 +405,8 @@ class MechanicsProblem:
                 self.last_failure = ("iteration cap" if it == self.max_iter
                                      else "residual growth")
                 return False
-            self._assemble_jacobian()
-            self.ksp.solve(b, self._du.x.petsc_vec)
+            if not self._solve(b):
+                return False
             result.iterations += 1
             if self.ksp.getConvergedReason() < 0:
                 self.last_failure = f"linear solve failed ({self.ksp.getConvergedReason()})"
@@ -419,6 +420,27 @@ class MechanicsProblem:
             self._du.x.scatter_forward()
             self.u.x.array[:] -= self._du.x.array
         return False
+
+    def _solve(self, b) -> bool:
+        """Factorise the Jacobian and solve J du = b; False (with ``last_failure``) if
+        the factorisation or the solve fails, e.g. on the singular tangent of RVEs that
+        lost their contacts."""
+        try:
+            self._assemble_jacobian()
+            self.ksp.setUp()
+            reason = self.ksp.getPC().getFailedReason()
+            if reason:
+                self.last_failure = f"factorisation of the tangent failed (PC reason {reason})"
+                self._D_assembled = None
+                return False
+            self.ksp.solve(b, self._du.x.petsc_vec)
+        except PETSc.Error as err:
+            # a PETSc error inside KSPSolve leaves b locked: use a fresh residual vector
+            self._b = self._b.duplicate()
+            self._D_assembled = None       # and refactorise next time
+            self.last_failure = f"linear solve failed (PETSc error {err.ierr}: singular tangent?)"
+            return False
+        return True
 
     def _stalled(self, residuals) -> bool:
         """The stall test of ``stall_tol`` (see the class docstring)."""

@@ -30,13 +30,19 @@ def test_committed_response_is_consolidated_and_mandel_tangent_symmetric(packing
 
 
 def test_update_restarts_from_committed_state(packing):
-    m = make(packing, 2)
+    m = make(packing, 2, warm_start=False)
     g = np.zeros((2, 2, 2))
     g[:, 0, 0] = -1e-4
     T = np.zeros(2)
     s1 = m.update(g, T).stress
     s2 = m.update(g, T).stress                 # a second Newton iteration, same input
-    assert np.allclose(s1, s2, rtol=0, atol=1e-9 * np.abs(s1).max())
+    assert np.array_equal(s1, s2)
+    # warm start: the second update continues from the first trial, which is already in
+    # equilibrium for this input
+    w = make(packing, 2, warm_start=True)
+    assert np.array_equal(w.update(g, T).stress, s1)
+    assert np.allclose(w.update(g, T).stress, s1, rtol=0, atol=1e-3 * np.abs(s1).max())
+    assert np.all(w.last_steps <= 2)
     assert np.allclose(m.committed().stress, m.batch.committed_response().stress)
     m.commit()
     assert np.allclose(m.committed().stress, s1)
@@ -135,3 +141,141 @@ def test_warm_start_and_predictor_save_dem_steps_same_answer(packing):
     assert np.abs(fast.stress - plain.stress).max() < 0.05 * ds
     steps = [s.material.total_steps for s in (plain, fast)]
     assert steps[1] < 0.7 * steps[0], steps
+
+
+def _same_committed(a, b):
+    """Committed RVE states of two materials are equal bit for bit (used pair slots)."""
+    ca, cb = a.batch.committed, b.batch.committed
+    for name in ("s", "th", "npair", "h", "T"):
+        assert np.array_equal(getattr(ca, name), getattr(cb, name)), name
+    for r in range(a.n_points):
+        sa = slice(a.batch.coff[r], a.batch.coff[r] + ca.npair[r])
+        sb = slice(b.batch.coff[r], b.batch.coff[r] + cb.npair[r])
+        for name in ("pi", "pj", "ft"):
+            assert np.array_equal(getattr(ca, name)[sa], getattr(cb, name)[sb]), name
+    for k in ("stress", "tangent", "conductivity", "heat_capacity"):
+        assert np.array_equal(getattr(a.committed(), k), getattr(b.committed(), k)), k
+
+
+def _same_response(ra, rb):
+    for k in ("stress", "tangent", "conductivity", "heat_capacity"):
+        assert np.array_equal(getattr(ra, k), getattr(rb, k)), k
+
+
+def test_identical_points_are_computed_once_until_their_histories_diverge(packing):
+    """share_identical: points with the same history and bitwise-equal inputs run one
+    RVE and copy its trial; the answers, and the committed states, equal those of the
+    unshared material bit for bit. Once inputs differ the points never share again."""
+    n = 4
+    ref, sh = make(packing, n), make(packing, n, share_identical=True)
+    T = np.zeros(n)
+    g = np.zeros((n, 2, 2))
+    g[:2, 0, 0] = -1e-4                       # points 0, 1 alike
+    g[2:, 1, 1], g[2:, 0, 1] = -1e-4, 5e-5    # points 2, 3 alike
+    _same_response(ref.update(g, T), sh.update(g, T))
+    assert np.all(ref.last_steps > 0)
+    assert np.array_equal(sh.last_steps > 0, [True, False, True, False])
+    assert sh.shared == 2
+    ref.commit()
+    sh.commit()
+    _same_committed(ref, sh)
+    for k, v in ref.outputs().items():
+        assert np.array_equal(v, sh.outputs()[k]), k
+    # point 1 leaves point 0: both run; 2 and 3 still share
+    g2 = np.zeros((n, 2, 2))
+    g2[:, 0, 0] = -1e-4
+    g2[1, 0, 0] = -2e-4
+    _same_response(ref.update(g2, T), sh.update(g2, T))
+    assert np.array_equal(sh.last_steps > 0, [True, True, True, False])
+    ref.commit()
+    sh.commit()
+    _same_committed(ref, sh)
+    # the same input again: 0 and 1 have diverged and both still run
+    g3 = np.zeros((n, 2, 2))
+    g3[:, 0, 1] = 1e-4
+    _same_response(ref.update(g3, T), sh.update(g3, T))
+    assert np.array_equal(sh.last_steps > 0, [True, True, True, False])
+    assert sh.shared == 4
+
+
+def _step(ref, sh, gs, T, ran):
+    """Newton iterations ``gs`` on both materials (same bits), then a commit."""
+    for g in gs:
+        _same_response(ref.update(g, T), sh.update(g, T))
+    assert np.array_equal(sh.last_steps > 0, ran)
+    ref.commit()
+    sh.commit()
+    _same_committed(ref, sh)
+
+
+def test_sharing_with_warm_start(packing):
+    """Continued trials (warm_start): a point that departs from its twin in a later
+    Newton iteration continues from its copied trial; same bits as without sharing."""
+    ref = make(packing, 3, warm_start=True)
+    sh = make(packing, 3, warm_start=True, share_identical=True)
+    T = np.zeros(3)
+    g = np.zeros((3, 2, 2))
+    g[:, 0, 0] = -1e-4
+    g2 = 1.5 * g
+    g2[1] *= 1.5                              # iteration 2: point 1 departs
+    _step(ref, sh, [g, g2], T, [True, True, False])
+    _step(ref, sh, [g], T, [True, True, False])   # 0 and 2 still alike, 1 not
+
+
+def test_sharing_with_skipped_points(packing):
+    """A point skipped (skip_tol) while its twins ran leaves their group, even when its
+    accumulated input later equals theirs bit for bit."""
+    ref = make(packing, 3, skip_tol=5e-5)
+    sh = make(packing, 3, skip_tol=5e-5, share_identical=True)
+    T = np.zeros(3)
+    a, p = -2.0 ** -13, -2.0 ** -17           # loaded / idle increments (exact binary)
+    g = np.zeros((3, 2, 2))
+    g[:, 0, 0] = a, a, p
+    _step(ref, sh, [g], T, [True, False, False])
+    g[2, 0, 0] = a - p                        # point 2's total is now exactly a
+    assert g[2, 0, 0] + p == a
+    _step(ref, sh, [g], T, [True, False, True])
+    assert sh.skipped == 1
+
+
+def test_sharing_labels_are_checkpointed(packing):
+    sh = make(packing, 3, share_identical=True)
+    g = np.zeros((3, 2, 2))
+    g[:, 0, 0] = -1e-4
+    g[2, 0, 0] = -2e-4
+    sh.update(g, np.zeros(3))
+    sh.commit()
+    state = sh.state()
+    other = make(packing, 3, share_identical=True)
+    other.set_state(state)
+    assert np.array_equal(other._label == other._label[0], [True, True, False])
+    del state["_label"]                      # an older checkpoint: nothing shared
+    other.set_state(state)
+    assert np.unique(other._label).size == 3
+
+
+def test_copy_trial_needs_rves_of_the_same_size(packing):
+    p400 = dem_kernel.Packing.load(dem_kernel.packing_path("disks_random_400_20kPa.h5"))
+    b = dem_kernel.RVEBatch([packing, p400], dem_kernel.DEMParams())
+    with pytest.raises(ValueError, match="particle count"):
+        b.copy_trial([0], [1])
+    with pytest.raises(ValueError, match="same length"):
+        b.copy_trial([0, 1], [1])
+
+
+def test_a_point_that_ran_keeps_running_until_the_attempt_ends(packing):
+    """skip_tol: a point whose load crosses the tolerance back and forth between Newton
+    iterations would switch between DEM and the tangent and make Newton cycle between
+    two states (seen on the column's hold phases); once it ran, it keeps running until
+    ``commit`` or ``discard``."""
+    m = make(packing, 1, skip_tol=1e-5)
+    T = np.zeros(1)
+    above, below = np.zeros((1, 2, 2)), np.zeros((1, 2, 2))
+    above[0, 0, 0], below[0, 0, 0] = -1.2e-5, -0.9e-5
+    m.update(above, T)
+    assert m.last_steps[0] > 0
+    m.update(below, T)
+    assert m.last_steps[0] > 0 and m.skipped == 0        # still running
+    m.discard()
+    m.update(below, T)
+    assert m.last_steps[0] == 0 and m.skipped == 1       # a new attempt: skipped

@@ -48,10 +48,11 @@ def main():
     for packing in packings:
         for nr, nc in meshes:
             record("gauss_points", nr, nc, packing, 1, 2)
-    # MPI: the same problem on 1 rank x 1 thread and 2 ranks x 1 thread
+    # MPI: the same problem (400-grain RVEs: seconds, not a start-up overhead) on
+    # 1 rank x 1 thread and 2 ranks x 1 thread
     nr, nc = meshes[-1]
-    one = record("mpi", nr, nc, packings[0], 1, 1)
-    two = record("mpi", nr, nc, packings[0], 2, 1)
+    one = record("mpi", nr, nc, packings[-1], 1, 1)
+    two = record("mpi", nr, nc, packings[-1], 2, 1)
     eff = one["wall_case_s"] / (2 * two["wall_case_s"])
     write_csv(RESULTS / "scaling.csv", rows)
     big = [r for r in rows if r["kind"] == "gauss_points" and r["grains"] == 400][-1]

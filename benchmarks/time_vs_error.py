@@ -1,7 +1,8 @@
 """Run time against error for the FEM x DEM hollow disk (Eqs. 28-29).
 
 Sweeps the knobs that trade cost for accuracy — mesh size, grains per RVE, DEM
-equilibrium tolerance, DEM loading rate, Newton tolerance and tangent — one at a time
+equilibrium tolerance, DEM loading rate, Newton tolerance and tangent, and the three
+savings per Newton iteration (warm start, tangent predictor, FIRE relaxation) — one at a time
 around a base configuration, running ``demos/hollow_disk.py`` for each, and records wall
 time, DEM steps, Newton iterations and the errors of T and of the ring-averaged σ_r, σ_θ
 (outside the inner 10 % of the wall, in % of the maximum thermal stress). Writes
@@ -35,10 +36,14 @@ def main():
         "mesh": [{"--n-radial": a, "--n-circ": b} for a, b in
                  (("2", "8"), ("4", "16"), ("6", "24")) + ((("8", "32"),) if not args.quick else ())],
         "grains": [{"--packing": "disks_random_400_20kPa.h5"}],
-        "dem_ftol": [{"--dem-ftol": v} for v in ("1e-3", "1e-5")],
-        "loading_rate": [{"--strain-per-step": v} for v in ("1e-4", "5e-6")],
+        "dem_ftol": [{"--dem-ftol": v} for v in ("1e-4", "1e-5")],
+        "loading_rate": [{"--strain-per-step": v} for v in ("2e-5", "5e-6")],
         "newton_tol": [{"--eps-f": v} for v in ("0.05", "0.001")],
         "tangent": [{"--tangent": "material"}],
+        # the per-iteration savings of issue #6, each switched off alone
+        "warm_start": [{"--no-warm-start": ""}],
+        "predictor": [{"--no-predictor": ""}],
+        "relaxation": [{"--relaxation": "damped"}],
     }
     if args.quick:
         sweeps["dem_ftol"] = sweeps["dem_ftol"][:1]
@@ -51,7 +56,7 @@ def main():
         o = dict(base, **opts)
         label = " ".join(f"{k} {v}" for k, v in opts.items()) or "base"
         try:
-            s = run_demo([x for kv in o.items() for x in kv], threads=2)
+            s = run_demo([x for kv in o.items() for x in kv if x != ""], threads=2)
         except RuntimeError as e:
             print(f"{knob}: {label}: FAILED ({str(e).splitlines()[-1][:200]})", flush=True)
             continue

@@ -83,6 +83,9 @@ parser.add_argument("--times", type=float, nargs="+", default=[0.03, 0.1, 0.3, 1
 parser.add_argument("--nx", type=int, default=10, help="cells along the bar (paper: 10)")
 parser.add_argument("--packing", default="square_400_100kPa.h5", help="RVE packing file")
 parser.add_argument("--beta", type=float, default=1e-4, help="thermal expansion [1/K]")
+parser.add_argument("--share-identical", action=argparse.BooleanOptionalAction, default=True,
+                    help="compute the RVEs of Gauss points with identical histories once "
+                         "(the bar is 1D: points at the same x share; default on)")
 parser.add_argument("--out", default="output/bar_1d", help="output folder")
 parser.add_argument("--no-plots", action="store_true", help="skip the PNG pictures")
 args = parser.parse_args()
@@ -130,7 +133,8 @@ if args.material == "dem":
 
     def make_material():
         return lambda s: UnitDiffusivity(
-            dem_kernel.RVEBatch.from_packing(packing, s.n_points, params))
+            dem_kernel.RVEBatch.from_packing(packing, s.n_points, params),
+            share_identical=args.share_identical)
 else:
     def make_material():
         return ThermoElastic(8e6, 0.0, beta, conductivity=1.0, heat_capacity=1.0,
@@ -232,7 +236,9 @@ def run_case(case: int) -> dict:
     u_scale = beta * T_b * L / 8               # max |u| of case 1 at steady state
     res = {"case": case, "Kx_D1111_Pa": Kx, "wall_s": time.perf_counter() - t_case,
            "steps": n_steps + 1, "newton_iterations_total": int(sum(history["newton"])),
-           "newton_iterations_max": int(max(history["newton"])), "profiles": {}}
+           "newton_iterations_max": int(max(history["newton"])), "profiles": {},
+           "dem_steps_total": int(getattr(scene.material, "total_steps", 0)),
+           "gauss_point_updates_shared": int(getattr(scene.material, "shared", 0))}
     for key, p in profiles.items():
         if key == "steady":
             T_ex = T_b * x / L if case == 1 else np.full_like(x, T_b)

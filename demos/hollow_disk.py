@@ -87,17 +87,19 @@ parser.add_argument("--eps-f", type=float, default=0.01, help="Newton tolerance 
 parser.add_argument("--stall-tol", type=float, default=0.03,
                     help="accept Newton's best iterate once ||R||/||R0|| stalls below this "
                          "(the DEM's noise floor; 0: Eq. 22 only)")
-parser.add_argument("--dem-ftol", type=float, default=None,
-                    help="DEM equilibrium tolerance (unbalanced-force ratio, default 1e-4)")
-parser.add_argument("--strain-per-step", type=float, default=None,
-                    help="DEM loading rate: strain applied per DEM step (default 2e-5)")
+parser.add_argument("--dem-ftol", type=float, default=1e-3,
+                    help="DEM equilibrium tolerance (unbalanced-force ratio, default 1e-3: "
+                         "the stress of a near-frictionless RVE is not reproducible below "
+                         "~2 %% anyway, docs/performance.md)")
+parser.add_argument("--strain-per-step", type=float, default=1e-4,
+                    help="DEM loading rate: strain applied per DEM step (default 1e-4)")
 parser.add_argument("--warm-start", action=argparse.BooleanOptionalAction, default=True,
                     help="Newton iterations continue each RVE from its previous trial "
                          "instead of its committed state (default on)")
 parser.add_argument("--predictor", action=argparse.BooleanOptionalAction, default=True,
                     help="first Newton iterate from the tangent (no DEM run at the committed "
                          "displacement; default on)")
-parser.add_argument("--relaxation", choices=("damped", "fire"), default=None,
+parser.add_argument("--relaxation", choices=("damped", "fire"), default="fire",
                     help="DEM relaxation after the load ramp: damped leapfrog or FIRE "
                          "(default fire)")
 parser.add_argument("--out", default="output/hollow_disk", help="output folder")
@@ -196,10 +198,11 @@ say(f"mesh: {n_cells} quadrilaterals ({n_radial} x {n_circ}), geometry order {ar
 #
 # The scene does, for its single steady step: (1) conductivity and heat capacity from
 # the RVEs, (2-4) the steady heat solve (Eq. 20a) and the temperatures at the Gauss
-# points, (5-7) the Newton loop on Eq. 20b — every iteration hands each RVE the whole
-# displacement-gradient increment and its temperature, the RVE relaxes to equilibrium
-# from its committed state and returns stress and tangent — until Eq. 22 holds, then
-# commits. The stress of an RVE is not a smooth function of its strain at the level of
+# points, (5-7) the Newton loop on Eq. 20b — the first iterate is predicted through the
+# tangent (no DEM), then every iteration hands each RVE the whole displacement-gradient
+# increment and its temperature; the RVE relaxes to equilibrium (FIRE) from its previous
+# trial (``--warm-start``; ``--no-warm-start``: from its committed state) and returns
+# stress and tangent — until Eq. 22 holds, then commits. The stress of an RVE is not a smooth function of its strain at the level of
 # its grain rearrangements, so the residual can stall a little above Eq. 22's 1 %:
 # ``--stall-tol`` then accepts Newton's best iterate (and the summary says so).
 

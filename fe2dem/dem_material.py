@@ -24,10 +24,12 @@ With ``share_identical=True`` Gauss points whose RVEs are identical — same pac
 loading history so far — are computed once. Every point carries a history label: at
 construction, points whose RVEs have the same grains and bitwise-identical committed
 states share one (all points of ``RVEBatch.from_packing``). An ``update`` runs DEM on one
-representative of each set of active points with the same label and bitwise-identical
-input (increment since the last commit, temperature) and copies its trial to the others
-(``RVEBatch.copy_trial``); the answer is the one every point would have computed, bit
-for bit. Labels split as soon as inputs differ (or a point is skipped while the others
+representative of each set of active points with the same label and the same input
+(increment since the last commit and ``beta * T``, equal within ``share_tol``, 1e-12 by
+default: the macro assembly gives points that see the same load inputs that differ by
+round-off; 0: bit for bit) and copies its trial to the others (``RVEBatch.copy_trial``);
+with identical inputs the answer is the one every point would have computed, bit for
+bit. Labels split as soon as inputs differ (or a point is skipped while the others
 run), so histories that diverged are never shared again. Useful where many points see
 the same loading (uniform fields, symmetric or unloaded regions); costs a sort of the
 inputs per update.
@@ -121,9 +123,12 @@ class DEMMaterial:
         near-frictionless hollow disk (mu = 0.001: same errors, half the DEM steps), 12 %
         on the NSR rise of the column's CV case with mu = 0.5.
     share_identical : bool, optional
-        Compute the RVEs of points with the same history label and bitwise-identical
-        inputs once and copy the result to the others (module docstring). False
-        (default): every active point runs its own RVE. Results are identical either way.
+        Compute the RVEs of points with the same history label and the same inputs once
+        and copy the result to the others (module docstring). False (default): every
+        active point runs its own RVE.
+    share_tol : float, optional
+        Inputs (displacement-gradient increment components, ``beta * T``) closer than
+        this are the same for ``share_identical`` (default 1e-12; 0: bit for bit).
 
     Attributes
     ----------
@@ -141,12 +146,16 @@ class DEMMaterial:
     """
 
     def __init__(self, batch, skip_tol: float = 0.0, skip_tangent=None,
-                 warm_start: bool = False, share_identical: bool = False):
+                 warm_start: bool = False, share_identical: bool = False,
+                 share_tol: float = 1e-12):
         if not (np.isfinite(skip_tol) and skip_tol >= 0):
             raise ValueError(f"skip_tol must be a finite number >= 0, got {skip_tol!r}")
         self.batch = batch
         self.warm_start = bool(warm_start)
         self.share_identical = bool(share_identical)
+        if not (np.isfinite(share_tol) and share_tol >= 0):
+            raise ValueError(f"share_tol must be a finite number >= 0, got {share_tol!r}")
+        self.share_tol = float(share_tol)
         self.n_points = n = int(batch.n_rve)
         self.beta = float(batch.params.beta)
         self.skip_tol = float(skip_tol)
@@ -199,9 +208,14 @@ class DEMMaterial:
             # one representative per (label, active, bitwise input); a continued trial
             # (warm start) carries the labels of the last update
             base = self._label_t if start == "trial" else self._label
-            key = np.concatenate([base[:, None], act[:, None].astype(np.int64),
-                                  total.reshape(n, 4).view(np.int64),
-                                  temperature.view(np.int64)[:, None]], axis=1)
+            if self.share_tol > 0:      # equal within share_tol (round-off of assembly)
+                qg = np.rint(total.reshape(n, 4) / self.share_tol).astype(np.int64)
+                qT = np.rint(temperature * (self.beta if self.beta > 0 else 1.0)
+                             / self.share_tol).astype(np.int64)
+            else:                       # bit for bit
+                qg, qT = total.reshape(n, 4).view(np.int64), temperature.view(np.int64)
+            key = np.concatenate([base[:, None], act[:, None].astype(np.int64), qg,
+                                  qT[:, None]], axis=1)
             _, first, group = np.unique(key, axis=0, return_index=True, return_inverse=True)
             group = group.reshape(n)
             rep = first[group]

@@ -279,3 +279,20 @@ def test_a_point_that_ran_keeps_running_until_the_attempt_ends(packing):
     m.discard()
     m.update(below, T)
     assert m.last_steps[0] == 0 and m.skipped == 1       # a new attempt: skipped
+
+
+def test_inputs_equal_to_round_off_are_shared_within_share_tol(packing):
+    """The macro assembly gives points under the same load inputs that differ by
+    round-off: within ``share_tol`` they share one RVE; with share_tol = 0 they do not."""
+    g = np.zeros((2, 2, 2))
+    g[:, 0, 0] = -1e-4
+    g[1, 0, 0] *= 1 + 1e-12                     # 1e-16 apart: round-off
+    T = np.zeros(2)
+    loose = make(packing, 2, share_identical=True)
+    exact = make(packing, 2, share_identical=True, share_tol=0.0)
+    loose.update(g, T)
+    exact.update(g, T)
+    assert loose.shared == 1 and loose.last_steps[1] == 0
+    assert exact.shared == 0 and exact.last_steps[1] > 0
+    with pytest.raises(ValueError, match="share_tol"):
+        make(packing, 1, share_tol=-1.0)

@@ -151,6 +151,22 @@ def compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft, npair, h, dU, a,
     return sum_fc, n_c, math.sqrt(max_pen)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def move(p, s, v, th, om, hinv, dt, disp):
+    """Advance particle p by its velocities over dt (positions in fractional
+    coordinates, wrapped into the cell); returns its displacement since the last
+    pair-list rebuild."""
+    dx = v[p, 0] * dt
+    dy = v[p, 1] * dt
+    s0 = s[p, 0] + hinv[0, 0] * dx + hinv[0, 1] * dy
+    s1 = s[p, 1] + hinv[1, 0] * dx + hinv[1, 1] * dy
+    s[p, 0] = s0 - math.floor(s0)
+    s[p, 1] = s1 - math.floor(s1)
+    th[p] += om[p] * dt
+    disp[p] += math.sqrt(dx * dx + dy * dy)
+    return disp[p]
+
+
 @njit(cache=True, error_model="numpy")
 def leapfrog(s, v, th, om, invm, invI, f, tq, hinv, damp, dt, disp):
     """Damped leapfrog update of one RVE; returns (sum |f|, max accumulated displacement).
@@ -181,16 +197,7 @@ def leapfrog(s, v, th, om, invm, invI, f, tq, hinv, damp, dt, disp):
         v[p, 0] += fx * invm[p] * dt
         v[p, 1] += fy * invm[p] * dt
         om[p] += t * invI[p] * dt
-        dx = v[p, 0] * dt
-        dy = v[p, 1] * dt
-        s0 = s[p, 0] + hinv[0, 0] * dx + hinv[0, 1] * dy
-        s1 = s[p, 1] + hinv[1, 0] * dx + hinv[1, 1] * dy
-        s[p, 0] = s0 - math.floor(s0)
-        s[p, 1] = s1 - math.floor(s1)
-        th[p] += om[p] * dt
-        disp[p] += math.sqrt(dx * dx + dy * dy)
-        if disp[p] > dmax:
-            dmax = disp[p]
+        dmax = max(dmax, move(p, s, v, th, om, hinv, dt, disp))
     return sum_f, dmax
 
 
@@ -235,16 +242,7 @@ def fire_update(s, v, th, om, invm, invI, f, tq, hinv, dt, alpha, mix, disp):
         v[p, 0] = cv * v[p, 0] + cf * f[p, 0] * invm[p]
         v[p, 1] = cv * v[p, 1] + cf * f[p, 1] * invm[p]
         om[p] = cv * om[p] + cf * tq[p] * invI[p]
-        dx = v[p, 0] * dt
-        dy = v[p, 1] * dt
-        s0 = s[p, 0] + hinv[0, 0] * dx + hinv[0, 1] * dy
-        s1 = s[p, 1] + hinv[1, 0] * dx + hinv[1, 1] * dy
-        s[p, 0] = s0 - math.floor(s0)
-        s[p, 1] = s1 - math.floor(s1)
-        th[p] += om[p] * dt
-        disp[p] += math.sqrt(dx * dx + dy * dy)
-        if disp[p] > dmax:
-            dmax = disp[p]
+        dmax = max(dmax, move(p, s, v, th, om, hinv, dt, disp))
     return sum_f, dmax
 
 

@@ -1,11 +1,19 @@
 """Cost of the FEM x DEM hollow disk against Gauss points, grains per RVE and MPI ranks.
 
 Each point runs ``demos/hollow_disk.py`` (one steady load step, DEM RVEs at every Gauss
-point, T0 = 50 °C) and reads its summary: wall time of the case, milliseconds per Gauss
-point per load step, DEM steps, Newton iterations and peak memory per particle.
+point, T0 = 50 °C) and reads its summary: wall time of the load step and of the whole
+case, milliseconds per Gauss point per load step (``ms_per_gp_step``: the load step, i.e.
+heat solve and Newton loop with its DEM runs; ``ms_per_gp_case``: also the element
+tests, Numba cache loading, RVE set-up and output), DEM steps, Newton iterations, the
+DEM work of the busiest rank over the mean, and peak memory per particle.
 
-    python benchmarks/scaling.py            # full sweep (minutes)
-    python benchmarks/scaling.py --quick    # reduced sweep
+    python benchmarks/scaling.py            # full sweep (~10 minutes)
+    python benchmarks/scaling.py --quick    # reduced sweep (~1 minute)
+    python benchmarks/scaling.py --memory   # only the paper's memory test (~4 minutes)
+
+The full sweep ends with the paper's memory test (§2.3.4): 6400 cells x 4 Gauss points
+x 400 grains = 10.24 M particles, whose peak memory the paper measured at 7.024 GB
+(DEM) + 0.112 GB (FEM), i.e. 697 bytes per particle.
 
 Writes ``benchmarks/results/scaling.csv`` and ends with one line
 ``scaling ms_per_gp_step=... efficiency_2_ranks=... bytes_per_particle=...``.
@@ -24,41 +32,62 @@ RESULTS = Path(__file__).resolve().parent / "results"
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="reduced sweep (a few minutes)")
+    ap.add_argument("--quick", action="store_true", help="reduced sweep (about a minute)")
+    ap.add_argument("--memory", action="store_true",
+                    help="only the paper's 10.24 M-particle memory test")
     args = ap.parse_args()
     meshes = [(2, 8), (4, 16), (8, 32)] if not args.quick else [(2, 8), (4, 16)]
     packings = ["disks_random_100_20kPa.h5", "disks_random_400_20kPa.h5"]
     rows = []
 
-    def record(kind, nr, nc, packing, ranks, threads):
+    def record(kind, nr, nc, packing, ranks, threads, extra=()):
         s = run_demo(["--n-radial", str(nr), "--n-circ", str(nc), "--packing", packing,
-                      "--T0", "50"], ranks=ranks, threads=threads)
+                      "--T0", "50", *extra], ranks=ranks, threads=threads)
         c = s["cases"][0]
         row = dict(kind=kind, cells=s["cells"], gauss_points=s["gauss_points"],
                    grains=s["rve"]["grains"], ranks=ranks, threads=threads,
-                   wall_case_s=round(c["wall_s"], 3),
+                   wall_step_s=round(c["step_wall_s"], 3), wall_case_s=round(c["wall_s"], 3),
                    ms_per_gp_step=round(c["ms_per_gauss_point_step"], 3),
+                   ms_per_gp_case=round(c["ms_per_gauss_point_case"], 3),
                    newton=c["newton_iterations"], dem_steps=c["dem_steps_total"],
+                   dem_imbalance=round(c["dem_steps_imbalance"], 3),
                    bytes_per_particle=round(s["peak_rss_bytes_per_particle"], 1),
                    error_sigma_theta_outer90=round(c["error_sigma_theta_ring_outer90"], 4))
         rows.append(row)
         print(", ".join(f"{k}={v}" for k, v in row.items()), flush=True)
         return row
 
+    if args.memory:
+        row = record("memory", 40, 160, packings[-1], 1, 2)
+        write_csv(RESULTS / "scaling_memory.csv", rows)
+        print(f"scaling bytes_per_particle={row['bytes_per_particle']} at 10.24 M particles "
+              f"(paper: 697), ms_per_gp_step={row['ms_per_gp_step']}")
+        return
     for packing in packings:
         for nr, nc in meshes:
             record("gauss_points", nr, nc, packing, 1, 2)
     # MPI: the same problem (400-grain RVEs: seconds, not a start-up overhead) on
-    # 1 rank x 1 thread and 2 ranks x 1 thread
+    # 1 rank x 1 thread and 2 ranks x 1 thread; the hollow disk's angular-sector
+    # partition gives both ranks the same DEM work ("graph": DOLFINx's, for comparison)
     nr, nc = meshes[-1]
     one = record("mpi", nr, nc, packings[-1], 1, 1)
     two = record("mpi", nr, nc, packings[-1], 2, 1)
-    eff = one["wall_case_s"] / (2 * two["wall_case_s"])
-    write_csv(RESULTS / "scaling.csv", rows)
+    graph = record("mpi_graph", nr, nc, packings[-1], 2, 1, ["--partition", "graph"])
+    eff = one["wall_step_s"] / (2 * two["wall_step_s"])
+    eff_case = one["wall_case_s"] / (2 * two["wall_case_s"])
+    eff_graph = one["wall_step_s"] / (2 * graph["wall_step_s"])
+    print(f"2 ranks: efficiency {eff:.2f} (load step), {eff_case:.2f} (whole case); graph "
+          f"partition {eff_graph:.2f} (DEM imbalance {graph['dem_imbalance']})", flush=True)
     big = [r for r in rows if r["kind"] == "gauss_points" and r["grains"] == 400][-1]
+    if not args.quick:
+        mem = record("memory", 40, 160, packings[-1], 1, 2)
+    else:
+        mem = big
+    write_csv(RESULTS / "scaling.csv", rows)
     print(f"scaling ms_per_gp_step={big['ms_per_gp_step']} (400 grains, {big['gauss_points']} "
-          f"Gauss points, 2 threads) efficiency_2_ranks={eff:.2f} "
-          f"bytes_per_particle={big['bytes_per_particle']}")
+          f"Gauss points, 2 threads; {big['ms_per_gp_case']} with set-up) "
+          f"efficiency_2_ranks={eff:.2f} bytes_per_particle={mem['bytes_per_particle']} "
+          f"({mem['gauss_points'] * mem['grains'] / 1e6:.2f} M particles)")
 
 
 if __name__ == "__main__":

@@ -102,6 +102,9 @@ parser.add_argument("--predictor", action=argparse.BooleanOptionalAction, defaul
 parser.add_argument("--relaxation", choices=("damped", "fire"), default="fire",
                     help="DEM relaxation after the load ramp: damped leapfrog or FIRE "
                          "(default fire)")
+parser.add_argument("--partition", choices=("sectors", "graph"), default="sectors",
+                    help="MPI cell partition: angular sectors (equal DEM work per rank) or "
+                         "DOLFINx's graph partitioner")
 parser.add_argument("--out", default="output/hollow_disk", help="output folder")
 parser.add_argument("--no-plots", action="store_true", help="skip the PNG pictures")
 args = parser.parse_args()
@@ -188,7 +191,7 @@ def make_material_and_tangent(E, nu, K, G):
 # initial stress of the consolidated RVEs balances it, so the first residual is small.
 
 mesh, _, facet_tags = hollow_disk.build(n_radial, n_circ, r0=r0, r1=r1, order=args.order,
-                                        comm=comm)
+                                        comm=comm, partition=args.partition)
 n_cells = comm.allreduce(mesh.topology.index_map(2).size_local)
 say(f"mesh: {n_cells} quadrilaterals ({n_radial} x {n_circ}), geometry order {args.order}, "
     f"{comm.size} rank(s)")
@@ -237,7 +240,9 @@ def run_case(T0: float) -> dict:
     X, S, S_init, Tg = (gather(a) for a in (scene.gauss_points(), scene.stress,
                                             stress_initial, scene.T_gauss))
     shear, U = gather(shear), gather(scene.spaces.evaluate(scene.u))
-    steps = comm.allreduce(getattr(scene.material, "total_steps", 0))
+    rank_steps = comm.allgather(int(getattr(scene.material, "total_steps", 0)))
+    step_wall = comm.allreduce(info.wall, op=MPI.MAX)
+    steps = sum(rank_steps)
     batch = getattr(scene.material, "batch", None)
     dem_bytes = comm.allreduce(batch.memory_bytes() if batch is not None else 0)
     if not rank0:
@@ -257,10 +262,13 @@ def run_case(T0: float) -> dict:
     away = rc > r0 + 0.1 * (r1 - r0)
     res = {
         "T0": T0, "E": E, "nu": nu, "wall_s": time.perf_counter() - t_case,
+        "step_wall_s": step_wall,
         "newton_iterations": info.newton.iterations, "newton_cuts": info.newton.cuts,
         "newton_stalled": info.newton.stalled,
         "residuals": [float(v) for v in info.newton.residuals],
         "dem_steps_total": int(steps), "dem_state_bytes": int(dem_bytes),
+        # DEM work of the busiest rank over the mean: the bound on the parallel efficiency
+        "dem_steps_imbalance": float(max(rank_steps) * len(rank_steps) / max(steps, 1)),
         "error_T_max_rel": float(np.abs(Tg - T_ex).max() / T0),
         "error_sigma_r_ring": float(np.abs(sr_m - er_m).max() / scale),
         "error_sigma_theta_ring": float(np.abs(st_m - et_m).max() / scale),
@@ -312,7 +320,10 @@ if rank0:
         summary["particles"] = int(packing.n) * 4 * n_cells
         summary["peak_rss_bytes_per_particle"] = peak_rss / summary["particles"]
         for c in summary["cases"]:
-            c["ms_per_gauss_point_step"] = 1e3 * c["wall_s"] / (4 * n_cells)
+            # the load step alone (heat solve + Newton on the DEM), and the whole case
+            # (also element tests, Numba cache loading, RVE set-up, output)
+            c["ms_per_gauss_point_step"] = 1e3 * c["step_wall_s"] / (4 * n_cells)
+            c["ms_per_gauss_point_case"] = 1e3 * c["wall_s"] / (4 * n_cells)
             c["dem_state_bytes_per_particle"] = c["dem_state_bytes"] / summary["particles"]
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
 

@@ -15,6 +15,7 @@ import numpy as np
 from mpi4py import MPI
 
 from ._gmsh import check_cell, gmsh_model, to_dolfinx
+from .partition import sectors
 
 INNER, OUTER = 1, 2
 TAGS = {"INNER": INNER, "OUTER": OUTER}
@@ -22,16 +23,22 @@ TAGS = {"INNER": INNER, "OUTER": OUTER}
 
 def build(n_radial: int = 10, n_circ: int = 40, r0: float = 0.5, r1: float = 5.0,
           order: int = 1, grading: float = 0.58 / 0.06, comm: MPI.Comm = MPI.COMM_WORLD,
-          cell: str = "quadrilateral"):
+          cell: str = "quadrilateral", partition: str = "sectors"):
     """Return (mesh, cell_tags, facet_tags) with facet tags INNER=1 (r = r0) and
     OUTER=2 (r = r1); ``n_radial * n_circ`` quadrilaterals (or twice as many triangles
-    with ``cell="triangle"``), ``n_circ >= 3``."""
+    with ``cell="triangle"``), ``n_circ >= 3``.
+
+    ``partition``: "sectors" (default) gives each MPI rank an angular sector of equal
+    cell count, hence the same share of every radius and the same DEM work
+    (:func:`meshes.partition.sectors`); "graph": DOLFINx's graph partitioner."""
     if n_circ < 3 or n_radial < 1:
         raise ValueError("hollow disk needs n_circ >= 3 and n_radial >= 1")
+    if partition not in ("sectors", "graph"):
+        raise ValueError(f"partition must be 'sectors' or 'graph', got {partition!r}")
     with gmsh_model("hollow_disk", comm) as gmsh:
         if gmsh is not None:
             _geometry(gmsh, n_radial, n_circ, r0, r1, order, grading, cell)
-        return to_dolfinx(comm)
+        return to_dolfinx(comm, sectors() if partition == "sectors" else None)
 
 
 def _geometry(gmsh, n_radial, n_circ, r0, r1, order, grading, cell):

@@ -32,3 +32,16 @@ def test_hollow_disk_grading_and_curvature():
     on_inner = np.isclose(rc, 0.5, atol=1e-3)
     assert on_inner.sum() == 14                        # 7 vertices + 7 edge nodes on the circle
     assert np.allclose(rc[on_inner], 0.5, atol=1e-12)
+
+
+def test_hollow_disk_partitions_give_the_same_mesh():
+    """Serial: the sector and graph partitioners distribute the same cells (the
+    partition only changes ownership); an unknown partition is refused."""
+    import pytest
+    a, _, fa = hollow_disk.build(3, 8, partition="sectors")
+    b, _, fb = hollow_disk.build(3, 8, partition="graph")
+    xa = np.sort(np.round(a.geometry.x[:, :2], 12), axis=0)
+    xb = np.sort(np.round(b.geometry.x[:, :2], 12), axis=0)
+    assert np.array_equal(xa, xb) and len(fa.find(hollow_disk.INNER)) == 8
+    with pytest.raises(ValueError, match="partition"):
+        hollow_disk.build(3, 8, partition="metis")

@@ -6,6 +6,7 @@ import shutil
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 SCRIPT = os.path.join(os.path.dirname(__file__), "mpi_hollow_disk.py")
@@ -33,3 +34,21 @@ def test_hollow_disk_two_processes(tmp_path):
     for k in ("T", "sigma_r", "sigma_theta", "sigma_rtheta", "u", "bar_T", "bar_u", "bar_sigma",
               "u_inner", "u_outer", "p_inner"):
         assert parallel[k] == pytest.approx(serial[k], rel=1e-6, abs=1e-12), (k, serial, parallel)
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(shutil.which("mpirun") is None, reason="mpirun not available")
+def test_sector_partition_gives_every_rank_the_same_radii():
+    """The hollow disk's default partition: two angular sectors of equal cell count, so
+    both ranks hold the same radii (the DEM work grows towards the inner wall); the
+    graph partitioner of this mesh (SCOTCH here) splits it radially instead, which
+    costs the 2-rank run 11 % of its efficiency (docs/performance.md)."""
+    r = _run(["mpirun", "-n", "2", sys.executable,
+              os.path.join(os.path.dirname(__file__), "mpi_partition.py")])
+    sec, graph = r["sectors"], r["graph"]
+    assert sec["cells"] == [32, 32] and sum(graph["cells"]) == 64
+    assert sec["inner_facets"] == graph["inner_facets"] == 16      # tags survive
+    assert sec["mean_r"][0] == pytest.approx(sec["mean_r"][1], rel=1e-6)
+    # disjoint angular ranges: one half-plane each
+    a0, a1 = (np.array(a) for a in sec["angles"])
+    assert a0.max() < a1.min() or a1.max() < a0.min()

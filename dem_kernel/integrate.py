@@ -25,6 +25,7 @@ from .contacts import (STATUS_NOT_CONVERGED, STATUS_OK, STATUS_PAIR_OVERFLOW,
 from .superellipse import contact_superellipse
 from .warm_contact import contact_warm
 
+_FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 KIND_DISK = 0
 KIND_SUPERELLIPSE = 1
 
@@ -79,7 +80,7 @@ def pair_geometry(kind, k, pi, pj, s, th, rx, ry, ep, h, a):
     return i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
 def compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft, npair, h, dU, a,
                    kn, kt, mu, dt, f, tq, psi):
     """Contact forces of one RVE into ``f`` (n, 2) and ``tq`` (n,) (zeroed here).
@@ -167,7 +168,7 @@ def move(p, s, v, th, om, hinv, dt, disp):
     return disp[p]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
 def leapfrog(s, v, th, om, invm, invI, f, tq, hinv, damp, dt, disp):
     """Damped leapfrog update of one RVE; returns (sum |f|, max accumulated displacement).
 
@@ -201,7 +202,7 @@ def leapfrog(s, v, th, om, invm, invI, f, tq, hinv, damp, dt, disp):
     return sum_f, dmax
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
 def fire_power(v, om, f, tq):
     """Power of the forces on the current velocities, P = sum f.v + tq om (FIRE)."""
     P = 0.0
@@ -210,7 +211,7 @@ def fire_power(v, om, f, tq):
     return P
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
 def fire_update(s, v, th, om, invm, invI, f, tq, hinv, dt, alpha, mix, disp):
     """One FIRE step (Bitzek et al. 2006; semi-implicit Euler as in FIRE 2.0, Guénolé et
     al. 2020): ``v += dt F/m``, then, when ``mix``, ``v <- (1 - alpha) v + alpha |v| F^``

@@ -95,7 +95,8 @@ parser.add_argument("--relaxation", choices=("damped", "fire"), default="fire",
                     help="DEM relaxation after the load ramp")
 parser.add_argument("--verbose", action="store_true", help="one line per time step")
 parser.add_argument("--out", default="output/anisotropy", help="output folder")
-parser.add_argument("--no-plots", action="store_true", help="skip the PNG pictures")
+parser.add_argument("--plots", action=argparse.BooleanOptionalAction, default=False,
+                    help="write the PNG pictures (a run makes none unless asked)")
 args = parser.parse_args()
 
 import dem_kernel
@@ -247,7 +248,7 @@ if rank0:
                "cases": [{k: v for k, v in r.items() if not k.startswith("_")} for r in results]}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
 
-    if not args.no_plots:
+    if args.plots:
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
@@ -300,6 +301,6 @@ if rank0:
         fig.tight_layout()
         fig.savefig(out / "aniso_orientation.png", dpi=100)
         plt.close(fig)
-    say(f"wrote {out}/summary.json, XDMF files{'' if args.no_plots else ', aniso_*.png'}; "
+    say(f"wrote {out}/summary.json, XDMF files{'' if not args.plots else ', aniso_*.png'}; "
         f"wall time {wall:.1f} s on {comm.size} rank(s)")
 # -

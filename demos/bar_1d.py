@@ -87,7 +87,8 @@ parser.add_argument("--share-identical", action=argparse.BooleanOptionalAction, 
                     help="compute the RVEs of Gauss points with identical histories once "
                          "(the bar is 1D: points at the same x share; default on)")
 parser.add_argument("--out", default="output/bar_1d", help="output folder")
-parser.add_argument("--no-plots", action="store_true", help="skip the PNG pictures")
+parser.add_argument("--plots", action=argparse.BooleanOptionalAction, default=False,
+                    help="write the PNG pictures (a run makes none unless asked)")
 args = parser.parse_args()
 
 L, H = 1.0, 0.1                   # m
@@ -306,7 +307,7 @@ if rank0:
         summary["rve"] = {"packing": path.name, "grains": int(packing.n), "mu": params.mu}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
 
-    if not args.no_plots:
+    if args.plots:
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
@@ -357,6 +358,6 @@ if rank0:
         fig.savefig(out / "bar_stress.png", dpi=110)
         plt.close(fig)
     say(f"wrote {out}/summary.json, XDMF files"
-        f"{'' if args.no_plots else ', bar_temperature.png, bar_displacement.png, bar_stress.png'}"
+        f"{'' if not args.plots else ', bar_temperature.png, bar_displacement.png, bar_stress.png'}"
         f"; wall time {wall:.1f} s on {comm.size} rank(s)")
 # -

@@ -122,7 +122,8 @@ parser.add_argument("--predictor", action=argparse.BooleanOptionalAction, defaul
 parser.add_argument("--relaxation", choices=("damped", "fire"), default="fire",
                     help="DEM relaxation after the load ramp")
 parser.add_argument("--verbose", action="store_true", help="one line per time step")
-parser.add_argument("--no-plots", action="store_true", help="skip the PNG pictures")
+parser.add_argument("--plots", action=argparse.BooleanOptionalAction, default=False,
+                    help="write the PNG pictures (a run makes none unless asked)")
 args = parser.parse_args()
 
 sigma0 = 20e3                                   # Pa, confining stress (compression +)
@@ -347,7 +348,7 @@ if rank0:
                                                 "E": test.E}}
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
 
-    if not args.no_plots:
+    if args.plots:
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
@@ -417,6 +418,6 @@ if rank0:
         fig.savefig(out / "column_displacement.png", dpi=100)
         plt.close(fig)
     say(f"wrote {out}/summary.json, XDMF files"
-        f"{'' if args.no_plots else ', column_*.png'}; wall time {wall:.1f} s on "
+        f"{'' if not args.plots else ', column_*.png'}; wall time {wall:.1f} s on "
         f"{comm.size} rank(s)")
 # -

@@ -106,7 +106,8 @@ parser.add_argument("--partition", choices=("sectors", "graph"), default="sector
                     help="MPI cell partition: angular sectors (equal DEM work per rank) or "
                          "DOLFINx's graph partitioner")
 parser.add_argument("--out", default="output/hollow_disk", help="output folder")
-parser.add_argument("--no-plots", action="store_true", help="skip the PNG pictures")
+parser.add_argument("--plots", action=argparse.BooleanOptionalAction, default=False,
+                    help="write the PNG pictures (a run makes none unless asked)")
 args = parser.parse_args()
 
 r0, r1, sigma0 = 0.5, 5.0, 20e3        # m, m, Pa (confining pressure on both surfaces)
@@ -327,7 +328,7 @@ if rank0:
             c["dem_state_bytes_per_particle"] = c["dem_state_bytes"] / summary["particles"]
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
 
-    if not args.no_plots:
+    if args.plots:
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
@@ -367,6 +368,6 @@ if rank0:
         fig.suptitle(f"T0 = {results[-1]['T0']:g} °C (Gauss-point values)")
         fig.tight_layout()
         fig.savefig(out / "fields.png", dpi=120)
-    say(f"\nwrote {out}/summary.json, XDMF files{'' if args.no_plots else ', profiles.png, fields.png'}"
+    say(f"\nwrote {out}/summary.json, XDMF files{'' if not args.plots else ', profiles.png, fields.png'}"
         f"; wall time {wall:.1f} s on {comm.size} rank(s)")
 # -

@@ -88,3 +88,14 @@ def test_anisotropy(tmp_path):
     for c in s["cases"]:
         assert c["NSR_rise_first_heating_Pa"] > 0
         assert 0.1 < c["void_ratio_mean_end"] < 0.5
+
+
+def test_no_pictures_unless_asked(tmp_path):
+    """A run writes XDMF and the summary only; ``--plots`` adds the PNG pictures (the
+    elastic hollow disk: no DEM, under a second of solving)."""
+    run_demo("hollow_disk.py", tmp_path / "plain", "--material", "elastic")
+    assert not list((tmp_path / "plain").glob("*.png"))
+    assert list((tmp_path / "plain").glob("*.xdmf"))
+    run_demo("hollow_disk.py", tmp_path / "plots", "--material", "elastic", "--plots")
+    assert {p.name for p in (tmp_path / "plots").glob("*.png")} >= {"profiles.png",
+                                                                     "fields.png"}

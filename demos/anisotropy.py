@@ -78,13 +78,17 @@ parser.add_argument("--skip-tol", type=float, default=1e-5,
                     help="Gauss points whose strain and thermal strain increments are below "
                          "this reuse their committed response through the element-test "
                          "tangent instead of running DEM (DEMMaterial skip_tol; 0: never)")
-parser.add_argument("--stall-tol", type=float, default=0.0,
-                    help="accept Newton's best iterate once ||R||/||R0|| stalls below this "
-                         "(the DEM's noise floor; 0: off)")
-parser.add_argument("--atol-rel", type=float, default=1e-2,
-                    help="absolute Newton floor, relative to the internal force norm: the "
-                         "noise floor of the DEM response (relaxed to a finite unbalanced-"
-                         "force ratio) that Eq. 22 cannot go below on small increments")
+parser.add_argument("--stall-tol", type=float, default=0.03,
+                    help="accept Newton's best iterate once ||R|| stops falling below this "
+                         "times ||R0|| (the DEM's noise floor; 0: off)")
+parser.add_argument("--stall-atol-rel", type=float, default=1e-2,
+                    help="... or below this times the internal force norm (the noise floor "
+                         "of steps whose R0 is itself at the noise level; 0: off)")
+parser.add_argument("--atol-rel", type=float, default=1e-10,
+                    help="absolute Newton floor relative to the internal force norm: any "
+                         "iterate below it is accepted, improving or not (1e-2 was the "
+                         "default before the stall force scale: faster, displacements "
+                         "less converged)")
 parser.add_argument("--warm-start", action=argparse.BooleanOptionalAction, default=False,
                     help="Newton iterations continue each RVE from its previous trial "
                          "(default off: with friction 0.5 the iterates' path changes the "
@@ -188,6 +192,7 @@ def run(key: str, beta: float) -> dict:
                   tangent=tangents[key], eps_f=args.eps_f, atol_rel=args.atol_rel,
                   predictor=args.predictor,
                   stall_tol=args.stall_tol or None,
+                  stall_atol_rel=args.stall_atol_rel or None,
                   balance_initial_stress=True,
                   verbose=rank0 and args.verbose,
                   output=str(out / f"aniso_{key}_beta{beta:g}"), output_every=n_phase)

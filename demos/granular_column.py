@@ -32,9 +32,11 @@
 # Newton and the DEM noise floor: a frictional packing relaxed from rest lands on one of
 # many neighbouring equilibria, so the RVE stress carries a noise of a few hundred Pa
 # that no Newton iteration removes. Eq. 22 (relative to R0) cannot be met on the small
-# increments late in a phase; ``--atol-rel`` (default 1e-2 of the internal force norm,
-# about 150-200 N/m here) is the absolute floor below which a step is accepted, and
-# ``--skip-tol`` keeps the RVEs that are barely loaded out of the DEM altogether.
+# increments late in a phase. The stall test ends a step at Newton's best iterate once
+# ||R|| stops falling, if that is below 3 % of R0 (``--stall-tol``) or below 1 % of the
+# internal force norm (``--stall-atol-rel``, about 200 N/m here: for the hold phases,
+# where R0 is itself at the noise level); an iterate that is still improving is never
+# cut short. ``--skip-tol`` keeps the RVEs that are barely loaded out of the DEM.
 
 # +
 from __future__ import annotations
@@ -103,13 +105,17 @@ parser.add_argument("--skip-tol", type=float, default=1e-5,
                     help="Gauss points whose strain and thermal strain increments are below "
                          "this reuse their committed response through the element-test "
                          "tangent instead of running DEM (DEMMaterial skip_tol; 0: never)")
-parser.add_argument("--stall-tol", type=float, default=0.0,
-                    help="accept Newton's best iterate once ||R||/||R0|| stalls below this "
-                         "(the DEM's noise floor; 0: off)")
-parser.add_argument("--atol-rel", type=float, default=1e-2,
-                    help="absolute Newton floor, relative to the internal force norm: the "
-                         "noise floor of the DEM response (relaxed to a finite unbalanced-"
-                         "force ratio) that Eq. 22 cannot go below on small increments")
+parser.add_argument("--stall-tol", type=float, default=0.03,
+                    help="accept Newton's best iterate once ||R|| stops falling below this "
+                         "times ||R0|| (the DEM's noise floor; 0: off)")
+parser.add_argument("--stall-atol-rel", type=float, default=1e-2,
+                    help="... or below this times the internal force norm (the noise floor "
+                         "of steps whose R0 is itself at the noise level; 0: off)")
+parser.add_argument("--atol-rel", type=float, default=1e-10,
+                    help="absolute Newton floor relative to the internal force norm: any "
+                         "iterate below it is accepted, improving or not (1e-2 was the "
+                         "default before the stall force scale: faster, displacements "
+                         "less converged)")
 parser.add_argument("--ftol", type=float, default=1e-4,
                     help="DEM equilibrium tolerance (unbalanced-force ratio) of the RVEs")
 parser.add_argument("--out", default="output/granular_column", help="output folder")
@@ -237,7 +243,8 @@ def run_case(case: str, beta: float) -> dict:
     material, tangent = make_material(beta)
     scene = Scene(mesh, facet_tags, material, dt=dt, thermal_bcs=thermal, mechanical_bcs=mech,
                   tangent=tangent, eps_f=args.eps_f, atol_rel=args.atol_rel,
-                  stall_tol=args.stall_tol or None, predictor=args.predictor,
+                  stall_tol=args.stall_tol or None,
+                  stall_atol_rel=args.stall_atol_rel or None, predictor=args.predictor,
                   balance_initial_stress=True,
                   verbose=rank0 and args.verbose,
                   output=str(out / f"column_{case}_beta{beta:g}"), output_every=n_phase)

@@ -104,6 +104,15 @@ class MechanicsProblem:
         ``||R|| <= stall_tol * ||R0||`` and the last ``stall_window`` iterations did not
         bring ||R|| 10 % below its previous best: the best iterate is then taken (the
         step's ``NewtonResult.stalled`` is True). None (default): Eq. 22 only.
+    stall_atol_rel : float, optional
+        A force scale for the stall test: it also passes when the best ||R|| is below
+        ``stall_atol_rel`` times the internal force norm of the start of the step (the
+        scale of ``atol_rel``), whatever ||R0||. For steps whose R0 is itself at the
+        DEM noise level (the hold phases of a thermal cycle), where no relative test can
+        pass. Unlike an absolute floor (``atol_rel``), it accepts only once Newton has
+        stopped making progress, so iterates that are still improving are not taken
+        (docs/cases.md, granular column: an absolute floor of 1e-2 left the corner
+        displacement 0.17 mm off the converged one). Either test may be used alone.
     predictor : bool
         Materials with a ``predict`` method (``DEMMaterial``): the first iterate of
         every increment takes the material's extrapolation through its committed tangent
@@ -124,13 +133,18 @@ class MechanicsProblem:
                  atol_rel: float = 1e-10, balance_initial_stress: bool = False,
                  t0: float = 0.0, acceleration: str | None = None,
                  stall_tol: float | None = None, stall_window: int = 2,
-                 predictor: bool = True):
+                 predictor: bool = True, stall_atol_rel: float | None = None):
         if acceleration not in (None, "aitken"):
             raise ValueError(f"acceleration must be None or 'aitken', got {acceleration!r}")
         self.acceleration = acceleration
         if stall_tol is not None and not (np.isfinite(stall_tol) and stall_tol > 0):
             raise ValueError(f"stall_tol must be a positive number or None, got {stall_tol!r}")
+        if stall_atol_rel is not None and not (np.isfinite(stall_atol_rel)
+                                               and stall_atol_rel > 0):
+            raise ValueError("stall_atol_rel must be a positive number or None, got "
+                             f"{stall_atol_rel!r}")
         self.stall_tol, self.stall_window = stall_tol, int(stall_window)
+        self.stall_atol_rel = stall_atol_rel
         self.predictor = bool(predictor)
         self.spaces, self.material = spaces, material
         self.eps_f, self.atol, self.max_iter = float(eps_f), atol, int(max_iter)
@@ -370,7 +384,7 @@ class MechanicsProblem:
         residuals = []
         result.residuals = residuals
         self.last_failure = None
-        atol = self.atol
+        atol, stall_floor = self.atol, 0.0
         omega, previous = 1.0, None          # Aitken relaxation of the corrections
         best = (np.inf, None)                # lowest residual so far and its iterate
         predictor = self.predictor and hasattr(self.material, "predict")
@@ -386,15 +400,17 @@ class MechanicsProblem:
             if not np.isfinite(nrm):
                 self.last_failure = "non-finite residual"
                 return False
-            if it == 0 and atol is None:
-                atol = self.atol_rel * max(self.internal_force_norm(), nrm)
+            if it == 0 and (atol is None or self.stall_atol_rel is not None):
+                fint = max(self.internal_force_norm(), nrm)
+                atol = self.atol_rel * fint if atol is None else atol
+                stall_floor = (self.stall_atol_rel or 0.0) * fint
             if predicted:
                 pass            # a prediction is never accepted: always correct it once
             elif nrm <= atol or (it > 0 and nrm <= self.eps_f * residuals[0]):
                 return True
             elif nrm < best[0]:
                 best = (nrm, self.u.x.array.copy())
-            if self._stalled(residuals):
+            if self._stalled(residuals, stall_floor):
                 if nrm > best[0]:       # go back to the best iterate (one more update)
                     self.u.x.array[:] = best[1]
                     self._material_update(T)
@@ -442,13 +458,15 @@ class MechanicsProblem:
             return False
         return True
 
-    def _stalled(self, residuals) -> bool:
-        """The stall test of ``stall_tol`` (see the class docstring)."""
+    def _stalled(self, residuals, floor: float = 0.0) -> bool:
+        """The stall test of ``stall_tol`` and ``stall_atol_rel`` (``floor``: the
+        latter times the internal force norm; see the class docstring)."""
         w = self.stall_window
-        if self.stall_tol is None or len(residuals) < w + 2:
+        scale = max(self.stall_tol * residuals[0] if self.stall_tol else 0.0, floor)
+        if scale == 0.0 or len(residuals) < w + 2:
             return False
         best_before = min(residuals[1:-w])
-        return (min(residuals[1:]) <= self.stall_tol * residuals[0]
+        return (min(residuals[1:]) <= scale
                 and min(residuals[-w:]) > 0.9 * best_before)
 
     @staticmethod

@@ -370,6 +370,57 @@ def test_stall_test_accepts_the_best_iterate_at_a_noise_floor():
         scene(0.0, stall_tol=-1.0)
 
 
+def test_stall_force_scale_ends_noisy_hold_steps_but_not_improving_newton():
+    """stall_atol_rel: a step whose R0 is already at the noise level (the inner
+    temperature changes by 1 %) cannot pass a relative test and fails; with the force
+    scale it ends at its best iterate, close to the noise-free answer. A Newton that is
+    still improving (a tangent three times too stiff, linear convergence) is not cut
+    short, unlike with an absolute floor of the same size."""
+    from fe2dem import Pressure, Scene, Temperature, ThermoElastic
+    from meshes import hollow_disk
+
+    from fe2dem.spaces import Spaces
+    mesh, _, ft = hollow_disk.build(3, 12, order=2)
+    n_points = Spaces(mesh).n_points
+    E, nu = 8.8e6, 0.372
+
+    def scene(noise, **kw):
+        mat = ThermoElastic(E, nu, 1e-4, initial_stress=-20e3)
+        mat.allocate(n_points)
+        kw = dict(dict(eps_f=1e-4, max_iter=12), **kw)
+        return Scene(mesh, ft, NoisyElastic(mat, noise) if noise else mat, heat="steady",
+                     max_cuts=0, verbose=False,
+                     thermal_bcs=[Temperature(1, lambda t: 50.0 if t <= 1.0 else 50.5),
+                                  Temperature(2, 0.0)],
+                     mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)], **kw)
+    exact = scene(0.0)
+    exact.step()
+    exact.step()
+    relative = scene(300.0, stall_tol=0.05)
+    assert relative.step().newton.stalled          # the heating step: R0 >> noise
+    with pytest.raises(ConvergenceError):
+        relative.step()                             # the 1 % step: R0 ~ noise
+    noisy = scene(300.0, stall_tol=0.05, stall_atol_rel=0.05)
+    noisy.step()
+    info = noisy.step()
+    assert info.newton.stalled and info.newton.iterations < 12
+    du = np.abs(noisy.u.x.array - exact.u.x.array).max()
+    assert du < 0.05 * np.abs(exact.u.x.array).max()
+    # no noise, linear convergence: the force scale never fires, an absolute floor does
+    K, G = E / (2 * (1 - nu)), E / (2 * (1 + nu))
+    stiff = 3.0 * np.array([[K + G, K - G, 0], [K - G, K + G, 0], [0, 0, 2 * G]])
+    its = {}
+    for name, kw in (("plain", {}), ("stall", dict(stall_atol_rel=0.05)),
+                     ("floor", dict(atol_rel=0.05))):
+        sc = scene(0.0, tangent=stiff, eps_f=1e-3, max_iter=60, **kw)
+        i = sc.step()
+        its[name] = (i.newton.iterations, i.newton.stalled)
+    assert its["stall"] == its["plain"] and not its["plain"][1]
+    assert its["floor"][0] < 0.5 * its["plain"][0], its
+    with pytest.raises(ValueError, match="stall_atol_rel"):
+        scene(0.0, stall_atol_rel=0.0)
+
+
 class PredictingNonlinear(NonlinearElastic):
     """NonlinearElastic with a ``predict`` (linear extrapolation through the tangent it
     is given), counting how often each is called."""

@@ -73,7 +73,7 @@ class Scene:
     dt, n_steps, t0 : time step [s], default number of steps of :meth:`run`, start time.
     family, degree, quadrature_degree : element choice (see :class:`fe2dem.spaces.Spaces`).
     tangent, eps_f, atol, atol_rel, max_iter, max_cuts, balance_initial_stress, acceleration,
-    stall_tol, stall_atol_rel, predictor :
+    stall_tol, stall_atol_rel, stagnation, predictor :
         Newton options
         (see :class:`fe2dem.mechanics.MechanicsProblem`).
     dt_policy, critical_factor : Eq. 7 policy ("substep", "refuse", "ignore") and b.
@@ -94,7 +94,8 @@ class Scene:
                  max_iter: int = 25, balance_initial_stress: bool = False,
                  max_cuts: int = 6, acceleration: str | None = None,
                  stall_tol: float | None = None, predictor: bool = True,
-                 stall_atol_rel: float | None = None, dt_policy: str = "substep",
+                 stall_atol_rel: float | None = None, stagnation: int | None = 8,
+                 dt_policy: str = "substep",
                  critical_factor: float = 1.0,
                  output=None, output_every: int = 1, verbose: bool = True,
                  spaces: Spaces | None = None):
@@ -127,6 +128,7 @@ class Scene:
                                           max_cuts=max_cuts, acceleration=acceleration,
                                           stall_tol=stall_tol, predictor=predictor,
                                           stall_atol_rel=stall_atol_rel,
+                                          stagnation=stagnation,
                                           balance_initial_stress=balance_initial_stress,
                                           t0=t0)
         self.dt, self.n_steps = float(dt), int(n_steps)

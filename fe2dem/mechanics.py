@@ -88,6 +88,12 @@ class MechanicsProblem:
         need e.g. 1e-6).
     max_iter, max_cuts : int
         Newton iteration cap per increment; how often an increment may be halved.
+    stagnation : int or None
+        End an attempt as failed (and cut the step) once this many iterations in a row
+        brought ||R|| no lower than 90 % of its best before them, instead of running on
+        to ``max_iter`` (default 8). A fixed tangent can fall into a two-state cycle of
+        a frictional RVE's branches (heating/cooling reversals of the granular column:
+        25 iterations at a constant residual); the halved step converges. None: off.
     divergence : float
         ||R|| > divergence * ||R0|| counts as divergence.
     balance_initial_stress : bool
@@ -133,7 +139,8 @@ class MechanicsProblem:
                  atol_rel: float = 1e-10, balance_initial_stress: bool = False,
                  t0: float = 0.0, acceleration: str | None = None,
                  stall_tol: float | None = None, stall_window: int = 2,
-                 predictor: bool = True, stall_atol_rel: float | None = None):
+                 predictor: bool = True, stall_atol_rel: float | None = None,
+                 stagnation: int | None = 8):
         if acceleration not in (None, "aitken"):
             raise ValueError(f"acceleration must be None or 'aitken', got {acceleration!r}")
         self.acceleration = acceleration
@@ -145,6 +152,9 @@ class MechanicsProblem:
                              f"{stall_atol_rel!r}")
         self.stall_tol, self.stall_window = stall_tol, int(stall_window)
         self.stall_atol_rel = stall_atol_rel
+        if stagnation is not None and int(stagnation) < 2:
+            raise ValueError(f"stagnation must be >= 2 or None, got {stagnation!r}")
+        self.stagnation = None if stagnation is None else int(stagnation)
         self.predictor = bool(predictor)
         self.spaces, self.material = spaces, material
         self.eps_f, self.atol, self.max_iter = float(eps_f), atol, int(max_iter)
@@ -417,6 +427,9 @@ class MechanicsProblem:
                     residuals.append(best[0])
                 result.stalled = True
                 return True
+            if self._stagnated(residuals):
+                self.last_failure = f"no progress in {self.stagnation} iterations"
+                return False
             if it == self.max_iter or nrm > self.divergence * max(residuals[0], atol):
                 self.last_failure = ("iteration cap" if it == self.max_iter
                                      else "residual growth")
@@ -468,6 +481,14 @@ class MechanicsProblem:
         best_before = min(residuals[1:-w])
         return (min(residuals[1:]) <= scale
                 and min(residuals[-w:]) > 0.9 * best_before)
+
+    def _stagnated(self, residuals) -> bool:
+        """The last ``stagnation`` residuals all above 90 % of the best before them
+        (the first residual, a prediction or the committed state, is not counted)."""
+        w = self.stagnation
+        if w is None or len(residuals) < w + 2:
+            return False
+        return min(residuals[-w:]) > 0.9 * min(residuals[1:-w])
 
     @staticmethod
     def _aitken(du, previous, omega):

@@ -421,6 +421,38 @@ def test_stall_force_scale_ends_noisy_hold_steps_but_not_improving_newton():
         scene(0.0, stall_atol_rel=0.0)
 
 
+def test_stagnating_newton_ends_early_with_a_clear_failure():
+    """A residual held up by stress noise (no stall test) makes no progress: the attempt
+    ends after ``stagnation`` iterations instead of at the cap, with a failure that says
+    so; without the test it runs to the cap."""
+    from fe2dem import Pressure, Scene, Temperature, ThermoElastic
+    from meshes import hollow_disk
+
+    from fe2dem.spaces import Spaces
+    mesh, _, ft = hollow_disk.build(3, 12, order=2)
+    n_points = Spaces(mesh).n_points
+
+    def run(**kw):
+        mat = ThermoElastic(8.8e6, 0.372, 1e-4, initial_stress=-20e3)
+        mat.allocate(n_points)
+        noisy = NoisyElastic(mat, 300.0)
+        calls = []
+        update = noisy.update
+        noisy.update = lambda *a, **k: calls.append(1) or update(*a, **k)
+        sc = Scene(mesh, ft, noisy, heat="steady", eps_f=1e-4, max_iter=20, max_cuts=0,
+                   verbose=False, thermal_bcs=[Temperature(1, 50.0), Temperature(2, 0.0)],
+                   mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)], **kw)
+        with pytest.raises(ConvergenceError) as err:
+            sc.step()
+        return len(calls), str(err.value)
+    n_early, msg_early = run(stagnation=4)
+    n_cap, msg_cap = run(stagnation=None)
+    assert "no progress in 4 iterations" in msg_early and "iteration cap" in msg_cap
+    assert n_early < 10 and n_cap >= 20, (n_early, n_cap)
+    with pytest.raises(ValueError, match="stagnation"):
+        Scene(mesh, ft, ThermoElastic(8.8e6, 0.372, 1e-4), verbose=False, stagnation=1)
+
+
 class PredictingNonlinear(NonlinearElastic):
     """NonlinearElastic with a ``predict`` (linear extrapolation through the tangent it
     is given), counting how often each is called."""

@@ -101,6 +101,15 @@ class RVEBatch:
     params : DEMParams
     lock_rotation : bool
         Freeze grain rotations (used while preparing packings).
+
+    Attributes
+    ----------
+    history_label : (n_rve,) int
+        RVEs with equal labels are in identical committed states: at construction, the
+        RVEs built from the same ``Packing`` object (all of ``from_packing``); every
+        ``commit`` gives the RVEs it updates new labels of their own (conservative:
+        RVEs committed with equal inputs are not recognised as equal again). Used by
+        ``fe2dem.DEMMaterial(share_identical=True)``.
     """
 
     def __init__(self, packings, params: DEMParams | None = None, lock_rotation: bool = False):
@@ -183,6 +192,13 @@ class RVEBatch:
         self._out_c = self._empty_outputs()
         self._out_t = self._empty_outputs()
         self._dirty = np.zeros(n_rve, dtype=bool)
+        # history labels: RVEs built from the same Packing object start in identical
+        # states (same grains, pair lists, cell, time step); a commit gives each RVE it
+        # touches a label of its own (see ``history_label``)
+        first: dict = {}
+        self.history_label = np.array([first.setdefault(id(p), r)
+                                       for r, p in enumerate(packings)], dtype=np.int64)
+        self._next_label = n_rve
         all_r = np.arange(n_rve, dtype=np.int64)
         self._homogenise(all_r, self.committed, self._resp_c, self._out_c)
         self._resp_t = {k: v.copy() for k, v in self._resp_c.items()}
@@ -549,6 +565,8 @@ class RVEBatch:
         rves = np.flatnonzero(self._dirty).astype(np.int64)
         if rves.size:
             self._copy(rves, self.trial, self.committed)
+            self.history_label[rves] = self._next_label + np.arange(rves.size)
+            self._next_label += rves.size
             for k in self._resp_c:
                 self._resp_c[k][rves] = self._resp_t[k][rves]
             for k in self._out_c:

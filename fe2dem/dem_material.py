@@ -22,8 +22,8 @@ Sharing identical Gauss points
 ------------------------------
 With ``share_identical=True`` Gauss points whose RVEs are identical — same packing, same
 loading history so far — are computed once. Every point carries a history label: at
-construction, points whose RVEs have the same grains and bitwise-identical committed
-states share one (all points of ``RVEBatch.from_packing``). An ``update`` runs DEM on one
+construction, the batch's ``history_label`` (points whose RVEs were built from the same
+``Packing`` and not committed since share one: all points of ``RVEBatch.from_packing``). An ``update`` runs DEM on one
 representative of each set of active points with the same label and the same input
 (increment since the last commit and ``beta * T``, equal within ``share_tol``, 1e-12 by
 default: the macro assembly gives points that see the same load inputs that differ by
@@ -43,61 +43,6 @@ from .material import MaterialResponse, mandel_to_stress, tensor_to_mandel
 from dem_kernel.contacts import STATUS_UNSTABLE
 
 _I_MANDEL = np.array([1.0, 1.0, 0.0])
-
-
-def _spans(off, length):
-    """Flat indices off[r] + 0..length[r]-1 of every RVE r, and the RVE of each."""
-    end = np.cumsum(length)
-    idx = np.repeat(off - end + length, length) + np.arange(int(end[-1]) if end.size else 0)
-    return idx, np.repeat(np.arange(length.size), length)
-
-
-def _history_labels(batch) -> np.ndarray:
-    """Label per RVE, equal for RVEs with the same grains and bitwise-identical committed
-    states. RVEs are grouped by their sizes, per-RVE data and a fingerprint of their
-    particles and contacts, then checked against the first RVE of their group; one that
-    differs (a fingerprint collision) gets a label of its own."""
-    n, c = batch.n_rve, batch.committed
-    npart, m = np.diff(batch.poff), c.npair.astype(np.int64)
-    cols = [c.s, c.th[:, None], batch.rx[:, None], batch.invm[:, None], batch.invI[:, None]]
-    if batch.kind_name != "disk":
-        cols += [batch.ry[:, None], batch.ep[:, None]]
-    P = np.concatenate(cols, axis=1).view(np.uint64)      # particle bits, (N, k)
-
-    def contacts(idx):
-        return np.stack([c.pi[idx].astype(np.uint64), c.pj[idx].astype(np.uint64),
-                         c.ft[idx].view(np.uint64)], axis=1)
-
-    ci, c_rve = _spans(batch.coff[:-1], m)
-    C = contacts(ci)                                      # used pair slots, (M, 3)
-    p_rve = np.repeat(np.arange(n), npart)
-
-    def fingerprint(X, rve, start, count):
-        # rows mixed with their index in the RVE, summed per RVE (uint64 wraps around)
-        w = np.uint64(0x9E3779B97F4A7C15) * (2 * np.arange(X.shape[1], dtype=np.uint64) + 1)
-        local = np.arange(X.shape[0], dtype=np.uint64) - start[rve].astype(np.uint64)
-        h = (X * w).sum(axis=1, dtype=np.uint64) + local * np.uint64(0xBF58476D1CE4E5B9)
-        h ^= h >> np.uint64(31)
-        h *= np.uint64(0x94D049BB133111EB)
-        cs = np.concatenate([np.zeros(1, np.uint64), np.cumsum(h, dtype=np.uint64)])
-        end = np.cumsum(count)
-        return (cs[end] - cs[end - count]).view(np.int64)
-
-    per_rve = np.concatenate([c.h.reshape(n, 4), c.T[:, None], batch.dt[:, None],
-                              batch.z_p[:, None], batch.skin[:, None]], axis=1)
-    key = np.concatenate([np.stack([npart, np.diff(batch.coff), m,
-                                    fingerprint(P, p_rve, batch.poff, npart),
-                                    fingerprint(C, c_rve, np.cumsum(m) - m, m)], axis=1),
-                          per_rve.view(np.int64)], axis=1)
-    _, first, label = np.unique(key, axis=0, return_index=True, return_inverse=True)
-    label = label.reshape(n)
-    lead = first[label]
-    # every RVE checked against the first of its group, bit for bit
-    bad = np.zeros(n, bool)
-    bad[p_rve[np.any(P != P[_spans(batch.poff[lead], npart)[0]], axis=1)]] = True
-    bad[c_rve[np.any(C != contacts(_spans(batch.coff[lead], m)[0]), axis=1)]] = True
-    label[bad] = n + np.arange(int(bad.sum()))
-    return label
 
 
 class DEMMaterial:
@@ -172,7 +117,8 @@ class DEMMaterial:
         self._committed = self._convert(batch.committed_response())
         self._rve_stress = self._committed.stress.copy()   # stress of each RVE's own state
         # history labels: equal labels = identical RVE, pending load and temperature
-        self._label = _history_labels(batch) if self.share_identical else np.arange(n)
+        self._label = (np.asarray(batch.history_label).copy() if self.share_identical
+                       else np.arange(n))
         self._label_t = self._label             # labels of the current trials
         self._ran = np.zeros(n, bool)           # points run by DEM in this attempt
         self._trial = None

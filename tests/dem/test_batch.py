@@ -192,3 +192,20 @@ def test_checkpoint_roundtrip(tmp_path, random100):
     r2 = b2.apply(g, T)
     assert np.array_equal(r1.stress, r2.stress)
     assert np.array_equal(r1.steps, r2.steps)
+
+
+def test_history_labels_follow_packings_and_commits(random100, square400):
+    """RVEs built from one Packing share a label and are bitwise identical; a commit
+    gives the RVEs it updated labels of their own, the others keep theirs."""
+    b = RVEBatch([random100, square400, random100, random100], DEMParams())
+    lab = b.history_label.copy()
+    assert lab[0] == lab[2] == lab[3] != lab[1]
+    sl = [slice(b.poff[r], b.poff[r + 1]) for r in range(4)]
+    assert np.array_equal(b.committed.s[sl[0]], b.committed.s[sl[2]])
+    active = np.array([False, False, True, False])
+    b.apply(shear(4), np.zeros(4), active=active)
+    b.commit()
+    new = b.history_label
+    assert new[0] == new[3] == lab[0] and new[1] == lab[1]
+    assert new[2] not in (new[0], new[1])
+    assert not np.array_equal(b.committed.s[sl[0]], b.committed.s[sl[2]])

@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np
 from mpi4py import MPI
 
-from fe2dem import Pressure, Roller, Scene, Temperature, square_wave
+from fe2dem import Pressure, Roller, Scene, Temperature, options, square_wave
 from meshes import column
 
 comm = MPI.COMM_WORLD
@@ -73,34 +73,15 @@ parser.add_argument("--dt-hours", type=float, default=None,
 parser.add_argument("--T-high", type=float, default=100.0, help="heating temperature [°C]")
 parser.add_argument("--conductivity", type=float, default=2.4,
                     help="target bulk conductivity [W/(m K)] for the eta calibration")
-parser.add_argument("--eps-f", type=float, default=0.01, help="Newton tolerance of Eq. 22")
 parser.add_argument("--skip-tol", type=float, default=1e-5,
                     help="Gauss points whose strain and thermal strain increments are below "
                          "this reuse their committed response through the element-test "
                          "tangent instead of running DEM (DEMMaterial skip_tol; 0: never)")
-parser.add_argument("--stall-tol", type=float, default=0.03,
-                    help="accept Newton's best iterate once ||R|| stops falling below this "
-                         "times ||R0|| (the DEM's noise floor; 0: off)")
-parser.add_argument("--stall-atol-rel", type=float, default=1e-2,
-                    help="... or below this times the internal force norm (the noise floor "
-                         "of steps whose R0 is itself at the noise level; 0: off)")
-parser.add_argument("--atol-rel", type=float, default=1e-10,
-                    help="absolute Newton floor relative to the internal force norm: any "
-                         "iterate below it is accepted, improving or not (1e-2 was the "
-                         "default before the stall force scale: faster, displacements "
-                         "less converged)")
-parser.add_argument("--warm-start", action=argparse.BooleanOptionalAction, default=False,
-                    help="Newton iterations continue each RVE from its previous trial "
-                         "(default off: with friction 0.5 the iterates' path changes the "
-                         "CV case's NSR rise by 12 %%)")
-parser.add_argument("--predictor", action=argparse.BooleanOptionalAction, default=True,
-                    help="first Newton iterate of a step from the tangent (no DEM run)")
-parser.add_argument("--relaxation", choices=("damped", "fire"), default="fire",
-                    help="DEM relaxation after the load ramp")
+options.add_newton(parser, stall_atol_rel=1e-2)
+options.add_dem(parser, warm_start=False)
 parser.add_argument("--verbose", action="store_true", help="one line per time step")
 parser.add_argument("--out", default="output/anisotropy", help="output folder")
-parser.add_argument("--plots", action=argparse.BooleanOptionalAction, default=False,
-                    help="write the PNG pictures (a run makes none unless asked)")
+options.add_plots(parser)
 args = parser.parse_args()
 
 import dem_kernel
@@ -189,10 +170,8 @@ def run(key: str, beta: float) -> dict:
                                         skip_tol=args.skip_tol, skip_tangent=tangents[key],
                                         warm_start=args.warm_start),
                   dt=dt, thermal_bcs=thermal, mechanical_bcs=mechanical,
-                  tangent=tangents[key], eps_f=args.eps_f, atol_rel=args.atol_rel,
+                  tangent=tangents[key], **options.newton_kwargs(args),
                   predictor=args.predictor,
-                  stall_tol=args.stall_tol or None,
-                  stall_atol_rel=args.stall_atol_rel or None,
                   balance_initial_stress=True,
                   verbose=rank0 and args.verbose,
                   output=str(out / f"aniso_{key}_beta{beta:g}"), output_every=n_phase)

@@ -45,7 +45,7 @@ import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from fe2dem import Pressure, Roller, Scene, Temperature, ThermoElastic
+from fe2dem import Pressure, Roller, Scene, Temperature, ThermoElastic, options
 from fe2dem import analytical as an
 from fe2dem.spaces import evaluate_at_points
 from meshes import bar
@@ -87,8 +87,7 @@ parser.add_argument("--share-identical", action=argparse.BooleanOptionalAction, 
                     help="compute the RVEs of Gauss points with identical histories once "
                          "(the bar is 1D: points at the same x share; default on)")
 parser.add_argument("--out", default="output/bar_1d", help="output folder")
-parser.add_argument("--plots", action=argparse.BooleanOptionalAction, default=False,
-                    help="write the PNG pictures (a run makes none unless asked)")
+options.add_plots(parser)
 args = parser.parse_args()
 
 L, H = 1.0, 0.1                   # m

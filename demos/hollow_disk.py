@@ -36,7 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np
 from mpi4py import MPI
 
-from fe2dem import Pressure, Scene, Temperature, ThermoElastic
+from fe2dem import Pressure, Scene, Temperature, ThermoElastic, options
 from fe2dem import analytical as an
 from fe2dem.tangent import isotropic_mandel
 from meshes import hollow_disk
@@ -83,31 +83,19 @@ parser.add_argument("--element-strain", type=float, default=None,
 parser.add_argument("--aitken", action="store_true",
                     help="Aitken relaxation of the Newton corrections (helps a smooth material "
                          "with a too-stiff tangent; not the DEM's noisy response)")
-parser.add_argument("--eps-f", type=float, default=0.01, help="Newton tolerance of Eq. 22")
-parser.add_argument("--stall-tol", type=float, default=0.03,
-                    help="accept Newton's best iterate once ||R||/||R0|| stalls below this "
-                         "(the DEM's noise floor; 0: Eq. 22 only)")
+options.add_newton(parser)
 parser.add_argument("--dem-ftol", type=float, default=1e-3,
                     help="DEM equilibrium tolerance (unbalanced-force ratio, default 1e-3: "
                          "the stress of a near-frictionless RVE is not reproducible below "
                          "~2 %% anyway, docs/performance.md)")
 parser.add_argument("--strain-per-step", type=float, default=1e-4,
                     help="DEM loading rate: strain applied per DEM step (default 1e-4)")
-parser.add_argument("--warm-start", action=argparse.BooleanOptionalAction, default=True,
-                    help="Newton iterations continue each RVE from its previous trial "
-                         "instead of its committed state (default on)")
-parser.add_argument("--predictor", action=argparse.BooleanOptionalAction, default=True,
-                    help="first Newton iterate from the tangent (no DEM run at the committed "
-                         "displacement; default on)")
-parser.add_argument("--relaxation", choices=("damped", "fire"), default="fire",
-                    help="DEM relaxation after the load ramp: damped leapfrog or FIRE "
-                         "(default fire)")
+options.add_dem(parser, warm_start=True)
 parser.add_argument("--partition", choices=("sectors", "graph"), default="sectors",
                     help="MPI cell partition: angular sectors (equal DEM work per rank) or "
                          "DOLFINx's graph partitioner")
 parser.add_argument("--out", default="output/hollow_disk", help="output folder")
-parser.add_argument("--plots", action=argparse.BooleanOptionalAction, default=False,
-                    help="write the PNG pictures (a run makes none unless asked)")
+options.add_plots(parser)
 args = parser.parse_args()
 
 r0, r1, sigma0 = 0.5, 5.0, 20e3        # m, m, Pa (confining pressure on both surfaces)
@@ -225,9 +213,8 @@ def run_case(T0: float) -> dict:
                                Temperature(hollow_disk.OUTER, 0.0)],
                   mechanical_bcs=[Pressure(hollow_disk.INNER, sigma0),
                                   Pressure(hollow_disk.OUTER, sigma0)],
-                  tangent=tangent, eps_f=args.eps_f, balance_initial_stress=True,
-                  acceleration="aitken" if args.aitken else None,
-                  stall_tol=args.stall_tol or None, predictor=args.predictor,
+                  tangent=tangent, **options.newton_kwargs(args), balance_initial_stress=True,
+                  acceleration="aitken" if args.aitken else None, predictor=args.predictor,
                   output=str(out / f"hollow_disk_T{T0:g}"), verbose=rank0)
     stress_initial = scene.stress.copy()
     info = scene.step()

@@ -1,0 +1,60 @@
+"""Command-line switches shared by the demos: Newton's stopping tests, the DEM solver
+switches and pictures, with their names, defaults and help texts in one place.
+
+    parser = argparse.ArgumentParser()
+    options.add_newton(parser, stall_atol_rel=1e-2)
+    options.add_dem(parser, warm_start=False)
+    options.add_plots(parser)
+    args = parser.parse_args()
+    Scene(..., **options.newton_kwargs(args), predictor=args.predictor)
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
+               stall_atol_rel: float = 0.0, atol_rel: float = 1e-10) -> None:
+    """``--eps-f``, ``--stall-tol``, ``--stall-atol-rel``, ``--atol-rel`` (see
+    :class:`fe2dem.mechanics.MechanicsProblem`); 0 switches a stall test off."""
+    parser.add_argument("--eps-f", type=float, default=0.01, help="Newton tolerance of Eq. 22")
+    parser.add_argument("--stall-tol", type=float, default=stall_tol,
+                        help="accept Newton's best iterate once ||R|| stops falling below "
+                             "this times ||R0|| (the DEM's noise floor; 0: off)")
+    parser.add_argument("--stall-atol-rel", type=float, default=stall_atol_rel,
+                        help="... or below this times the internal force norm (the noise "
+                             "floor of steps whose R0 is itself at the noise level; 0: off)")
+    parser.add_argument("--atol-rel", type=float, default=atol_rel,
+                        help="absolute Newton floor relative to the internal force norm: "
+                             "any iterate below it is accepted, improving or not")
+
+
+def newton_kwargs(args: argparse.Namespace) -> dict:
+    """The Newton options of :func:`add_newton` as keyword arguments of ``Scene``."""
+    return dict(eps_f=args.eps_f, atol_rel=args.atol_rel, stall_tol=args.stall_tol or None,
+                stall_atol_rel=args.stall_atol_rel or None)
+
+
+def add_dem(parser: argparse.ArgumentParser, warm_start: bool,
+            warm_start_why: str = "") -> None:
+    """``--warm-start``, ``--predictor``, ``--relaxation`` (see
+    :class:`fe2dem.dem_material.DEMMaterial`, ``MechanicsProblem(predictor=...)`` and
+    ``dem_kernel.DEMParams.relaxation``)."""
+    parser.add_argument("--warm-start", action=argparse.BooleanOptionalAction,
+                        default=warm_start,
+                        help="Newton iterations continue each RVE from its previous trial "
+                             "instead of its committed state (default "
+                             f"{'on' if warm_start else 'off'}{warm_start_why})")
+    parser.add_argument("--predictor", action=argparse.BooleanOptionalAction, default=True,
+                        help="first Newton iterate of a step from the tangent (no DEM run "
+                             "at the committed displacement; default on)")
+    parser.add_argument("--relaxation", choices=("damped", "fire"), default="fire",
+                        help="DEM relaxation after the load ramp: damped leapfrog or FIRE "
+                             "(default fire)")
+
+
+def add_plots(parser: argparse.ArgumentParser) -> None:
+    """``--plots`` / ``--no-plots``: PNG pictures, off unless asked."""
+    parser.add_argument("--plots", action=argparse.BooleanOptionalAction, default=False,
+                        help="write the PNG pictures (a run makes none unless asked)")

@@ -27,6 +27,7 @@ from .homogenise import homogenise_batch
 from .integrate import KIND_DISK, KIND_SUPERELLIPSE, relax_batch
 from .packing import Packing
 from .params import DEMParams
+from .store import DiskStore, runs
 from .state import MechState, copy_rves, zero_velocities
 
 _MAX_BINS_SIDE = 64
@@ -101,6 +102,11 @@ class RVEBatch:
     params : DEMParams
     lock_rotation : bool
         Freeze grain rotations (used while preparing packings).
+    storage : str or path, optional
+        Folder for file-backed RVE states (:mod:`dem_kernel.store`): the per-particle and
+        per-contact arrays of both states become memory maps of unnamed files there, and
+        :meth:`page_out` can release the memory of idle RVEs (paper §2.3.4). Results are
+        bit for bit those of the default in-memory batch.
 
     Attributes
     ----------
@@ -112,7 +118,8 @@ class RVEBatch:
         ``fe2dem.DEMMaterial(share_identical=True)``.
     """
 
-    def __init__(self, packings, params: DEMParams | None = None, lock_rotation: bool = False):
+    def __init__(self, packings, params: DEMParams | None = None, lock_rotation: bool = False,
+                 storage=None):
         params = DEMParams() if params is None else params
         params.validate()
         if len(packings) == 0:
@@ -173,8 +180,10 @@ class RVEBatch:
         rmean = np.add.reduceat(self.rx, self.poff[:-1]) / sizes
         self.skin = params.skin * rmean
         # ---- states
-        self.committed = MechState(N, 0, n_rve, with_velocity=False)
-        self.trial = MechState(N, 0, n_rve, with_velocity=True)
+        self.store = DiskStore(storage) if storage is not None else None
+        self._zeros = self.store.zeros if self.store is not None else np.zeros
+        self.committed = MechState(N, 0, n_rve, with_velocity=False, alloc=self._zeros)
+        self.trial = MechState(N, 0, n_rve, with_velocity=True, alloc=self._zeros)
         for r, p in enumerate(packings):
             sl = slice(self.poff[r], self.poff[r + 1])
             hinv = np.linalg.inv(p.cell)
@@ -210,11 +219,12 @@ class RVEBatch:
 
     @classmethod
     def from_packing(cls, packing: Packing, n_rve: int, params: DEMParams | None = None,
-                     lock_rotation: bool = False) -> "RVEBatch":
+                     lock_rotation: bool = False, storage=None) -> "RVEBatch":
         """Batch of ``n_rve`` identical copies of ``packing``."""
         if int(n_rve) != n_rve or n_rve < 1:
             raise ValueError(f"n_rve must be a positive integer, got {n_rve!r}")
-        return cls([packing] * int(n_rve), params, lock_rotation=lock_rotation)
+        return cls([packing] * int(n_rve), params, lock_rotation=lock_rotation,
+                   storage=storage)
 
     # ----------------------------------------------------------------- set-up
     def _init_pairs(self, packings, per_particle):
@@ -255,9 +265,9 @@ class RVEBatch:
         self.coff[1:] = np.cumsum(caps)
         C = int(self.coff[-1])
         for st in (self.committed, self.trial):
-            st.pi = np.zeros(C, np.int32)
-            st.pj = np.zeros(C, np.int32)
-            st.ft = np.zeros(C)
+            st.pi = self._zeros(C, np.int32)
+            st.pj = self._zeros(C, np.int32)
+            st.ft = self._zeros(C, np.float64)
         for r, (oi, oj, ft, _) in enumerate(lists):
             c0 = self.coff[r]
             m = len(oi)
@@ -276,9 +286,9 @@ class RVEBatch:
         new_off[1:] = np.cumsum(new_caps)
         C = int(new_off[-1])
         for st in (self.committed, self.trial):
-            pi = np.zeros(C, np.int32)
-            pj = np.zeros(C, np.int32)
-            ft = np.zeros(C)
+            pi = self._zeros(C, np.int32)
+            pj = self._zeros(C, np.int32)
+            ft = self._zeros(C, np.float64)
             for r in range(self.n_rve):
                 m = int(st.npair[r])
                 a, b = self.coff[r], new_off[r]
@@ -573,6 +583,20 @@ class RVEBatch:
                 self._out_c[k][rves] = self._out_t[k][rves]
         self._dirty[:] = False
 
+    def page_out(self, rves=None) -> int:
+        """Release the memory of the states of RVEs ``rves`` (default: all) of a batch
+        with ``storage``: their pages go to the backing files and are read back on the
+        next access (a no-op without storage). Returns the bytes released."""
+        if self.store is None:
+            return 0
+        rves = np.arange(self.n_rve) if rves is None else np.asarray(rves, np.int64)
+        p_runs, c_runs = runs(rves, self.poff), runs(rves, self.coff)
+        done = 0
+        for st in (self.committed, self.trial):
+            for arr, per_particle in st.large_arrays():
+                done += self.store.page_out(arr, *(p_runs if per_particle else c_runs))
+        return done
+
     def committed_response(self) -> Response:
         """Response of the committed state (no DEM steps are run)."""
         n = self.n_rve
@@ -631,8 +655,9 @@ class RVEBatch:
                 f["committed/" + name] = getattr(st, name)
 
     @classmethod
-    def load_state(cls, path) -> "RVEBatch":
-        """Rebuild a batch written by ``save_state``."""
+    def load_state(cls, path, storage=None) -> "RVEBatch":
+        """Rebuild a batch written by ``save_state`` (``storage``: as for the
+        constructor)."""
         import json
 
         import h5py
@@ -656,15 +681,15 @@ class RVEBatch:
                                     z_p=float(z_p[r]), kind=kind, **kw))
         prm = DEMParams.from_dict(params.to_dict())
         prm.z_p = None
-        b = cls(packings, prm, lock_rotation=lock)
+        b = cls(packings, prm, lock_rotation=lock, storage=storage)
         b.params = params
         # restore the exact committed arrays (pair lists and histories included)
         b.coff = coff.astype(np.int64)
         C = int(b.coff[-1])
         for st in (b.committed, b.trial):
-            st.pi = np.zeros(C, np.int32)
-            st.pj = np.zeros(C, np.int32)
-            st.ft = np.zeros(C)
+            st.pi = b._zeros(C, np.int32)
+            st.pj = b._zeros(C, np.int32)
+            st.ft = b._zeros(C, np.float64)
         for name, arr in c.items():
             getattr(b.committed, name)[...] = arr
         b._alloc_work()

@@ -27,18 +27,25 @@ class MechState:
     T : (n_rve,)             temperatures
     """
 
-    def __init__(self, n_particles: int, n_slots: int, n_rve: int, with_velocity: bool):
-        self.s = np.zeros((n_particles, 2))
-        self.th = np.zeros(n_particles)
+    def __init__(self, n_particles: int, n_slots: int, n_rve: int, with_velocity: bool,
+                 alloc=np.zeros):
+        # ``alloc(shape, dtype)``: np.zeros, or file-backed arrays (dem_kernel.store)
+        self.s = alloc((n_particles, 2), np.float64)
+        self.th = alloc(n_particles, np.float64)
         nv = n_particles if with_velocity else 0
-        self.v = np.zeros((nv, 2))
-        self.om = np.zeros(nv)
-        self.pi = np.zeros(n_slots, dtype=np.int32)
-        self.pj = np.zeros(n_slots, dtype=np.int32)
-        self.ft = np.zeros(n_slots)
+        self.v = alloc((nv, 2), np.float64)
+        self.om = alloc(nv, np.float64)
+        self.pi = alloc(n_slots, np.int32)
+        self.pj = alloc(n_slots, np.int32)
+        self.ft = alloc(n_slots, np.float64)
         self.npair = np.zeros(n_rve, dtype=np.int64)
         self.h = np.zeros((n_rve, 2, 2))
         self.T = np.zeros(n_rve)
+
+    def large_arrays(self):
+        """((array, per-particle?) ...) of the per-particle and per-slot arrays."""
+        return ((self.s, True), (self.th, True), (self.v, True), (self.om, True),
+                (self.pi, False), (self.pj, False), (self.ft, False))
 
     def arrays(self):
         return (self.s, self.th, self.pi, self.pj, self.ft, self.npair, self.h, self.T)

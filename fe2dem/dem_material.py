@@ -74,6 +74,11 @@ class DEMMaterial:
     share_tol : float, optional
         Inputs (displacement-gradient increment components, ``beta * T``) closer than
         this are the same for ``share_identical`` (default 1e-12; 0: bit for bit).
+    page_out_idle : bool, optional
+        For a batch with ``storage`` (file-backed RVE states, paper §2.3.4): release the
+        memory of every RVE at construction and, after each commit, of the RVEs that
+        did not run in that step; an RVE is read back from its file when it runs
+        again. Only the RVEs at work stay in memory. Default False.
 
     Attributes
     ----------
@@ -92,7 +97,7 @@ class DEMMaterial:
 
     def __init__(self, batch, skip_tol: float = 0.0, skip_tangent=None,
                  warm_start: bool = False, share_identical: bool = False,
-                 share_tol: float = 1e-12):
+                 share_tol: float = 1e-12, page_out_idle: bool = False):
         if not (np.isfinite(skip_tol) and skip_tol >= 0):
             raise ValueError(f"skip_tol must be a finite number >= 0, got {skip_tol!r}")
         self.batch = batch
@@ -122,6 +127,12 @@ class DEMMaterial:
         self._label_t = self._label             # labels of the current trials
         self._ran = np.zeros(n, bool)           # points run by DEM in this attempt
         self._trial = None
+        self.page_out_idle = bool(page_out_idle)
+        if self.page_out_idle:
+            if getattr(batch, "store", None) is None:
+                raise ValueError("page_out_idle needs a batch with storage "
+                                 "(RVEBatch(..., storage=folder))")
+            batch.page_out()
 
     @staticmethod
     def _convert(r) -> MaterialResponse:
@@ -245,6 +256,8 @@ class DEMMaterial:
             return
         resp, act, total, temperature = self._trial
         self.batch.commit()
+        if self.page_out_idle:        # the points that did no work in this attempt
+            self.batch.page_out(np.flatnonzero(~self._ran))
         self._rve_stress[act] = resp.stress[act]
         self._pending[act] = 0.0
         self._pending[~act] = total[~act]
@@ -291,8 +304,11 @@ class DEMMaterial:
     def load_rves(self, path) -> None:
         """Replace the batch by the one saved in ``path`` (same number of RVEs)."""
         from dem_kernel import RVEBatch
-        batch = RVEBatch.load_state(path)
+        store = getattr(self.batch, "store", None)
+        batch = RVEBatch.load_state(path, storage=None if store is None else store.root)
         if batch.n_rve != self.n_points:
             raise ValueError(f"checkpoint holds {batch.n_rve} RVEs, this material "
                              f"{self.n_points}")
         self.batch = batch
+        if self.page_out_idle:
+            batch.page_out()

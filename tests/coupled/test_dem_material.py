@@ -296,3 +296,31 @@ def test_inputs_equal_to_round_off_are_shared_within_share_tol(packing):
     assert exact.shared == 0 and exact.last_steps[1] > 0
     with pytest.raises(ValueError, match="share_tol"):
         make(packing, 1, share_tol=-1.0)
+
+
+def test_page_out_idle_points_keeps_results_and_releases_them(packing, tmp_path):
+    """page_out_idle (file-backed batch): the answers equal the in-memory material's bit
+    for bit over steps in which some points are idle (skip_tol); idle RVEs' pages are
+    released at each commit; without storage the option is refused."""
+    n = 4
+    ref = make(packing, n, skip_tol=5e-5)
+    paged = DEMMaterial(dem_kernel.RVEBatch.from_packing(packing, n, dem_kernel.DEMParams(),
+                                                         storage=tmp_path),
+                        skip_tol=5e-5, page_out_idle=True)
+    released = []
+    page_out = paged.batch.page_out
+    paged.batch.page_out = lambda rves=None: released.append(
+        n if rves is None else len(rves)) or page_out(rves)
+    T = np.zeros(n)
+    for k in range(3):
+        g = np.zeros((n, 2, 2))
+        g[:2, 0, 0] = -1e-4 * (k + 1)            # points 2, 3 stay idle
+        g[2:, 0, 0] = -1e-6
+        for _ in range(2):                        # two Newton iterations
+            _same_response(ref.update(g, T), paged.update(g, T))
+        ref.commit()
+        paged.commit()
+        _same_committed(ref, paged)
+    assert released == [2, 2, 2]                  # the idle pair, after each commit
+    with pytest.raises(ValueError, match="storage"):
+        make(packing, n, page_out_idle=True)

@@ -1,6 +1,9 @@
 """File-backed RVE states (dem_kernel.store, paper §2.3.4): same results bit for bit,
 and the memory of paged-out RVEs is released and read back intact."""
+import os
+
 import numpy as np
+import pytest
 
 from dem_kernel import DEMParams, RVEBatch
 
@@ -20,6 +23,7 @@ def _load(n):
     return g, np.linspace(0.0, 20.0, n)
 
 
+@pytest.mark.skipif(not os.path.exists("/proc/self/status"), reason="needs Linux /proc")
 def test_file_backed_batch_gives_the_same_bits_and_pages_out(random400, tmp_path):
     n = 48
     prm = DEMParams(ftol=1e-3)

@@ -474,21 +474,19 @@ class MechanicsProblem:
     def _stalled(self, residuals, floor: float = 0.0) -> bool:
         """The stall test of ``stall_tol`` and ``stall_atol_rel`` (``floor``: the
         latter times the internal force norm; see the class docstring)."""
-        w = self.stall_window
         scale = max(self.stall_tol * residuals[0] if self.stall_tol else 0.0, floor)
-        if scale == 0.0 or len(residuals) < w + 2:
-            return False
-        best_before = min(residuals[1:-w])
-        return (min(residuals[1:]) <= scale
-                and min(residuals[-w:]) > 0.9 * best_before)
+        return (scale > 0.0 and self._no_progress(residuals, self.stall_window)
+                and min(residuals[1:]) <= scale)
 
     def _stagnated(self, residuals) -> bool:
-        """The last ``stagnation`` residuals all above 90 % of the best before them
-        (the first residual, a prediction or the committed state, is not counted)."""
-        w = self.stagnation
-        if w is None or len(residuals) < w + 2:
-            return False
-        return min(residuals[-w:]) > 0.9 * min(residuals[1:-w])
+        """The stagnation test (see the class docstring)."""
+        return self.stagnation is not None and self._no_progress(residuals, self.stagnation)
+
+    @staticmethod
+    def _no_progress(residuals, w: int) -> bool:
+        """The last ``w`` residuals all above 90 % of the best before them (the first
+        residual, a prediction or the committed state, is not counted)."""
+        return len(residuals) >= w + 2 and min(residuals[-w:]) > 0.9 * min(residuals[1:-w])
 
     @staticmethod
     def _aitken(du, previous, omega):

@@ -23,16 +23,16 @@ Sharing identical Gauss points
 With ``share_identical=True`` Gauss points whose RVEs are identical — same packing, same
 loading history so far — are computed once. Every point carries a history label: at
 construction, the batch's ``history_label`` (points whose RVEs were built from the same
-``Packing`` and not committed since share one: all points of ``RVEBatch.from_packing``). An ``update`` runs DEM on one
-representative of each set of active points with the same label and the same input
-(increment since the last commit and ``beta * T``, equal within ``share_tol``, 1e-12 by
-default: the macro assembly gives points that see the same load inputs that differ by
-round-off; 0: bit for bit) and copies its trial to the others (``RVEBatch.copy_trial``);
-with identical inputs the answer is the one every point would have computed, bit for
-bit. Labels split as soon as inputs differ (or a point is skipped while the others
-run), so histories that diverged are never shared again. Useful where many points see
-the same loading (uniform fields, symmetric or unloaded regions); costs a sort of the
-inputs per update.
+``Packing`` and not committed since share one: all points of ``RVEBatch.from_packing``).
+An ``update`` runs DEM on one representative of each set of active points with the same
+label and the same input (increment since the last commit and ``beta * T``, equal within
+``share_tol``, 1e-12 by default: the macro assembly gives points that see the same load
+inputs that differ by round-off; 0: bit for bit) and copies its trial to the others
+(``RVEBatch.copy_trial``); with identical inputs the answer is the one every point would
+have computed, bit for bit. Labels split as soon as inputs differ (or a point is skipped
+while the others run), so histories that diverged are never shared again. Useful where
+many points see the same loading (uniform fields, symmetric or unloaded regions); costs
+a sort of the inputs per update.
 """
 
 from __future__ import annotations

@@ -8,6 +8,9 @@ Pure NumPy + Numba + h5py (no DOLFINx). Public API::
 from .params import DEMParams
 from .packing import Packing, square_packing, random_disk_packing, random_ellipse_packing
 from .batch import RVEBatch, Response, calibrate_eta, stress_to_mandel, tangent_to_mandel
+from .threads import set_default_threads
+
+set_default_threads()      # share the node's cores between MPI ranks (threads.py)
 
 import os as _os
 

@@ -1,24 +1,27 @@
-"""Idle RVEs kept on disk (paper §2.3.4): memory released by ``RVEBatch.page_out`` and
-the cost of reading the states back, for a file-backed batch of 400-disk RVEs.
+"""Idle RVEs kept on disk (paper §2.3.4): memory of a file-backed batch of 400-disk RVEs
+during set-up, after a load step and after ``RVEBatch.page_out``, and the cost of
+reading the states back.
 
     python benchmarks/paging.py [--n-rve 1024] [--storage DIR]
 
-Three batches see the same load step (1e-3 compression + shear, 25 K): in memory, file
-backed, and file backed with every RVE paged out before the step. Printed: process RSS
-after set-up, after ``page_out`` and after the step; wall time of the step. Writes
-``benchmarks/results/paging.csv``.
+Each mode runs in its own process: "memory" (the default batch) and "file"
+(``storage=DIR``: the set-up pages every chunk out as it goes). Both then run a load
+step (1e-3 compression + shear, 25 K), commit, page everything out (a no-op in memory)
+and run a second step that reads every state back. Printed: RSS growth over the
+process's baseline after set-up, after the first step and after ``page_out``, and the
+wall time of both steps. Writes ``benchmarks/results/paging.csv``.
 """
 from __future__ import annotations
 
 import argparse
+import json
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
-
-import dem_kernel
-from dem_kernel import DEMParams, RVEBatch
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -31,46 +34,58 @@ def rss() -> int:
     return 0
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n-rve", type=int, default=1024)
-    ap.add_argument("--storage", default=None, help="folder of the backing files (default: "
-                                                    "a temporary folder next to the repo)")
-    args = ap.parse_args()
+def measure(n: int, storage: str | None) -> dict:
+    import dem_kernel
+    from dem_kernel import DEMParams, RVEBatch
     pk = dem_kernel.Packing.load(dem_kernel.packing_path("disks_random_400_20kPa.h5"))
-    n = args.n_rve
     g = np.zeros((n, 2, 2))
     g[:, 0, 0] = -1e-3
     g[:, 0, 1] = 5e-4
     T = np.full(n, 25.0)
     prm = DEMParams(ftol=1e-3, strain_per_step=1e-4)
     RVEBatch.from_packing(pk, 2, prm).apply(g[:2], T[:2])          # compile / load cache
+    base = rss()
+    b = RVEBatch.from_packing(pk, n, prm, storage=storage)
+    setup = rss() - base
+    t = time.perf_counter()
+    b.apply(g, T)
+    b.commit()
+    step1 = time.perf_counter() - t
+    after_step = rss() - base
+    released = b.page_out()
+    after_page_out = rss() - base
+    t = time.perf_counter()
+    r = b.apply(1.5 * g, T)
+    step2 = time.perf_counter() - t
+    return dict(mode="file" if storage else "memory", n_rve=n, particles=b.n_particles,
+                batch_MB=round(b.memory_bytes() / 1e6, 1), rss_setup_MB=round(setup / 1e6, 1),
+                rss_after_step_MB=round(after_step / 1e6, 1),
+                released_MB=round(released / 1e6, 1),
+                rss_after_page_out_MB=round(after_page_out / 1e6, 1),
+                step1_s=round(step1, 3), step2_s=round(step2, 3),
+                dem_steps_step2=int(r.steps.sum()))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n-rve", type=int, default=1024)
+    ap.add_argument("--storage", default=None, help="folder of the backing files (default: "
+                                                    "a temporary folder next to the repo)")
+    ap.add_argument("--mode", choices=("memory", "file"), default=None,
+                    help=argparse.SUPPRESS)              # one measurement (subprocess)
+    args = ap.parse_args()
+    if args.mode:
+        print(json.dumps(measure(args.n_rve, args.storage if args.mode == "file" else None)))
+        return
     rows = []
-    tmp = None if args.storage else tempfile.TemporaryDirectory(
-        dir=Path(__file__).resolve().parents[2])
-    root = args.storage or tmp.name
-    for mode in ("memory", "file", "file, paged out"):
-        r0 = rss()
-        b = RVEBatch.from_packing(pk, n, prm, storage=None if mode == "memory" else root)
-        r1 = rss()
-        released = b.page_out() if mode == "file, paged out" else 0
-        r2 = rss()
-        t = time.perf_counter()
-        res = b.apply(g, T)
-        wall = time.perf_counter() - t
-        b.commit()
-        r3 = rss()
-        row = dict(mode=mode, n_rve=n, particles=b.n_particles,
-                   batch_MB=round(b.memory_bytes() / 1e6, 1),
-                   rss_setup_MB=round((r1 - r0) / 1e6, 1), released_MB=round(released / 1e6, 1),
-                   rss_after_page_out_MB=round((r2 - r0) / 1e6, 1),
-                   rss_after_step_MB=round((r3 - r0) / 1e6, 1), step_s=round(wall, 3),
-                   dem_steps=int(res.steps.sum()))
-        rows.append(row)
-        print(", ".join(f"{k}={v}" for k, v in row.items()), flush=True)
-        del b, res
-    if tmp is not None:
-        tmp.cleanup()
+    with tempfile.TemporaryDirectory(dir=Path(__file__).resolve().parents[2]) as tmp:
+        for mode in ("memory", "file"):
+            out = subprocess.run([sys.executable, __file__, "--mode", mode, "--n-rve",
+                                  str(args.n_rve), "--storage", args.storage or tmp],
+                                 capture_output=True, text=True, check=True)
+            row = json.loads(out.stdout.strip().splitlines()[-1])
+            rows.append(row)
+            print(", ".join(f"{k}={v}" for k, v in row.items()), flush=True)
     RESULTS.mkdir(exist_ok=True)
     with open(RESULTS / "paging.csv", "w") as f:
         f.write(",".join(rows[0]) + "\n")

@@ -31,6 +31,7 @@ from .store import DiskStore, runs
 from .state import MechState, copy_rves, zero_velocities
 
 _MAX_BINS_SIDE = 64
+_CHUNK = 256        # RVEs per set-up chunk of a file-backed batch
 _SCHEMES = {"damped": 0, "fire": 1}       # DEMParams.relaxation -> relax_rve's scheme
 
 
@@ -192,6 +193,7 @@ class RVEBatch:
             self.committed.th[sl] = p.orientation
             self.committed.h[r] = p.cell
             self.committed.T[r] = params.T_ref
+            self._set_up_chunk_done(r)
         self._alloc_load()
         self._init_pairs(packings, params.pair_capacity)
         self._alloc_work()
@@ -208,8 +210,8 @@ class RVEBatch:
         self.history_label = np.array([first.setdefault(id(p), r)
                                        for r, p in enumerate(packings)], dtype=np.int64)
         self._next_label = n_rve
-        all_r = np.arange(n_rve, dtype=np.int64)
-        self._homogenise(all_r, self.committed, self._resp_c, self._out_c)
+        self._each_chunk(lambda rv: self._homogenise(rv, self.committed, self._resp_c,
+                                                     self._out_c))
         self._resp_t = {k: v.copy() for k, v in self._resp_c.items()}
         self._out_t = {k: v.copy() for k, v in self._out_c.items()}
 
@@ -275,8 +277,25 @@ class RVEBatch:
             self.committed.pj[c0:c0 + m] = oj
             self.committed.ft[c0:c0 + m] = ft
             self.committed.npair[r] = m
-        all_r = np.arange(n_rve, dtype=np.int64)
-        self._copy(all_r, self.committed, self.trial)
+            self._set_up_chunk_done(r)
+        self._each_chunk(lambda rv: self._copy(rv, self.committed, self.trial))
+
+    def _set_up_chunk_done(self, r):
+        """File-backed batch: page out the set-up chunk of ``_CHUNK`` RVEs that RVE
+        ``r`` completes (so that the set-up never holds the whole batch in memory)."""
+        if self.store is not None and ((r + 1) % _CHUNK == 0 or r + 1 == self.n_rve):
+            self.page_out(np.arange((r // _CHUNK) * _CHUNK, r + 1))
+
+    def _each_chunk(self, fn):
+        """``fn(rves)`` over all RVEs: at once in memory, by chunks of ``_CHUNK`` RVEs
+        (each paged out after) for a file-backed batch."""
+        all_r = np.arange(self.n_rve, dtype=np.int64)
+        if self.store is None:
+            fn(all_r)
+            return
+        for a in range(0, self.n_rve, _CHUNK):
+            fn(all_r[a:a + _CHUNK])
+            self.page_out(all_r[a:a + _CHUNK])
 
     def _grow_pairs(self, factor=1.5):
         """Re-allocate pair slots with more capacity (after an overflow)."""
@@ -590,11 +609,13 @@ class RVEBatch:
         if self.store is None:
             return 0
         rves = np.arange(self.n_rve) if rves is None else np.asarray(rves, np.int64)
-        p_runs, c_runs = runs(rves, self.poff), runs(rves, self.coff)
+        p_runs = runs(rves, self.poff)
+        c_runs = runs(rves, self.coff) if hasattr(self, "coff") else None   # set-up
         done = 0
         for st in (self.committed, self.trial):
             for arr, per_particle in st.large_arrays():
-                done += self.store.page_out(arr, *(p_runs if per_particle else c_runs))
+                if arr.size:
+                    done += self.store.page_out(arr, *(p_runs if per_particle else c_runs))
         return done
 
     def committed_response(self) -> Response:

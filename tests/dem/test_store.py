@@ -61,3 +61,23 @@ def test_page_out_of_some_rves_leaves_the_others_resident(random400, tmp_path):
     g, T = _load(n)
     assert disk.page_out(np.arange(0, n, 2)) > 0
     assert np.array_equal(ram.apply(g, T).stress, disk.apply(g, T).stress)
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/status"), reason="needs Linux /proc")
+def test_file_backed_set_up_pages_out_as_it_goes(random400, tmp_path):
+    """Set-up in chunks of 256 RVEs, each paged out: the batch never sits whole in
+    memory, and the set-up equals the in-memory one in every chunk."""
+    n = 300
+    prm = DEMParams()
+    before = _rss()
+    disk = RVEBatch.from_packing(random400, n, prm, storage=tmp_path)
+    grown = _rss() - before
+    file_backed = sum(a.nbytes for st in (disk.committed, disk.trial)
+                      for a, _ in st.large_arrays())
+    assert grown < 0.4 * file_backed, (grown, file_backed)
+    ram = RVEBatch.from_packing(random400, n, prm)
+    for name in ("s", "th", "pi", "pj", "ft", "npair"):
+        assert np.array_equal(getattr(ram.committed, name), getattr(disk.committed, name))
+        assert np.array_equal(getattr(ram.trial, name), getattr(disk.trial, name))
+    a, b = ram.committed_response(), disk.committed_response()
+    assert np.array_equal(a.stress, b.stress) and np.array_equal(a.tangent, b.tangent)

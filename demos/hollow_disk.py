@@ -91,6 +91,10 @@ parser.add_argument("--dem-ftol", type=float, default=1e-3,
 parser.add_argument("--strain-per-step", type=float, default=1e-4,
                     help="DEM loading rate: strain applied per DEM step (default 1e-4)")
 options.add_dem(parser, warm_start=True)
+parser.add_argument("--storage", default=None,
+                    help="folder for file-backed RVE states: idle RVEs are paged out to it "
+                         "and the kernel may evict any RVE not at work when memory is short "
+                         "(paper §2.3.4; default: in memory)")
 parser.add_argument("--partition", choices=("sectors", "graph"), default="sectors",
                     help="MPI cell partition: angular sectors (equal DEM work per rank) or "
                          "DOLFINx's graph partitioner")
@@ -165,8 +169,9 @@ def make_material_and_tangent(E, nu, K, G):
 
         def factory(spaces):
             return DEMMaterial(dem_kernel.RVEBatch.from_packing(packing, spaces.n_points,
-                                                                params),
-                               warm_start=args.warm_start)
+                                                                params, storage=args.storage),
+                               warm_start=args.warm_start,
+                               page_out_idle=args.storage is not None)
         return factory, tangent
     tangent = "material" if args.tangent == "element" else args.tangent
     return ThermoElastic(E, nu, beta, conductivity=2.4, heat_capacity=2.12e6,

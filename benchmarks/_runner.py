@@ -1,5 +1,6 @@
-"""Run ``demos/hollow_disk.py`` with options and return its ``summary.json`` (shared by the
-benchmarks, so that what they time is exactly what a user runs)."""
+"""Run a demo (``demos/hollow_disk.py`` by default) with options and return its
+``summary.json`` (shared by the benchmarks, so that what they time is exactly what a user
+runs)."""
 
 from __future__ import annotations
 
@@ -12,18 +13,18 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-DEMO = ROOT / "demos" / "hollow_disk.py"
+DEMOS = ROOT / "demos"
 
 
 def run_demo(options: list[str], ranks: int = 1, threads: int | None = None,
-             timeout: float = 3600) -> dict:
-    """Run the hollow-disk demo (``--no-plots``) and return its summary, plus the
-    process wall time as ``process_wall_s``."""
+             timeout: float = 3600, demo: str = "hollow_disk.py") -> dict:
+    """Run ``demos/<demo>`` (``--no-plots``) and return its summary, plus the process
+    wall time as ``process_wall_s``."""
     env = dict(os.environ)
     if threads is not None:
         env["NUMBA_NUM_THREADS"] = str(threads)
     with tempfile.TemporaryDirectory(dir=ROOT.parent) as out:
-        cmd = [sys.executable, str(DEMO), "--no-plots", "--out", out, *options]
+        cmd = [sys.executable, str(DEMOS / demo), "--no-plots", "--out", out, *options]
         if ranks > 1:
             cmd = ["mpirun", "-n", str(ranks), *cmd]
         t0 = time.perf_counter()

@@ -72,6 +72,9 @@ parser.add_argument("--n-radial", type=int, default=None, help="cells through th
 parser.add_argument("--n-circ", type=int, default=None, help="cells around the disk")
 parser.add_argument("--packing", default=None,
                     help="RVE packing file (default: shipped 100-disk packing; --paper: 400)")
+parser.add_argument("--element", choices=("S2", "Q1", "Q2"), default="S2",
+                    help="displacement element: serendipity 2 with 2x2 Gauss points "
+                         "(default, the paper's), Lagrange 1 (2x2) or Lagrange 2 (3x3)")
 parser.add_argument("--order", type=int, choices=(1, 2), default=2,
                     help="geometry order: 2 = curved cells on the circles (default)")
 parser.add_argument("--tangent", default="element",
@@ -218,6 +221,8 @@ def run_case(T0: float) -> dict:
                                Temperature(hollow_disk.OUTER, 0.0)],
                   mechanical_bcs=[Pressure(hollow_disk.INNER, sigma0),
                                   Pressure(hollow_disk.OUTER, sigma0)],
+                  family="S" if args.element == "S2" else "Lagrange",
+                  degree=int(args.element[1]),
                   tangent=tangent, **options.newton_kwargs(args), balance_initial_stress=True,
                   acceleration="aitken" if args.aitken else None, predictor=args.predictor,
                   output=str(out / f"hollow_disk_T{T0:g}"), verbose=rank0)
@@ -233,6 +238,8 @@ def run_case(T0: float) -> dict:
     X, S, S_init, Tg = (gather(a) for a in (scene.gauss_points(), scene.stress,
                                             stress_initial, scene.T_gauss))
     shear, U = gather(shear), gather(scene.spaces.evaluate(scene.u))
+    global n_gauss
+    n_gauss = comm.allreduce(scene.spaces.n_points)
     rank_steps = comm.allgather(int(getattr(scene.material, "total_steps", 0)))
     step_wall = comm.allreduce(info.wall, op=MPI.MAX)
     steps = sum(rank_steps)
@@ -304,19 +311,20 @@ if rank0:
             f"peak radial compression at r = {res['r_at_max_compression_sigma_r'] / r0:.2f} r0, "
             f"max shear strain {res['max_shear_strain']:.2e}")
     summary = {"material": args.material, "beta": beta, "sigma0": sigma0,
-               "cells": n_cells, "gauss_points": 4 * n_cells, "ranks": comm.size,
+               "cells": n_cells, "gauss_points": n_gauss, "element": args.element,
+               "ranks": comm.size,
                "wall_time_s": wall, "peak_rss_bytes": peak_rss,
                "cases": [{k: v for k, v in r.items() if not k.startswith("_")} for r in results]}
     if args.material == "dem":
         summary["rve"] = {"packing": path.name, "grains": int(packing.n), "mu": params.mu,
                           "ftol": params.ftol, "strain_per_step": params.strain_per_step}
-        summary["particles"] = int(packing.n) * 4 * n_cells
+        summary["particles"] = int(packing.n) * n_gauss
         summary["peak_rss_bytes_per_particle"] = peak_rss / summary["particles"]
         for c in summary["cases"]:
             # the load step alone (heat solve + Newton on the DEM), and the whole case
             # (also element tests, Numba cache loading, RVE set-up, output)
-            c["ms_per_gauss_point_step"] = 1e3 * c["step_wall_s"] / (4 * n_cells)
-            c["ms_per_gauss_point_case"] = 1e3 * c["wall_s"] / (4 * n_cells)
+            c["ms_per_gauss_point_step"] = 1e3 * c["step_wall_s"] / n_gauss
+            c["ms_per_gauss_point_case"] = 1e3 * c["wall_s"] / n_gauss
             c["dem_state_bytes_per_particle"] = c["dem_state_bytes"] / summary["particles"]
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
 

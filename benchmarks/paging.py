@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from _runner import write_csv  # noqa: E402
+
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
@@ -86,11 +88,7 @@ def main():
             row = json.loads(out.stdout.strip().splitlines()[-1])
             rows.append(row)
             print(", ".join(f"{k}={v}" for k, v in row.items()), flush=True)
-    RESULTS.mkdir(exist_ok=True)
-    with open(RESULTS / "paging.csv", "w") as f:
-        f.write(",".join(rows[0]) + "\n")
-        for r in rows:
-            f.write(",".join(str(v) for v in r.values()) + "\n")
+    write_csv(RESULTS / "paging.csv", rows)
 
 
 if __name__ == "__main__":

@@ -19,6 +19,8 @@ import numpy as np
 import dem_kernel
 from dem_kernel import DEMParams, RVEBatch
 
+from _runner import write_csv  # noqa: E402
+
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
@@ -51,11 +53,7 @@ def main():
                        stress_vs_first=float(np.abs(fresh.stress - ref).max() / np.abs(ref).max()))
             rows.append(row)
             print(", ".join(f"{k}={v}" for k, v in row.items()), flush=True)
-    RESULTS.mkdir(exist_ok=True)
-    with open(RESULTS / "relaxation.csv", "w") as f:
-        f.write(",".join(rows[0]) + "\n")
-        for r in rows:
-            f.write(",".join(str(v) for v in r.values()) + "\n")
+    write_csv(RESULTS / "relaxation.csv", rows)
 
 
 if __name__ == "__main__":

@@ -165,10 +165,10 @@ def run(key: str, beta: float) -> dict:
     params = dem_kernel.DEMParams(mu=mu, c_s=800.0, beta=beta, eta=etas[key],
                                   relaxation=args.relaxation)
     scene = Scene(mesh, facet_tags,
-                  lambda s: DEMMaterial(dem_kernel.RVEBatch.from_packing(packings[key],
-                                                                          s.n_points, params),
-                                        skip_tol=args.skip_tol, skip_tangent=tangents[key],
-                                        warm_start=args.warm_start),
+                  lambda s: DEMMaterial(dem_kernel.RVEBatch.from_packing(
+                      packings[key], s.n_points, params, storage=args.storage),
+                      skip_tol=args.skip_tol, skip_tangent=tangents[key],
+                      warm_start=args.warm_start, page_out_idle=args.storage is not None),
                   dt=dt, thermal_bcs=thermal, mechanical_bcs=mechanical,
                   tangent=tangents[key], **options.newton_kwargs(args),
                   predictor=args.predictor,

@@ -174,11 +174,10 @@ def make_material(beta):
                                       relaxation=args.relaxation)
         tangent = (isotropic_mandel(test.K, test.G) if args.tangent == "element"
                    else args.tangent)
-        return (lambda s: DEMMaterial(dem_kernel.RVEBatch.from_packing(packing, s.n_points,
-                                                                        params),
-                                      skip_tol=args.skip_tol,
-                                      skip_tangent=isotropic_mandel(test.K, test.G),
-                                      warm_start=args.warm_start)), tangent
+        return (lambda s: DEMMaterial(dem_kernel.RVEBatch.from_packing(
+                    packing, s.n_points, params, storage=args.storage),
+                    skip_tol=args.skip_tol, skip_tangent=isotropic_mandel(test.K, test.G),
+                    warm_start=args.warm_start, page_out_idle=args.storage is not None)), tangent
     return ThermoElastic(2.5e6, 0.6, beta, conductivity=args.conductivity,
                          heat_capacity=1.68e6, initial_stress=-sigma0), "material"
 # -

@@ -94,10 +94,6 @@ parser.add_argument("--dem-ftol", type=float, default=1e-3,
 parser.add_argument("--strain-per-step", type=float, default=1e-4,
                     help="DEM loading rate: strain applied per DEM step (default 1e-4)")
 options.add_dem(parser, warm_start=True)
-parser.add_argument("--storage", default=None,
-                    help="folder for file-backed RVE states: idle RVEs are paged out to it "
-                         "and the kernel may evict any RVE not at work when memory is short "
-                         "(paper §2.3.4; default: in memory)")
 parser.add_argument("--partition", choices=("sectors", "graph"), default="sectors",
                     help="MPI cell partition: angular sectors (equal DEM work per rank) or "
                          "DOLFINx's graph partitioner")

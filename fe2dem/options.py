@@ -38,9 +38,10 @@ def newton_kwargs(args: argparse.Namespace) -> dict:
 
 def add_dem(parser: argparse.ArgumentParser, warm_start: bool,
             warm_start_why: str = "") -> None:
-    """``--warm-start``, ``--predictor``, ``--relaxation`` (see
+    """``--warm-start``, ``--predictor``, ``--relaxation``, ``--storage`` (see
     :class:`fe2dem.dem_material.DEMMaterial`, ``MechanicsProblem(predictor=...)`` and
-    ``dem_kernel.DEMParams.relaxation``)."""
+    ``dem_kernel.DEMParams.relaxation``, ``RVEBatch(storage=...)`` with
+    ``DEMMaterial(page_out_idle=True)``)."""
     parser.add_argument("--warm-start", action=argparse.BooleanOptionalAction,
                         default=warm_start,
                         help="Newton iterations continue each RVE from its previous trial "
@@ -52,6 +53,10 @@ def add_dem(parser: argparse.ArgumentParser, warm_start: bool,
     parser.add_argument("--relaxation", choices=("damped", "fire"), default="fire",
                         help="DEM relaxation after the load ramp: damped leapfrog or FIRE "
                              "(default fire)")
+    parser.add_argument("--storage", default=None,
+                        help="folder for file-backed RVE states: idle RVEs are paged out "
+                             "to it and the kernel may evict any RVE not at work when "
+                             "memory is short (paper §2.3.4; default: in memory)")
 
 
 def add_plots(parser: argparse.ArgumentParser) -> None:

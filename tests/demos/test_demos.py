@@ -99,3 +99,26 @@ def test_no_pictures_unless_asked(tmp_path):
     run_demo("hollow_disk.py", tmp_path / "plots", "--material", "elastic", "--plots")
     assert {p.name for p in (tmp_path / "plots").glob("*.png")} >= {"profiles.png",
                                                                      "fields.png"}
+
+
+@pytest.mark.mpi
+def test_hollow_disk_two_ranks_share_the_dem_work(tmp_path):
+    """mpirun -n 2 with the default angular-sector partition: both ranks do about the
+    same DEM work (inner-wall RVEs cost several times the outer ones), and the run
+    reproduces the serial physics."""
+    import shutil
+    if shutil.which("mpirun") is None:
+        pytest.skip("mpirun not available")
+    opts = ["--no-plots"]      # 4 x 16 cells: DOLFINx's graph partition cuts it radially
+    serial = run_demo("hollow_disk.py", tmp_path / "serial", *opts)
+    cmd = ["mpirun", "-n", "2", sys.executable, str(DEMOS / "hollow_disk.py"),
+           "--out", str(tmp_path / "par"), *opts]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=DEMOS.parent)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    par = json.loads((tmp_path / "par" / "summary.json").read_text())
+    c, s = par["cases"][0], serial["cases"][0]
+    assert par["ranks"] == 2 and c["dem_steps_imbalance"] < 1.1, c["dem_steps_imbalance"]
+    assert abs(c["dem_steps_total"] - s["dem_steps_total"]) < 0.02 * s["dem_steps_total"]
+    assert c["error_T_max_rel"] == pytest.approx(s["error_T_max_rel"], rel=1e-6)
+    assert c["r_at_max_compression_sigma_r"] == pytest.approx(
+        s["r_at_max_compression_sigma_r"], rel=1e-6)

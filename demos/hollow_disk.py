@@ -83,9 +83,6 @@ parser.add_argument("--tangent", default="element",
 parser.add_argument("--element-strain", type=float, default=None,
                     help="strain of the element tests that give E for Eq. 29 "
                          "(default: a quarter of the inner thermal strain, beta*T0/4)")
-parser.add_argument("--aitken", action="store_true",
-                    help="Aitken relaxation of the Newton corrections (helps a smooth material "
-                         "with a too-stiff tangent; not the DEM's noisy response)")
 options.add_newton(parser)
 parser.add_argument("--dem-ftol", type=float, default=1e-3,
                     help="DEM equilibrium tolerance (unbalanced-force ratio, default 1e-3: "
@@ -220,7 +217,7 @@ def run_case(T0: float) -> dict:
                   family="S" if args.element == "S2" else "Lagrange",
                   degree=int(args.element[1]),
                   tangent=tangent, **options.newton_kwargs(args), balance_initial_stress=True,
-                  acceleration="aitken" if args.aitken else None, predictor=args.predictor,
+                  predictor=args.predictor,
                   output=str(out / f"hollow_disk_T{T0:g}"), verbose=rank0)
     stress_initial = scene.stress.copy()
     info = scene.step()

@@ -16,7 +16,7 @@ import argparse
 
 def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
                stall_atol_rel: float = 0.0, atol_rel: float = 1e-10) -> None:
-    """``--eps-f``, ``--stall-tol``, ``--stall-atol-rel``, ``--atol-rel`` (see
+    """``--eps-f``, ``--stall-tol``, ``--stall-atol-rel``, ``--atol-rel``, ``--aitken`` (see
     :class:`fe2dem.mechanics.MechanicsProblem`); 0 switches a stall test off."""
     parser.add_argument("--eps-f", type=float, default=0.01, help="Newton tolerance of Eq. 22")
     parser.add_argument("--stall-tol", type=float, default=stall_tol,
@@ -28,12 +28,16 @@ def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
     parser.add_argument("--atol-rel", type=float, default=atol_rel,
                         help="absolute Newton floor relative to the internal force norm: "
                              "any iterate below it is accepted, improving or not")
+    parser.add_argument("--aitken", action="store_true",
+                        help="Aitken relaxation of the Newton corrections (a too-stiff "
+                             "tangent; breaks the two-state cycles of frictional RVEs)")
 
 
 def newton_kwargs(args: argparse.Namespace) -> dict:
     """The Newton options of :func:`add_newton` as keyword arguments of ``Scene``."""
     return dict(eps_f=args.eps_f, atol_rel=args.atol_rel, stall_tol=args.stall_tol or None,
-                stall_atol_rel=args.stall_atol_rel or None)
+                stall_atol_rel=args.stall_atol_rel or None,
+                acceleration="aitken" if args.aitken else None)
 
 
 def add_dem(parser: argparse.ArgumentParser, warm_start: bool,

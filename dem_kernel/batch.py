@@ -28,7 +28,7 @@ from .integrate import KIND_DISK, KIND_SUPERELLIPSE, relax_batch
 from .packing import Packing
 from .params import DEMParams
 from .store import DiskStore, runs
-from .state import MechState, copy_rves, zero_velocities
+from .state import MechState, copy_rves, move_pair_slots, zero_velocities
 
 _MAX_BINS_SIDE = 64
 _CHUNK = 256        # RVEs per set-up chunk of a file-backed batch
@@ -128,7 +128,7 @@ class RVEBatch:
         kinds = {p.kind for p in packings}
         if len(kinds) != 1:
             raise ValueError("all packings of a batch must have the same grain kind")
-        for p in packings:
+        for p in {id(p): p for p in packings}.values():     # each distinct packing once
             p.validate()
         self.params = params
         self.kind_name = packings[0].kind
@@ -185,11 +185,13 @@ class RVEBatch:
         self._zeros = self.store.zeros if self.store is not None else np.zeros
         self.committed = MechState(N, 0, n_rve, with_velocity=False, alloc=self._zeros)
         self.trial = MechState(N, 0, n_rve, with_velocity=True, alloc=self._zeros)
+        frac = {}                               # fractional positions per distinct packing
         for r, p in enumerate(packings):
             sl = slice(self.poff[r], self.poff[r + 1])
-            hinv = np.linalg.inv(p.cell)
-            s = p.positions @ hinv.T
-            self.committed.s[sl] = s - np.floor(s)
+            if id(p) not in frac:
+                s = p.positions @ np.linalg.inv(p.cell).T
+                frac[id(p)] = s - np.floor(s)
+            self.committed.s[sl] = frac[id(p)]
             self.committed.th[sl] = p.orientation
             self.committed.h[r] = p.cell
             self.committed.T[r] = params.T_ref
@@ -308,12 +310,7 @@ class RVEBatch:
             pi = self._zeros(C, np.int32)
             pj = self._zeros(C, np.int32)
             ft = self._zeros(C, np.float64)
-            for r in range(self.n_rve):
-                m = int(st.npair[r])
-                a, b = self.coff[r], new_off[r]
-                pi[b:b + m] = st.pi[a:a + m]
-                pj[b:b + m] = st.pj[a:a + m]
-                ft[b:b + m] = st.ft[a:a + m]
+            move_pair_slots(self.coff, new_off, st.npair, st.pi, st.pj, st.ft, pi, pj, ft)
             st.pi, st.pj, st.ft = pi, pj, ft
         self.coff = new_off
         self._alloc_work()

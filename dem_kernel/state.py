@@ -83,3 +83,16 @@ def zero_velocities(rve_list, poff, v, om):
             v[p, 0] = 0.0
             v[p, 1] = 0.0
             om[p] = 0.0
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def move_pair_slots(old_off, new_off, npair, pi0, pj0, ft0, pi1, pj1, ft1):
+    """Copy the used pair slots of every RVE from the layout ``old_off`` to ``new_off``
+    (pair-list capacity grown after an overflow)."""
+    for r in prange(npair.shape[0]):
+        a = old_off[r]
+        b = new_off[r]
+        for k in range(npair[r]):
+            pi1[b + k] = pi0[a + k]
+            pj1[b + k] = pj0[a + k]
+            ft1[b + k] = ft0[a + k]

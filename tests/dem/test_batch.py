@@ -209,3 +209,26 @@ def test_history_labels_follow_packings_and_commits(random100, square400):
     assert new[0] == new[3] == lab[0] and new[1] == lab[1]
     assert new[2] not in (new[0], new[1])
     assert not np.array_equal(b.committed.s[sl[0]], b.committed.s[sl[2]])
+
+
+def test_grown_pair_lists_keep_every_contact_and_give_the_same_answer(random100):
+    """Growing the pair-slot capacity (the pair-overflow path) moves every RVE's used
+    slots intact: same pair lists and histories, and the next apply agrees bit for bit."""
+    prm = DEMParams()
+    a = RVEBatch.from_packing(random100, 3, prm)
+    b = RVEBatch.from_packing(random100, 3, prm)
+    g, T = shear(3), np.array([0.0, 5.0, 10.0])
+    for x in (a, b):
+        x.apply(g, T)
+        x.commit()
+    old_coff = b.coff.copy()
+    b._grow_pairs()
+    assert np.all(np.diff(b.coff) > np.diff(old_coff))
+    for r in range(3):
+        m = a.committed.npair[r]
+        sa = slice(a.coff[r], a.coff[r] + m)
+        sb = slice(b.coff[r], b.coff[r] + m)
+        for name in ("pi", "pj", "ft"):
+            assert np.array_equal(getattr(a.committed, name)[sa], getattr(b.committed, name)[sb])
+    ra, rb = a.apply(2 * g, T), b.apply(2 * g, T)
+    assert np.array_equal(ra.stress, rb.stress) and np.array_equal(ra.steps, rb.steps)

@@ -51,8 +51,8 @@ class MechState:
         return (self.s, self.th, self.pi, self.pj, self.ft, self.npair, self.h, self.T)
 
     def nbytes(self) -> int:
-        return sum(a.nbytes for a in (self.s, self.th, self.v, self.om, self.pi, self.pj,
-                                      self.ft, self.npair, self.h, self.T))
+        return (sum(a.nbytes for a, _ in self.large_arrays())
+                + self.npair.nbytes + self.h.nbytes + self.T.nbytes)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")

@@ -231,7 +231,6 @@ def run_case(T0: float) -> dict:
     X, S, S_init, Tg = (gather(a) for a in (scene.gauss_points(), scene.stress,
                                             stress_initial, scene.T_gauss))
     shear, U = gather(shear), gather(scene.spaces.evaluate(scene.u))
-    global n_gauss
     n_gauss = comm.allreduce(scene.spaces.n_points)
     rank_steps = comm.allgather(int(getattr(scene.material, "total_steps", 0)))
     step_wall = comm.allreduce(info.wall, op=MPI.MAX)
@@ -254,7 +253,8 @@ def run_case(T0: float) -> dict:
     er_m, et_m = an.hollow_disk_stress(rc, T0, E, beta, r0, r1, sigma0=sigma0)
     away = rc > r0 + 0.1 * (r1 - r0)
     res = {
-        "T0": T0, "E": E, "nu": nu, "wall_s": time.perf_counter() - t_case,
+        "T0": T0, "E": E, "nu": nu, "gauss_points": n_gauss,
+        "wall_s": time.perf_counter() - t_case,
         "step_wall_s": step_wall,
         "newton_iterations": info.newton.iterations, "newton_cuts": info.newton.cuts,
         "newton_stalled": info.newton.stalled,
@@ -303,6 +303,7 @@ if rank0:
             f"{100 * res['error_sigma_theta_ring_outer90']:.2f} % outside the inner 10 %), "
             f"peak radial compression at r = {res['r_at_max_compression_sigma_r'] / r0:.2f} r0, "
             f"max shear strain {res['max_shear_strain']:.2e}")
+    n_gauss = results[0]["gauss_points"]           # the same mesh and element every case
     summary = {"material": args.material, "beta": beta, "sigma0": sigma0,
                "cells": n_cells, "gauss_points": n_gauss, "element": args.element,
                "ranks": comm.size,

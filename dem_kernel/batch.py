@@ -599,6 +599,46 @@ class RVEBatch:
                 self._out_c[k][rves] = self._out_t[k][rves]
         self._dirty[:] = False
 
+    def snapshot(self) -> dict:
+        """In-memory copy of the committed state of every RVE (for undoing commits).
+
+        ``restore(snapshot)`` puts the batch back exactly (bit for bit) where it was,
+        even if pair lists grew in between. Used by the macro Newton to undo the
+        committed sub-increments of a load step that fails in the end
+        (``fe2dem.mechanics``). Costs a copy of the committed arrays (about half of
+        :meth:`memory_bytes`); a file-backed batch's copy is in memory.
+        """
+        st = self.committed
+        snap = {name: np.array(getattr(st, name), copy=True)
+                for name in ("s", "th", "pi", "pj", "ft", "npair", "h", "T")}
+        snap["coff"] = self.coff.copy()
+        snap["history_label"] = self.history_label.copy()
+        snap["_next_label"] = self._next_label
+        snap["_resp_c"] = {k: v.copy() for k, v in self._resp_c.items()}
+        snap["_out_c"] = {k: v.copy() for k, v in self._out_c.items()}
+        return snap
+
+    def restore(self, snap: dict) -> None:
+        """Return to a :meth:`snapshot` (the trial is discarded)."""
+        st = self.committed
+        for name in ("s", "th", "npair", "h", "T"):
+            getattr(st, name)[...] = snap[name]
+        if np.array_equal(snap["coff"], self.coff):
+            for name in ("pi", "pj", "ft"):
+                getattr(st, name)[...] = snap[name]
+        else:                      # pair lists grew since: move the saved ones over
+            for name in ("pi", "pj", "ft"):
+                getattr(st, name)[...] = 0
+            move_pair_slots(snap["coff"], self.coff, snap["npair"], snap["pi"],
+                            snap["pj"], snap["ft"], st.pi, st.pj, st.ft)
+        self.history_label[...] = snap["history_label"]
+        self._next_label = snap["_next_label"]
+        for k in self._resp_c:
+            self._resp_c[k][...] = snap["_resp_c"][k]
+        for k in self._out_c:
+            self._out_c[k][...] = snap["_out_c"][k]
+        self._dirty[:] = False
+
     def page_out(self, rves=None) -> int:
         """Release the memory of the states of RVEs ``rves`` (default: all) of a batch
         with ``storage``: their pages go to the backing files and are read back on the

@@ -132,6 +132,8 @@ class Scene:
                                           balance_initial_stress=balance_initial_stress,
                                           t0=t0)
         self.dt, self.n_steps = float(dt), int(n_steps)
+        if self.heat_mode == "transient":
+            self.heat.substeps(self.dt)      # refuse an impossible step before any work
         self.t = self.heat.t = float(t0)
         self.step_index = 0
         self.T_gauss = self.heat.temperature_at_gauss_points()
@@ -205,6 +207,8 @@ class Scene:
     def step(self, dt: float | None = None) -> StepInfo:
         """One staggered step (module docstring, steps 1-5)."""
         dt = self.dt if dt is None else float(dt)
+        if self.mechanics.broken:
+            raise RuntimeError(f"the scene cannot go on: {self.mechanics.broken}")
         wall0 = time.perf_counter()
         t_new = self.t + dt
         n_sub = 0

@@ -297,6 +297,22 @@ class DEMMaterial:
         self._ran = np.zeros(self.n_points, bool)
         self._trial = None
 
+    def snapshot(self):
+        """In-memory copy of the committed state, adapter and RVEs (see
+        :meth:`restore`)."""
+        state = {k: np.array(v, copy=True) for k, v in self.state().items()}
+        return state, self.batch.snapshot()
+
+    def restore(self, snap) -> None:
+        """Return to a :meth:`snapshot`, bit for bit: the solver undoes the committed
+        sub-increments of a load step that failed. The work counters
+        (``total_steps`` ...) keep counting the work that was done."""
+        state, rves = snap
+        self.batch.restore(rves)
+        self.set_state(state)
+        if self.page_out_idle:
+            self.batch.page_out()
+
     def save_rves(self, path) -> None:
         """Write the committed RVE states (positions, contacts, histories) to ``path``."""
         self.batch.save_state(path)

@@ -262,7 +262,11 @@ class MechanicsProblem:
         self.last_failure = None
         self.t = float(t0)
         self.set_loads(self.t)
+        self._loads_committed = self._load_values()
         self._r_init = None
+        self.broken = None          # why the problem cannot go on (see solve_step)
+        # is the committed state an equilibrium? (a zero increment is then accepted)
+        self.equilibrated = bool(balance_initial_stress)
         if balance_initial_stress:
             r = self.assemble_residual().copy()
             fpetsc.set_bc(r, self.dirichlet_bcs, alpha=0.0)    # free rows only
@@ -511,20 +515,41 @@ class MechanicsProblem:
     def solve_step(self, t_old: float, t_new: float, T_old: np.ndarray,
                    T_new: np.ndarray) -> NewtonResult:
         """Advance from the committed state at ``t_old`` (Gauss temperatures ``T_old``) to
-        ``t_new`` (``T_new``), cutting the increment on divergence; commits."""
+        ``t_new`` (``T_new``), cutting the increment on divergence; commits.
+
+        All or nothing: if the step fails (:class:`ConvergenceError`, or any other
+        exception) after some of its sub-increments were committed, those commits are
+        undone — displacement, committed stress, clock and the material's state (through
+        its ``snapshot``/``restore``, or ``state``/``set_state``) are exactly those of
+        the start of the step. A material with neither cannot be rolled back: the
+        problem is then marked ``broken`` (and refuses further steps) instead of going
+        on from a state that mixes two times.
+
+        A zero increment (the same temperatures and loads as the committed state, which
+        is in equilibrium) is accepted at once, without a material update: a DEM RVE
+        re-relaxed under an unchanged load only returns its noise.
+        """
+        if self.broken:
+            raise RuntimeError(f"this problem cannot go on: {self.broken}")
         T_old = np.broadcast_to(np.asarray(T_old, dtype=float), (self.spaces.n_points,))
         T_new = np.broadcast_to(np.asarray(T_new, dtype=float), (self.spaces.n_points,))
         result = NewtonResult()
-        s, ds = 0.0, 1.0
-        while s < 1.0:
-            s_new = min(1.0, s + ds)
-            t = t_old + s_new * (t_new - t_old)
-            T = T_old + s_new * (T_new - T_old)
-            if self._newton(t, T, result):
-                self.commit(t)
-                s = s_new
-                result.increments += 1
-            else:
+        if self._zero_increment(t_new, T_old, T_new):
+            return self._hold(t_new, result)
+        saved = None
+        try:
+            s, ds = 0.0, 1.0
+            while s < 1.0:
+                s_new = min(1.0, s + ds)
+                t = t_old + s_new * (t_new - t_old)
+                T = T_old + s_new * (T_new - T_old)
+                if self._newton(t, T, result):
+                    if s_new < 1.0 and saved is None:    # the first partial commit
+                        saved = self._save_committed()
+                    self.commit(t)
+                    s = s_new
+                    result.increments += 1
+                    continue
                 result.cuts += 1
                 self.u.x.array[:] = self.u_n.x.array
                 if result.cuts > self.max_cuts:
@@ -535,7 +560,76 @@ class MechanicsProblem:
                         f"increment (eps_f = {self.eps_f:g}, max_iter = {self.max_iter}); "
                         f"last failure: {self.last_failure}; last residuals: [{res}]")
                 ds *= 0.5
+        except BaseException:
+            self._undo(saved)
+            raise
         return result
+
+    # -- zero increments and roll-back ----------------------------------------------
+    def _load_values(self) -> np.ndarray:
+        """Every load as now set (:meth:`set_loads`) as one array (Dirichlet values,
+        tractions, pressures, body force)."""
+        parts = [g.x.array for _, g, _ in self._dirichlet]
+        parts += [np.atleast_1d(np.asarray(c.value, dtype=float))
+                  for _, c in self._trac + self._pres]
+        if self._body is not None:
+            parts.append(np.asarray(self._body[1].value, dtype=float))
+        return np.concatenate([np.ravel(a) for a in parts]) if parts else np.zeros(0)
+
+    def _zero_increment(self, t_new: float, T_old: np.ndarray, T_new: np.ndarray) -> bool:
+        """True (on every process) if the step changes neither temperatures nor loads
+        and the committed state is an equilibrium (a converged step, or an initial
+        state balanced by ``balance_initial_stress``)."""
+        same = self.equilibrated and bool(np.array_equal(T_old, T_new))
+        if same:
+            self.set_loads(t_new)
+            same = bool(np.array_equal(self._loads_committed, self._load_values()))
+        return bool(self.spaces.mesh.comm.allreduce(same, op=MPI.LAND))
+
+    def _hold(self, t_new: float, result: NewtonResult) -> NewtonResult:
+        """Accept the committed state at ``t_new`` (a zero increment)."""
+        self.set_loads(t_new)
+        self.u.x.array[:] = self.u_n.x.array
+        set_values(self.spaces, self.sigma, stress_to_mandel(self.committed_stress))
+        result.residuals = [self.assemble_residual().norm()]
+        result.increments = 1
+        self.t = t_new
+        return result
+
+    def _save_committed(self):
+        """What :meth:`_undo` needs to return to the committed state."""
+        m = self.material
+        if hasattr(m, "snapshot") and hasattr(m, "restore"):
+            mat = ("snapshot", m.snapshot())
+        elif hasattr(m, "state") and hasattr(m, "set_state"):
+            mat = ("state", {k: np.array(v, copy=True) for k, v in m.state().items()})
+        else:
+            mat = None
+        return (self.u_n.x.array.copy(), self.committed_stress.copy(), self.t,
+                self.last_response, self.equilibrated, self._loads_committed, mat)
+
+    def _undo(self, saved) -> None:
+        """Back to the state of the start of the step (``saved``: None if nothing was
+        committed since)."""
+        discard = getattr(self.material, "discard", None)
+        if saved is not None:
+            u_n, stress, t, response, equilibrated, loads, mat = saved
+            if mat is None:
+                self.broken = (f"a failed step left the material "
+                               f"{type(self.material).__name__} at t = {self.t:g} while the "
+                               f"scene went back to t = {t:g}; give it snapshot()/restore() "
+                               "or state()/set_state() to make failed steps undoable")
+                return
+            getattr(self.material, "restore" if mat[0] == "snapshot" else "set_state")(mat[1])
+            self.u_n.x.array[:] = u_n
+            self.committed_stress, self.t = stress, t
+            self.last_response, self.equilibrated = response, equilibrated
+            self._loads_committed = loads
+        elif discard is not None:
+            discard()
+        self.u.x.array[:] = self.u_n.x.array
+        set_values(self.spaces, self.sigma, stress_to_mandel(self.committed_stress))
+        self.set_loads(self.t)
 
     def commit(self, t: float) -> None:
         """Accept the current trial state (material and displacement)."""
@@ -543,6 +637,8 @@ class MechanicsProblem:
         self.u_n.x.array[:] = self.u.x.array
         self.committed_stress = np.array(self.last_response.stress, copy=True)
         self.t = t
+        self.equilibrated = True
+        self._loads_committed = self._load_values()      # the loads it is in balance with
 
 
 def _rigid_body_modes(V) -> list:

@@ -55,11 +55,20 @@ class HeatProblem:
         Eq. 7's adjustable factor (default 1).
     petsc_options : dict, optional
         Options of the linear solver (prefix ``fe2dem_heat_``).
+    max_substeps : int
+        Cap on the sub-steps of one step under ``policy="substep"`` (default 10 000): a
+        step that would need more raises ValueError naming the critical step, instead
+        of running for hours. Steps of 100 sub-steps or more print their progress
+        (rank 0, every tenth).
     """
 
     def __init__(self, spaces: Spaces, facet_tags, bcs: Sequence = (), source=None,
                  T_init: float | Callable = 0.0, conductivity=1.0, heat_capacity=1.0,
-                 policy: str = "substep", b: float = 1.0, petsc_options: dict | None = None):
+                 policy: str = "substep", b: float = 1.0, petsc_options: dict | None = None,
+                 max_substeps: int = 10_000):
+        if int(max_substeps) != max_substeps or max_substeps < 1:
+            raise ValueError(f"max_substeps must be an integer >= 1, got {max_substeps!r}")
+        self.max_substeps = int(max_substeps)
         if policy not in POLICIES:
             raise ValueError(f"policy must be one of {POLICIES}, got {policy!r}")
         self.spaces, self.policy, self.b = spaces, policy, float(b)
@@ -162,26 +171,41 @@ class HeatProblem:
         return s.min_edge_length() ** 2 * rmin / self.b
 
     # -- solving -------------------------------------------------------------------
-    def advance(self, dt: float) -> int:
-        """Backward Euler step(s) from ``self.t`` to ``self.t + dt``; returns the number
-        of sub-steps taken (see ``policy``)."""
+    def substeps(self, dt: float) -> int:
+        """Sub-steps that :meth:`advance` takes for a step ``dt`` under the current
+        material (Eq. 7 and ``policy``); raises ValueError if the step is refused
+        (``policy="refuse"``) or would need more than ``max_substeps``."""
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"time step must be positive and finite, got {dt}")
         dt_m = self.critical_time_step()
-        n_sub = 1
-        if dt > dt_m * (1 + 1e-9):
-            if self.policy == "refuse":
-                raise ValueError(
-                    f"time step {dt:g} s exceeds the critical step of Eq. 7, "
-                    f"dt_m = l_e^2 rho c/(b k) = {dt_m:g} s; use a smaller step, "
-                    f"policy='substep' or policy='ignore'")
-            if self.policy == "substep":
-                n_sub = math.ceil(dt / (dt_m * (1 + 1e-9)))
+        if dt <= dt_m * (1 + 1e-9) or self.policy == "ignore":
+            return 1
+        if self.policy == "refuse":
+            raise ValueError(
+                f"time step {dt:g} s exceeds the critical step of Eq. 7, "
+                f"dt_m = l_e^2 rho c/(b k) = {dt_m:g} s; use a smaller step, "
+                f"policy='substep' or policy='ignore'")
+        n_sub = math.ceil(dt / (dt_m * (1 + 1e-9)))
+        if n_sub > self.max_substeps:
+            raise ValueError(
+                f"time step {dt:g} s would need {n_sub} sub-steps of the critical step of "
+                f"Eq. 7, dt_m = l_e^2 rho c/(b k) = {dt_m:.3g} s (cap: max_substeps = "
+                f"{self.max_substeps}); use a time step <= {self.max_substeps * dt_m:.3g} s, "
+                "a coarser mesh or policy='ignore'")
+        return n_sub
+
+    def advance(self, dt: float) -> int:
+        """Backward Euler step(s) from ``self.t`` to ``self.t + dt``; returns the number
+        of sub-steps taken (see ``policy`` and ``max_substeps``)."""
+        n_sub = self.substeps(dt)
         t0 = self.t
+        talk = n_sub >= 100 and self.spaces.mesh.comm.rank == 0
         for i in range(n_sub):
             t_new = t0 + dt * (i + 1) / n_sub
             self._solve("transient", dt / n_sub, t_new)
             self.T_n.x.array[:] = self.T.x.array
+            if talk and (i + 1) % max(1, n_sub // 10) == 0:
+                print(f"heat: sub-step {i + 1}/{n_sub} (Eq. 7)", flush=True)
         return n_sub
 
     def solve_steady(self, t: float | None = None) -> None:

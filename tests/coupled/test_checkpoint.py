@@ -49,9 +49,8 @@ def test_elastic_restart_matches_uninterrupted(tmp_path):
     (u1, T1, s1, t1), (u2, T2, s2, t2) = resumed_equals_uninterrupted(make, tmp_path, 3, 3)
     assert t1 == t2
     assert np.abs(T1).max() > 1.0 and np.abs(u1).max() > 0
-    assert np.allclose(u1, u2, rtol=0, atol=1e-12 * np.abs(u1).max())
-    assert np.allclose(T1, T2, rtol=0, atol=1e-10)
-    assert np.allclose(s1, s2, rtol=0, atol=1e-9 * np.abs(s1).max())
+    # the restart is exact: bit for bit
+    assert np.array_equal(u1, u2) and np.array_equal(T1, T2) and np.array_equal(s1, s2)
 
 
 def test_dem_restart_matches_uninterrupted(tmp_path):
@@ -66,8 +65,7 @@ def test_dem_restart_matches_uninterrupted(tmp_path):
     (u1, T1, s1, _), (u2, T2, s2, _) = resumed_equals_uninterrupted(
         make, tmp_path, 2, 2, acceleration="aitken")
     assert np.abs(s1 - s1.mean(axis=0)).max() > 0       # the RVEs did diverge
-    assert np.allclose(u1, u2, rtol=0, atol=1e-9 * np.abs(u1).max())
-    assert np.allclose(s1, s2, rtol=0, atol=1e-6 * np.abs(s1).max())
+    assert np.array_equal(u1, u2) and np.array_equal(s1, s2)      # bit for bit
 
 
 def test_wrong_checkpoint_is_refused(tmp_path):

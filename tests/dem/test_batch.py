@@ -232,3 +232,31 @@ def test_grown_pair_lists_keep_every_contact_and_give_the_same_answer(random100)
             assert np.array_equal(getattr(a.committed, name)[sa], getattr(b.committed, name)[sb])
     ra, rb = a.apply(2 * g, T), b.apply(2 * g, T)
     assert np.array_equal(ra.stress, rb.stress) and np.array_equal(ra.steps, rb.steps)
+
+
+@pytest.mark.parametrize("grow", [False, True])
+def test_snapshot_restore_undoes_commits_bit_for_bit(random100, grow):
+    """``restore(snapshot())`` undoes any number of commits, pair lists that grew in
+    between included (as after an overflow); the batch then answers bit for bit as one
+    that never left the snapshot."""
+    p = DEMParams()
+    b, ref = RVEBatch.from_packing(random100, 2, p), RVEBatch.from_packing(random100, 2, p)
+    T = np.zeros(2)
+    snap = b.snapshot()
+    coff0 = b.coff.copy()
+    for k in range(2):
+        b.apply(shear(2, 2e-3, -1e-3), T + 5.0)
+        b.commit()
+        if grow:
+            b._grow_pairs()
+    assert grow == (not np.array_equal(b.coff, coff0))
+    assert not np.array_equal(b.committed_response().stress, ref.committed_response().stress)
+    b.restore(snap)
+    assert np.array_equal(b.history_label, ref.history_label)
+    for r in range(2):
+        pa, pr = b.to_packing(r), ref.to_packing(r)
+        for name in ("positions", "orientation", "cell", "pairs", "ft"):
+            assert np.array_equal(getattr(pa, name), getattr(pr, name)), name
+    assert np.array_equal(b.committed_response().stress, ref.committed_response().stress)
+    g = shear(2)
+    assert np.array_equal(b.apply(g, T).stress, ref.apply(g, T).stress)

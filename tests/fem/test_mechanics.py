@@ -474,8 +474,9 @@ class PredictingNonlinear(NonlinearElastic):
 
 def test_predictor_replaces_the_first_update_and_is_never_accepted():
     """With ``predictor=True`` the first iterate of each increment comes from the
-    material's ``predict`` (one fewer update), the converged state is the same, and a
-    step with no load change still ends on a real update."""
+    material's ``predict`` (one fewer update) and the converged state is the same; a
+    step with no load change is a zero increment, accepted without prediction or
+    update."""
     from fe2dem import Displacement
     from fe2dem.spaces import Spaces
     mesh, ft = distorted_column(3)
@@ -488,9 +489,10 @@ def test_predictor_replaces_the_first_update_and_is_never_accepted():
                                       Displacement(column.TOP, lambda t: -0.02 * min(t, 0.5), 1)])
         scene.run(2)                        # the second step changes no load
         its = sum(h.newton.iterations for h in scene.history)
+        assert scene.history[1].newton.iterations == 0
         out.append((scene.stress.copy(), mat.calls, mat.predictions, its))
     (s_plain, calls_plain, pred_plain, its_plain), (s_pred, calls, preds, its) = out
-    assert pred_plain == 0 and preds == 2
+    assert pred_plain == 0 and preds == 1
     assert np.allclose(s_pred, s_plain, rtol=1e-7, atol=1e-8 * np.abs(s_plain).max())
-    assert calls == its and calls_plain == its_plain + 2       # one update per iteration
-    assert calls >= 2                                           # both steps ended on updates
+    assert calls == its and calls_plain == its_plain + 1       # one update per iteration
+    assert calls >= 2

@@ -9,6 +9,16 @@
 * ``<path>_gauss.h5`` (h5py, rank 0): ``coordinates`` (N, 2) of all Gauss points
   (gathered, rank-major), and a group ``step_000000`` ... per written step with attribute
   ``t`` and datasets ``stress`` (N, 2, 2), ``temperature`` (N,), and each material output.
+
+Both files are closed after every written step and reopened in append mode for the next
+one (DOLFINx's ``XDMFFile(..., "a")`` adds the functions to the existing time series of
+the mesh written first). An HDF5 file left open by a killed process is unreadable ("bad
+object header version number") and takes every step with it; closed after each step,
+the files hold every step written so far whenever the run stops. SIGTERM and Ctrl-C
+arriving during a write are held back until the files are closed
+(:mod:`fe2dem.signals`); only a SIGKILL landing inside the write itself (about a
+millisecond per step for 400 cells) can still damage a file. Closing and reopening costs
+about 1-3 ms per written step on the hollow disk's mesh.
 """
 
 from __future__ import annotations
@@ -16,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 from dolfinx import fem, io as dio
 
+from .signals import deferred_signals
 from .spaces import Spaces
 
 
@@ -55,20 +66,24 @@ class Output:
         self._T = fem.Function(self._W, name="T")
         self._u = fem.Function(self._V, name="u")
         self._cell_fields: dict[str, fem.Function] = {}
-        self.xdmf = dio.XDMFFile(self.comm, self.path + ".xdmf", "w")
-        self.xdmf.write_mesh(mesh)
+        with deferred_signals(), dio.XDMFFile(self.comm, self.path + ".xdmf", "w") as xdmf:
+            xdmf.write_mesh(mesh)
         w = spaces.gauss_weights().reshape(spaces.n_cells, spaces.points_per_cell)
         self._w = w / w.sum(axis=1, keepdims=True)
         self._dg_dofs = self._DG0.dofmap.list[: spaces.n_cells, 0]
-        self.h5 = None
         self.gauss_hdf5 = bool(gauss_hdf5)
         if gauss_hdf5:
             coords = self._gather(spaces.gauss_points())
             if self.comm.rank == 0:
-                import h5py
-                self.h5 = h5py.File(self.path + "_gauss.h5", "w")
-                self.h5.create_dataset("coordinates", data=coords)
+                with deferred_signals(), self._gauss_file("w") as h5:
+                    h5.create_dataset("coordinates", data=coords)
         self.n_written = 0
+        self.closed = False
+        self.comm.barrier()           # the files exist before any rank reopens them
+
+    def _gauss_file(self, mode: str):
+        import h5py
+        return h5py.File(self.path + "_gauss.h5", mode)
 
     def _gather(self, a: np.ndarray):
         parts = self.comm.gather(np.ascontiguousarray(a), root=0)
@@ -82,42 +97,54 @@ class Output:
     def write(self, t: float, T: fem.Function, u: fem.Function, stress: np.ndarray,
               fields: dict[str, np.ndarray] | None = None,
               temperature: np.ndarray | None = None) -> None:
-        """Write one step: nodal T and u, Gauss-point stress and material fields."""
-        n = self.spaces.n_points
-        self._T.interpolate(T)
-        self._u.interpolate(u)
-        self.xdmf.write_function(self._T, t)
-        self.xdmf.write_function(self._u, t)
-        scalars = _components("sigma", stress, n)
-        for k, v in (fields or {}).items():
-            scalars.update(_components(k, v, n))
-        for name, vals in scalars.items():
-            f = self._cell_fields.get(name)
-            if f is None:
-                f = self._cell_fields[name] = fem.Function(self._DG0, name=name)
-            f.x.array[self._dg_dofs] = self.cell_average(vals)
-            f.x.scatter_forward()
-            self.xdmf.write_function(f, t)
-        # raw Gauss-point data
+        """Write one step: nodal T and u, Gauss-point stress and material fields.
+
+        Collective. Both files are complete and closed again when this returns.
+        """
+        if self.closed:
+            raise RuntimeError(f"Output {self.path}: write after close()")
+        functions = self._nodal_and_cell_functions(T, u, stress, fields)
         data = {"stress": np.asarray(stress)}
         if temperature is not None:
             data["temperature"] = np.asarray(temperature)
         for k, v in (fields or {}).items():
             data[k] = np.asarray(v)
         gathered = {k: self._gather(v) for k, v in data.items()} if self.gauss_hdf5 else {}
-        if self.h5 is not None:
-            g = self.h5.create_group(f"step_{self.n_written:06d}")
-            g.attrs["t"] = t
-            for k, v in gathered.items():
-                g.create_dataset(k, data=v)
-            self.h5.flush()
+        with deferred_signals():
+            with dio.XDMFFile(self.comm, self.path + ".xdmf", "a") as xdmf:
+                for f in functions:
+                    xdmf.write_function(f, t)
+            if self.gauss_hdf5 and self.comm.rank == 0:
+                with self._gauss_file("a") as h5:
+                    g = h5.create_group(f"step_{self.n_written:06d}")
+                    g.attrs["t"] = t
+                    for k, v in gathered.items():
+                        g.create_dataset(k, data=v)
         self.n_written += 1
+        self.comm.barrier()           # rank 0 has saved the XML before anyone reopens it
+
+    def _nodal_and_cell_functions(self, T, u, stress, fields) -> list[fem.Function]:
+        """T and u in the geometry's Lagrange space and the DG0 cell averages of the
+        Gauss-point scalars, ready to write."""
+        n = self.spaces.n_points
+        self._T.interpolate(T)
+        self._u.interpolate(u)
+        scalars = _components("sigma", stress, n)
+        for k, v in (fields or {}).items():
+            scalars.update(_components(k, v, n))
+        functions = [self._T, self._u]
+        for name, vals in scalars.items():
+            f = self._cell_fields.get(name)
+            if f is None:
+                f = self._cell_fields[name] = fem.Function(self._DG0, name=name)
+            f.x.array[self._dg_dofs] = self.cell_average(vals)
+            f.x.scatter_forward()
+            functions.append(f)
+        return functions
 
     def close(self) -> None:
-        self.xdmf.close()
-        if self.h5 is not None:
-            self.h5.close()
-            self.h5 = None
+        """End the output (the files are already closed after every step)."""
+        self.closed = True
 
     def __enter__(self):
         return self

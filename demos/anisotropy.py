@@ -25,7 +25,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -36,6 +35,7 @@ import numpy as np
 from mpi4py import MPI
 
 from fe2dem import Pressure, Roller, Scene, Temperature, options, square_wave
+from fe2dem.runs import RunFolder
 from meshes import column
 
 comm = MPI.COMM_WORLD
@@ -94,9 +94,8 @@ betas = args.beta or ([5e-5, 1e-4] if args.paper else [1e-5])
 n_side = args.n or (8 if args.paper else 2)
 n_phase = args.steps_per_phase or (10 if args.paper else 3)
 dt = 3600.0 * (args.dt_hours or (3.0 if args.paper else 10.0))
-out = Path(args.out)
-if rank0:
-    out.mkdir(parents=True, exist_ok=True)
+run = RunFolder(args.out, args, comm, demo="anisotropy")  # created, checked, locked
+out = run.path
 wall_start = time.perf_counter()
 # -
 
@@ -230,7 +229,6 @@ if rank0:
                "rves": {k: {"packing": RVES[k], "eta": etas[k], "KpG_x": tests[k].KpG_x,
                             "KpG_y": tests[k].KpG_y, "G": tests[k].G} for k in args.rves},
                "cases": [{k: v for k, v in r.items() if not k.startswith("_")} for r in results]}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
 
     if args.plots:
         import matplotlib
@@ -285,6 +283,7 @@ if rank0:
         fig.tight_layout()
         fig.savefig(out / "aniso_orientation.png", dpi=100)
         plt.close(fig)
+    run.write_summary(summary)   # last (after the pictures), atomic, "complete": true
     say(f"wrote {out}/summary.json, XDMF files{'' if not args.plots else ', aniso_*.png'}; "
         f"wall time {wall:.1f} s on {comm.size} rank(s)")
 # -

@@ -34,7 +34,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -46,6 +45,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from fe2dem import Pressure, Roller, Scene, Temperature, ThermoElastic, options
+from fe2dem.runs import RunFolder
 from fe2dem import analytical as an
 from fe2dem.spaces import evaluate_at_points
 from meshes import bar
@@ -95,9 +95,8 @@ sigma0 = 100e3                    # Pa, confining pressure (compression positive
 T_b = 100.0                       # °C, boundary temperature
 beta = args.beta
 n_steps = int(round(args.t_end / args.dt))
-out = Path(args.out)
-if rank0:
-    out.mkdir(parents=True, exist_ok=True)
+run = RunFolder(args.out, args, comm, demo="bar_1d")  # created, checked, locked
+out = run.path
 wall_start = time.perf_counter()
 # -
 
@@ -304,7 +303,6 @@ if rank0:
             f"{summary['steady_stress_ratio_case2_case1']:.4f} (paper: 2)")
     if args.material == "dem":
         summary["rve"] = {"packing": path.name, "grains": int(packing.n), "mu": params.mu}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
 
     if args.plots:
         import matplotlib
@@ -356,6 +354,7 @@ if rank0:
         fig.tight_layout()
         fig.savefig(out / "bar_stress.png", dpi=110)
         plt.close(fig)
+    run.write_summary(summary)   # last (after the pictures), atomic, "complete": true
     say(f"wrote {out}/summary.json, XDMF files"
         f"{'' if not args.plots else ', bar_temperature.png, bar_displacement.png, bar_stress.png'}"
         f"; wall time {wall:.1f} s on {comm.size} rank(s)")

@@ -42,7 +42,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -53,6 +52,7 @@ import numpy as np
 from mpi4py import MPI
 
 from fe2dem import Pressure, Roller, Scene, Temperature, ThermoElastic, options, square_wave
+from fe2dem.runs import RunFolder
 from fe2dem.tangent import isotropic_mandel
 from meshes import column
 
@@ -122,9 +122,8 @@ betas = args.beta or ([1e-5, 5e-5] if args.paper else [1e-5])
 n_cells_side = args.n or (8 if args.paper else 4)
 dt = 3600.0 * (args.dt_hours or (3.0 if args.paper else 6.0))
 n_phase = args.steps_per_phase or (10 if args.paper else 5)
-out = Path(args.out)
-if rank0:
-    out.mkdir(parents=True, exist_ok=True)
+run = RunFolder(args.out, args, comm, demo="granular_column")  # created, checked, locked
+out = run.path
 comm.barrier()
 wall_start = time.perf_counter()
 # -
@@ -333,7 +332,6 @@ if rank0:
                           "eta_calibrated": eta, "conductivity_at_eta_1.5e5": float(k_uncal),
                           "element_test_1e-4": {"K": test.K, "G": test.G, "nu": test.nu,
                                                 "E": test.E}}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
 
     if args.plots:
         import matplotlib
@@ -404,6 +402,7 @@ if rank0:
         fig.tight_layout()
         fig.savefig(out / "column_displacement.png", dpi=100)
         plt.close(fig)
+    run.write_summary(summary)   # last (after the pictures), atomic, "complete": true
     say(f"wrote {out}/summary.json, XDMF files"
         f"{'' if not args.plots else ', column_*.png'}; wall time {wall:.1f} s on "
         f"{comm.size} rank(s)")

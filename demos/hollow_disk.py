@@ -26,7 +26,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -37,6 +36,8 @@ import numpy as np
 from mpi4py import MPI
 
 from fe2dem import Pressure, Scene, Temperature, ThermoElastic, options
+from fe2dem.runs import RunFolder
+from fe2dem.strict_json import ratio
 from fe2dem import analytical as an
 from fe2dem.tangent import isotropic_mandel
 from meshes import hollow_disk
@@ -103,9 +104,8 @@ beta = 1e-4                             # linear thermal expansion of the grains
 T0_list = args.T0 or ([10.0, 25.0, 50.0] if args.paper else [50.0])
 n_radial = args.n_radial or (10 if args.paper else 4)
 n_circ = args.n_circ or (40 if args.paper else 16)
-out = Path(args.out)
-if rank0:
-    out.mkdir(parents=True, exist_ok=True)
+run = RunFolder(args.out, args, comm, demo="hollow_disk")  # created, checked, locked
+out = run.path
 wall_start = time.perf_counter()
 # -
 
@@ -252,6 +252,7 @@ def run_case(T0: float) -> dict:
     scale = np.abs(an.hollow_disk_stress(np.linspace(r0, r1, 2001), T0, E, beta, r0, r1)[1]).max()
     er_m, et_m = an.hollow_disk_stress(rc, T0, E, beta, r0, r1, sigma0=sigma0)
     away = rc > r0 + 0.1 * (r1 - r0)
+    no_load = f"T0 = {T0:g}: no thermal load, relative error undefined"
     res = {
         "T0": T0, "E": E, "nu": nu, "gauss_points": n_gauss,
         "wall_s": time.perf_counter() - t_case,
@@ -262,11 +263,14 @@ def run_case(T0: float) -> dict:
         "dem_steps_total": int(steps), "dem_state_bytes": int(dem_bytes),
         # DEM work of the busiest rank over the mean: the bound on the parallel efficiency
         "dem_steps_imbalance": float(max(rank_steps) * len(rank_steps) / max(steps, 1)),
-        "error_T_max_rel": float(np.abs(Tg - T_ex).max() / T0),
-        "error_sigma_r_ring": float(np.abs(sr_m - er_m).max() / scale),
-        "error_sigma_theta_ring": float(np.abs(st_m - et_m).max() / scale),
-        "error_sigma_r_ring_outer90": float(np.abs(sr_m - er_m)[away].max() / scale),
-        "error_sigma_theta_ring_outer90": float(np.abs(st_m - et_m)[away].max() / scale),
+        # relative to T0 and to the peak thermal stress: undefined (null + reason) at T0 = 0
+        "error_T_max_rel": ratio(np.abs(Tg - T_ex).max(), T0, no_load),
+        "error_sigma_r_ring": ratio(np.abs(sr_m - er_m).max(), scale, no_load),
+        "error_sigma_theta_ring": ratio(np.abs(st_m - et_m).max(), scale, no_load),
+        "error_sigma_r_ring_outer90": ratio(np.abs(sr_m - er_m)[away].max(), scale, no_load),
+        "error_sigma_theta_ring_outer90": ratio(np.abs(st_m - et_m)[away].max(), scale, no_load),
+        "error_T_max_K": float(np.abs(Tg - T_ex).max()),
+        "error_sigma_r_ring_max_Pa": float(np.abs(sr_m - er_m).max()),
         "max_sigma_rtheta_ring_Pa": float(np.abs(srt_m).max()),
         "max_shear_strain": float(shear.max()),
         "r_at_max_compression_sigma_r": float(rc[np.argmin(sr_m)]),
@@ -320,7 +324,6 @@ if rank0:
             c["ms_per_gauss_point_step"] = 1e3 * c["step_wall_s"] / n_gauss
             c["ms_per_gauss_point_case"] = 1e3 * c["wall_s"] / n_gauss
             c["dem_state_bytes_per_particle"] = c["dem_state_bytes"] / summary["particles"]
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
 
     if args.plots:
         import matplotlib
@@ -362,6 +365,7 @@ if rank0:
         fig.suptitle(f"T0 = {results[-1]['T0']:g} °C (Gauss-point values)")
         fig.tight_layout()
         fig.savefig(out / "fields.png", dpi=120)
+    run.write_summary(summary)   # last (after the pictures), atomic, "complete": true
     say(f"\nwrote {out}/summary.json, XDMF files{'' if not args.plots else ', profiles.png, fields.png'}"
         f"; wall time {wall:.1f} s on {comm.size} rank(s)")
 # -

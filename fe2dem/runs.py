@@ -206,6 +206,15 @@ class RunFolder:
             Path(tmp).unlink(missing_ok=True)
             raise
 
+    def close(self) -> None:
+        """Release the lock now (it is otherwise held until the process ends) and write
+        no failure summary at exit. For scripts and tests that outlive their run."""
+        if self.rank == 0:
+            atexit.unregister(self._at_exit)
+            if self._lock_fd is not None:
+                os.close(self._lock_fd)
+                self._lock_fd = None
+
     def _at_exit(self) -> None:
         """At interpreter exit without a summary: ``"complete": false`` and the error."""
         if self.complete:

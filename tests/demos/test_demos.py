@@ -7,6 +7,7 @@ minutes together); the column and anisotropy demos are marked slow."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -16,16 +17,34 @@ import pytest
 pytest.importorskip("dolfinx")
 pytest.importorskip("dem_kernel")
 
+from fe2dem.runs import RunFolder  # noqa: E402
+
 DEMOS = Path(__file__).resolve().parents[2] / "demos"
 
 
-def run_demo(name: str, out: Path, *options: str, timeout: float = 600) -> dict:
+def strict_loads(text: str):
+    """json.loads refusing NaN, Infinity and -Infinity (standard JSON only)."""
+    def refuse(name):
+        raise ValueError(f"summary.json holds {name}: not standard JSON")
+    return json.loads(text, parse_constant=refuse)
+
+
+def launch(name: str, out: Path, *options: str, timeout: float = 600):
     cmd = [sys.executable, str(DEMOS / name), "--out", str(out), *options]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
                           cwd=DEMOS.parent)
-    assert proc.returncode == 0, (f"{' '.join(cmd)} failed:\n{proc.stdout[-3000:]}\n"
+
+
+def run_demo(name: str, out: Path, *options: str, timeout: float = 600) -> dict:
+    """Run a demo; its summary.json, parsed strictly (no NaN or Infinity), says the run
+    is complete and records every argument."""
+    proc = launch(name, out, *options, timeout=timeout)
+    assert proc.returncode == 0, (f"{' '.join(proc.args)} failed:\n{proc.stdout[-3000:]}\n"
                                   f"{proc.stderr[-3000:]}")
-    return json.loads((out / "summary.json").read_text())
+    summary = strict_loads((out / "summary.json").read_text())
+    assert summary["complete"] is True
+    assert summary["run"]["args"]["out"] == str(out)
+    return summary
 
 
 def test_hollow_disk(tmp_path):
@@ -101,6 +120,41 @@ def test_no_pictures_unless_asked(tmp_path):
                                                                      "fields.png"}
 
 
+def test_hollow_disk_without_thermal_load_gives_null_with_reason(tmp_path):
+    """T0 = 0: the relative errors are undefined; they are null with a reason, never NaN,
+    and the absolute errors are given."""
+    case = run_demo("hollow_disk.py", tmp_path, "--material", "elastic", "--T0", "0")["cases"][0]
+    for key in ("error_T_max_rel", "error_sigma_r_ring", "error_sigma_theta_ring",
+                "error_sigma_r_ring_outer90", "error_sigma_theta_ring_outer90"):
+        assert case[key] is None
+        assert case["undefined"][key] == "T0 = 0: no thermal load, relative error undefined"
+    assert case["error_T_max_K"] < 1e-9 and case["error_sigma_r_ring_max_Pa"] < 1e-3
+
+
+def test_unusable_out_refused_before_any_work(tmp_path):
+    """An --out that cannot be created, or a folder another run holds, ends in a
+    one-line error naming the folder, exit code 1, before the mesh or the DEM RVE."""
+    (tmp_path / "a_file").write_text("x")
+    proc = launch("hollow_disk.py", tmp_path / "a_file" / "out")
+    assert proc.returncode == 1
+    assert f"output folder {tmp_path / 'a_file' / 'out'}: cannot be created" in (
+        proc.stderr.strip().splitlines()[-1])
+    assert "RVE" not in proc.stdout and "mesh:" not in proc.stdout
+
+    holder = RunFolder(tmp_path / "busy")
+    (tmp_path / "busy" / "summary.json").write_text('{"complete": true}')
+    before = {p.name: p.read_bytes() for p in (tmp_path / "busy").iterdir()}
+    try:
+        proc = launch("hollow_disk.py", tmp_path / "busy", "--material", "elastic")
+    finally:
+        holder.close()
+    assert proc.returncode == 1
+    assert (f"output folder {tmp_path / 'busy'} is in use by another run (pid {os.getpid()} "
+            in proc.stderr.strip().splitlines()[-1])
+    assert "mesh:" not in proc.stdout
+    assert {p.name: p.read_bytes() for p in (tmp_path / "busy").iterdir()} == before
+
+
 @pytest.mark.mpi
 def test_hollow_disk_two_ranks_share_the_dem_work(tmp_path):
     """mpirun -n 2 with the default angular-sector partition: both ranks do about the
@@ -115,7 +169,7 @@ def test_hollow_disk_two_ranks_share_the_dem_work(tmp_path):
            "--out", str(tmp_path / "par"), *opts]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=DEMOS.parent)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    par = json.loads((tmp_path / "par" / "summary.json").read_text())
+    par = strict_loads((tmp_path / "par" / "summary.json").read_text())
     c, s = par["cases"][0], serial["cases"][0]
     assert par["ranks"] == 2 and c["dem_steps_imbalance"] < 1.1, c["dem_steps_imbalance"]
     assert abs(c["dem_steps_total"] - s["dem_steps_total"]) < 0.02 * s["dem_steps_total"]

@@ -16,9 +16,10 @@ the mesh written first). An HDF5 file left open by a killed process is unreadabl
 object header version number") and takes every step with it; closed after each step,
 the files hold every step written so far whenever the run stops. SIGTERM and Ctrl-C
 arriving during a write are held back until the files are closed
-(:mod:`fe2dem.signals`); only a SIGKILL landing inside the write itself (about a
-millisecond per step for 400 cells) can still damage a file. Closing and reopening costs
-about 1-3 ms per written step on the hollow disk's mesh.
+(:mod:`fe2dem.signals`); only a SIGKILL landing inside the write itself (a
+few milliseconds per step) can still damage a file. Closing and reopening costs under
+1.5 ms per written step (measured over 50 steps: the paper's 400-cell hollow disk 5.5 ->
+5.6 ms per written step, the 64-cell column 4.5 -> 5.2 ms).
 """
 
 from __future__ import annotations

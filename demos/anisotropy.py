@@ -94,8 +94,8 @@ betas = args.beta or ([5e-5, 1e-4] if args.paper else [1e-5])
 n_side = args.n or (8 if args.paper else 2)
 n_phase = args.steps_per_phase or (10 if args.paper else 3)
 dt = 3600.0 * (args.dt_hours or (3.0 if args.paper else 10.0))
-run = RunFolder(args.out, args, comm, demo="anisotropy")  # created, checked, locked
-out = run.path
+folder = RunFolder(args.out, args, comm, demo="anisotropy")  # checked, locked
+out = folder.path
 wall_start = time.perf_counter()
 # -
 
@@ -283,7 +283,7 @@ if rank0:
         fig.tight_layout()
         fig.savefig(out / "aniso_orientation.png", dpi=100)
         plt.close(fig)
-    run.write_summary(summary)   # last (after the pictures), atomic, "complete": true
+    folder.write_summary(summary)   # last (after the pictures), atomic, "complete": true
     say(f"wrote {out}/summary.json, XDMF files{'' if not args.plots else ', aniso_*.png'}; "
         f"wall time {wall:.1f} s on {comm.size} rank(s)")
 # -

@@ -95,8 +95,8 @@ sigma0 = 100e3                    # Pa, confining pressure (compression positive
 T_b = 100.0                       # °C, boundary temperature
 beta = args.beta
 n_steps = int(round(args.t_end / args.dt))
-run = RunFolder(args.out, args, comm, demo="bar_1d")  # created, checked, locked
-out = run.path
+folder = RunFolder(args.out, args, comm, demo="bar_1d")  # checked, locked
+out = folder.path
 wall_start = time.perf_counter()
 # -
 
@@ -354,7 +354,7 @@ if rank0:
         fig.tight_layout()
         fig.savefig(out / "bar_stress.png", dpi=110)
         plt.close(fig)
-    run.write_summary(summary)   # last (after the pictures), atomic, "complete": true
+    folder.write_summary(summary)   # last (after the pictures), atomic, "complete": true
     say(f"wrote {out}/summary.json, XDMF files"
         f"{'' if not args.plots else ', bar_temperature.png, bar_displacement.png, bar_stress.png'}"
         f"; wall time {wall:.1f} s on {comm.size} rank(s)")

@@ -122,8 +122,8 @@ betas = args.beta or ([1e-5, 5e-5] if args.paper else [1e-5])
 n_cells_side = args.n or (8 if args.paper else 4)
 dt = 3600.0 * (args.dt_hours or (3.0 if args.paper else 6.0))
 n_phase = args.steps_per_phase or (10 if args.paper else 5)
-run = RunFolder(args.out, args, comm, demo="granular_column")  # created, checked, locked
-out = run.path
+folder = RunFolder(args.out, args, comm, demo="granular_column")  # checked, locked
+out = folder.path
 comm.barrier()
 wall_start = time.perf_counter()
 # -
@@ -402,7 +402,7 @@ if rank0:
         fig.tight_layout()
         fig.savefig(out / "column_displacement.png", dpi=100)
         plt.close(fig)
-    run.write_summary(summary)   # last (after the pictures), atomic, "complete": true
+    folder.write_summary(summary)   # last (after the pictures), atomic, "complete": true
     say(f"wrote {out}/summary.json, XDMF files"
         f"{'' if not args.plots else ', column_*.png'}; wall time {wall:.1f} s on "
         f"{comm.size} rank(s)")

@@ -104,8 +104,8 @@ beta = 1e-4                             # linear thermal expansion of the grains
 T0_list = args.T0 or ([10.0, 25.0, 50.0] if args.paper else [50.0])
 n_radial = args.n_radial or (10 if args.paper else 4)
 n_circ = args.n_circ or (40 if args.paper else 16)
-run = RunFolder(args.out, args, comm, demo="hollow_disk")  # created, checked, locked
-out = run.path
+folder = RunFolder(args.out, args, comm, demo="hollow_disk")  # checked, locked
+out = folder.path
 wall_start = time.perf_counter()
 # -
 
@@ -365,7 +365,7 @@ if rank0:
         fig.suptitle(f"T0 = {results[-1]['T0']:g} °C (Gauss-point values)")
         fig.tight_layout()
         fig.savefig(out / "fields.png", dpi=120)
-    run.write_summary(summary)   # last (after the pictures), atomic, "complete": true
+    folder.write_summary(summary)   # last (after the pictures), atomic, "complete": true
     say(f"\nwrote {out}/summary.json, XDMF files{'' if not args.plots else ', profiles.png, fields.png'}"
         f"; wall time {wall:.1f} s on {comm.size} rank(s)")
 # -

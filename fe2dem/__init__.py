@@ -10,7 +10,9 @@ Modules, one idea each: ``material`` (the Gauss-point material door), ``spaces``
 loads), ``thermal`` (heat conduction, Eq. 7), ``mechanics`` (residual, Jacobian, Newton),
 ``tangent`` (tangent choices), ``elastic`` (thermo-elastic material), ``coupling``
 (the staggered Scene), ``io`` (XDMF / HDF5), ``analytical`` (Eqs. 26-30),
-``dem_material`` (DEM RVEs behind the door), ``checkpoint`` (save / resume a Scene).
+``dem_material`` (DEM RVEs behind the door), ``checkpoint`` (save / resume a Scene),
+``runs`` (a run's output folder: lock, summary), ``strict_json`` (summaries without NaN),
+``signals`` (SIGTERM held back during a write), ``provenance`` (version, git commit).
 
 Example (the hollow disk of §3.2)::
 

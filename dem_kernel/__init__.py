@@ -6,7 +6,7 @@ Pure NumPy + Numba + h5py (no DOLFINx). Public API::
     from dem_kernel.packing import square_packing, random_disk_packing
 """
 from .params import DEMParams
-from .packing import Packing, square_packing, random_disk_packing, random_ellipse_packing
+from .packing import Packing, PackingFileError, square_packing, random_disk_packing, random_ellipse_packing
 from .batch import RVEBatch, Response, calibrate_eta, stress_to_mandel, tangent_to_mandel
 from .threads import set_default_threads
 
@@ -23,6 +23,6 @@ def packing_path(name: str) -> str:
     return _os.path.join(PACKING_DIR, name)
 
 
-__all__ = ["DEMParams", "Packing", "RVEBatch", "Response", "calibrate_eta",
+__all__ = ["DEMParams", "Packing", "PackingFileError", "RVEBatch", "Response", "calibrate_eta",
            "square_packing", "random_disk_packing", "random_ellipse_packing",
            "stress_to_mandel", "tangent_to_mandel", "packing_path", "PACKING_DIR"]

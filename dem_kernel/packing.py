@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -171,17 +172,40 @@ class Packing:
 
     @classmethod
     def load(cls, path) -> "Packing":
-        """Read a packing written by ``save``."""
+        """Read a packing written by ``save``; :class:`PackingFileError` (naming the file)
+        if it is missing, not HDF5, lacks a dataset or holds an invalid packing."""
         import h5py
-        with h5py.File(path, "r") as f:
-            kind = str(f.attrs["kind"])
-            return cls(cell=f["cell"][()], positions=f["positions"][()],
-                       radius=f["radius"][()], orientation=f["orientation"][()],
-                       z_p=float(f.attrs["z_p"]), kind=kind,
-                       ry=f["ry"][()] if "ry" in f else None,
-                       eps=f["eps"][()] if "eps" in f else None,
-                       pairs=f["pairs"][()], ft=f["ft"][()],
-                       meta=json.loads(f.attrs["meta"]))
+        try:
+            with h5py.File(path, "r") as f:
+                kind = str(f.attrs["kind"])
+                return cls(cell=f["cell"][()], positions=f["positions"][()],
+                           radius=f["radius"][()], orientation=f["orientation"][()],
+                           z_p=float(f.attrs["z_p"]), kind=kind,
+                           ry=f["ry"][()] if "ry" in f else None,
+                           eps=f["eps"][()] if "eps" in f else None,
+                           pairs=f["pairs"][()], ft=f["ft"][()],
+                           meta=json.loads(f.attrs["meta"]))
+        except FileNotFoundError:
+            raise PackingFileError(f"packing file {str(path)!r} not found") from None
+        except KeyError as e:
+            raise PackingFileError(f"packing file {str(path)!r} lacks {_missing(e)} (not "
+                                   "a file written by Packing.save)") from None
+        except (OSError, ValueError, TypeError) as e:
+            why = " ".join(str(e).split()) or type(e).__name__
+            raise PackingFileError(f"packing file {str(path)!r} is not a readable packing "
+                                   f"({why})") from None
+
+
+class PackingFileError(ValueError):
+    """A packing file that is missing or cannot be read as a packing; the message names
+    the file."""
+
+
+def _missing(err: KeyError) -> str:
+    """The dataset or attribute named in h5py's KeyError ("... name doesn't exist ...")."""
+    text = " ".join(str(err).split())
+    m = re.search(r"name='?([^'),]+)'?", text) or re.search(r"'([^']+)'", text)
+    return f"{m.group(1)!r}" if m else "a dataset or attribute"
 
 
 # ===================================================================== generators

@@ -4,6 +4,9 @@ from __future__ import annotations
 from dataclasses import dataclass, asdict, fields
 import math
 
+#: upper bound of ``DEMParams.strain_per_step`` (a quasi-static load ramp; see its doc)
+MAX_STRAIN_PER_STEP = 1.0e-3
+
 
 @dataclass
 class DEMParams:
@@ -32,15 +35,25 @@ class DEMParams:
         Local non-viscous (Cundall) damping coefficient, 0 <= damping < 1.
     ftol : float
         Equilibrium tolerance on the unbalanced-force ratio
-        mean|net particle force| / mean|contact force|.
+        mean|net particle force| / mean|contact force|, 0 < ftol < 1 (a ratio of 1 is
+        reached by grains that carry no balanced force at all).
     max_steps : int
         Cap on DEM steps per ``apply`` (ramp included).
     strain_per_step : float
         Largest strain (or thermal strain beta*dT) increment applied in one DEM step;
         the load of an ``apply`` is ramped over ``ceil(max|strain|/strain_per_step)`` steps.
+        At most ``MAX_STRAIN_PER_STEP`` = 1e-3, so that the ramp stays quasi-static:
+        neighbouring grains then move by at most 1e-3 of their centre distance relative
+        to each other per step, below the contact overlap of the shipped packings at
+        20-100 kPa (0.25-1.2 % of a diameter), so no contact is crossed within one step.
+        Beyond it the strain of a whole macro step (1e-4 .. 1e-2) is applied in one or two
+        DEM steps, an impact rather than a ramp, and the equilibrium reached changes
+        (issue 11: ``strain_per_step = 10`` moved the hollow disk's stress errors by 11
+        points). The demos use 2e-5 .. 1e-4.
     dt_safety : float
         Time step = dt_safety * sqrt(m_min / k_max) when ``dt`` is None (0.3: below the
-        rotational stability limit ~0.58 sqrt(m/k) of a disk with six contacts).
+        rotational stability limit ~0.58 sqrt(m/k) of a disk with six contacts);
+        0 < dt_safety <= 1 (above 1 the step exceeds the critical step).
     dt : float or None
         Explicit DEM time step, s. Larger than the critical step sqrt(m_min/k_max)
         raises ``ValueError``.
@@ -99,6 +112,15 @@ class DEMParams:
             val = getattr(self, name)
             if not (math.isfinite(val) and val >= 0):
                 raise ValueError(f"DEMParams.{name} must be finite and >= 0, got {val!r}")
+        if self.strain_per_step > MAX_STRAIN_PER_STEP:
+            raise ValueError(f"DEMParams.strain_per_step must be <= {MAX_STRAIN_PER_STEP:g} "
+                             "(a quasi-static load ramp: larger steps hit the RVE instead of "
+                             f"loading it), got {self.strain_per_step!r}")
+        if not self.ftol < 1.0:
+            raise ValueError(f"DEMParams.ftol must be in (0, 1), got {self.ftol!r}")
+        if not self.dt_safety <= 1.0:
+            raise ValueError(f"DEMParams.dt_safety must be in (0, 1] (a fraction of the "
+                             f"critical time step), got {self.dt_safety!r}")
         if not math.isfinite(self.T_ref):
             raise ValueError("DEMParams.T_ref must be finite")
         if not (0.0 <= self.damping < 1.0):
@@ -113,8 +135,10 @@ class DEMParams:
         if not (math.isfinite(self.fire_dt_max) and 0 < self.fire_dt_max * self.dt_safety <= 1):
             raise ValueError("DEMParams.fire_dt_max must be positive and keep FIRE's largest "
                              "step at or below the critical step (fire_dt_max * dt_safety <= 1)")
-        if int(self.max_steps) < 1 or int(self.min_steps) < 0:
-            raise ValueError("DEMParams.max_steps must be >= 1 and min_steps >= 0")
+        for name, least in (("max_steps", 1), ("min_steps", 0)):
+            val = getattr(self, name)
+            if not (isinstance(val, (int, float)) and math.isfinite(val) and val >= least):
+                raise ValueError(f"DEMParams.{name} must be an integer >= {least}, got {val!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)

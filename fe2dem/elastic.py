@@ -25,9 +25,41 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import UserError
 from .material import MaterialResponse
 
 I2 = np.eye(2)
+
+#: admissible Poisson's ratios (open intervals): K > 0 and G > 0
+NU_RANGE = {"2d": (-1.0, 1.0), "stress": (-1.0, 1.0), "strain": (-1.0, 0.5)}
+
+
+def check_constants(E, nu, beta, T_ref, conductivity, heat_capacity, plane) -> None:
+    """Raise :class:`fe2dem.errors.UserError` (a ``ValueError``), one line naming the
+    value and its valid range, unless E > 0, nu in ``NU_RANGE[plane]`` (2D law: K and G
+    positive for -1 < nu < 1; plane strain: -1 < nu < 0.5), beta and T_ref finite, the
+    conductivity finite with a positive semi-definite symmetric part and rho c >= 0."""
+    if plane not in NU_RANGE:
+        raise UserError(f"ThermoElastic: plane must be '2d', 'stress' or 'strain', got {plane!r}")
+    lo, hi = NU_RANGE[plane]
+    if not (np.isfinite(E) and E > 0):
+        raise UserError(f"ThermoElastic: E must be a finite number > 0 [Pa], got {E!r}")
+    if not (lo < nu < hi):
+        raise UserError(f"ThermoElastic: nu must be in ({lo:g}, {hi:g}) for plane={plane!r}, "
+                        f"got {nu!r}")
+    for name, v in (("beta", beta), ("T_ref", T_ref)):
+        if not np.isfinite(v):
+            raise UserError(f"ThermoElastic: {name} must be finite, got {v!r}")
+    k = np.asarray(conductivity, dtype=float)
+    k2 = k * I2 if k.ndim == 0 else k
+    if (k2.shape != (2, 2) or not np.all(np.isfinite(k2))
+            or np.linalg.eigvalsh(0.5 * (k2 + k2.T)).min() < 0):
+        raise UserError("ThermoElastic: conductivity must be a finite number >= 0 or a "
+                        f"(2, 2) tensor with no negative eigenvalue [W/(m K)], got "
+                        f"{' '.join(str(conductivity).split())}")
+    if not (np.isfinite(heat_capacity) and heat_capacity >= 0):
+        raise UserError("ThermoElastic: heat_capacity (rho c) must be a finite number >= 0 "
+                        f"[J/(m^3 K)], got {heat_capacity!r}")
 
 
 class ThermoElastic:
@@ -50,19 +82,23 @@ class ThermoElastic:
     n_points : int, optional
         Number of Gauss points; may be set later with :meth:`allocate`.
     plane : {"2d", "stress", "strain"}
+
+    Raises
+    ------
+    fe2dem.errors.UserError
+        (a ``ValueError``) on constants outside their range: see :func:`check_constants`.
     """
 
     def __init__(self, E: float, nu: float, beta: float, T_ref: float = 0.0,
                  conductivity=1.0, heat_capacity: float = 1.0, initial_stress=0.0,
                  n_points: int | None = None, plane: str = "2d"):
-        if plane in ("2d", "stress"):
-            K, G = E / (2 * (1 - nu)), E / (2 * (1 + nu))
-            thermal = 2 * K
-        elif plane == "strain":
+        check_constants(E, nu, beta, T_ref, conductivity, heat_capacity, plane)
+        if plane == "strain":
             lam, G = E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
             K, thermal = lam + G, E / (1 - 2 * nu)
-        else:
-            raise ValueError(f"plane must be '2d', 'stress' or 'strain', got {plane!r}")
+        else:                                          # "2d" or "stress"
+            K, G = E / (2 * (1 - nu)), E / (2 * (1 + nu))
+            thermal = 2 * K
         self.E, self.nu, self.beta, self.T_ref, self.plane = E, nu, beta, T_ref, plane
         self.K, self.G, self.thermal_modulus = K, G, thermal
         #: Mandel stiffness (xx, yy, sqrt2 xy)

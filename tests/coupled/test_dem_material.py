@@ -87,8 +87,9 @@ def test_skip_tolerance_validated(packing):
 def test_unstable_rve_is_a_failed_trial_not_a_result(packing):
     """An RVE whose dynamics blow up (huge compression applied at once) makes the update
     raise an ArithmeticError — Newton then cuts the step — and commits nothing."""
-    m = DEMMaterial(dem_kernel.RVEBatch.from_packing(
-        packing, 1, dem_kernel.DEMParams(strain_per_step=1.0, max_steps=50)))
+    batch = dem_kernel.RVEBatch.from_packing(packing, 1, dem_kernel.DEMParams(max_steps=50))
+    batch.params.strain_per_step = 1.0      # no ramp: past DEMParams' bound on purpose
+    m = DEMMaterial(batch)
     s0 = m.committed().stress.copy()
     with pytest.warns(RuntimeWarning), pytest.raises(ArithmeticError, match="unstable"):
         m.update(-0.6 * np.eye(2)[None], np.zeros(1))

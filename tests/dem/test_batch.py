@@ -121,8 +121,9 @@ def test_failed_apply_keeps_committed_state(random100):
 
 def test_unstable_dynamics_is_detected(random100):
     """A huge compression in one step (ramp disabled) is flagged, not silently wrong."""
-    prm = DEMParams(strain_per_step=1.0, max_steps=50)
+    prm = DEMParams(max_steps=50)
     b = RVEBatch.from_packing(random100, 1, prm)
+    b.params.strain_per_step = 1.0     # no ramp: past DEMParams' bound on purpose
     with pytest.warns(RuntimeWarning, match="unstable"):
         r = b.apply(-0.6 * np.eye(2)[None], np.zeros(1))
     assert not r.converged[0]

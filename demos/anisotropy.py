@@ -24,7 +24,6 @@
 # +
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -35,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np
 from mpi4py import MPI
 
-from fe2dem import Pressure, Roller, Scene, Temperature, options, square_wave
+from fe2dem import Pressure, Roller, Scene, Temperature, cli, options, square_wave
 from meshes import column
 
 comm = MPI.COMM_WORLD
@@ -50,30 +49,37 @@ def say(*a):
 # -
 
 # ## Problem definition
+#
+# Every value is checked before any work: a bad one ends in one line naming it and its
+# valid range (``fe2dem.cli``).
 
 # +
 RVES = {"A": "ellipses_horizontal_400_20kPa.h5", "B": "ellipses_vertical_400_20kPa.h5",
         "C": "ellipses_random_400_20kPa.h5"}
-parser = argparse.ArgumentParser(
+parser = cli.DemoParser(
     description="Anisotropy study of Zhao, Zhao & Lai (2020) §4.2: CSR column with "
                 "ellipse RVEs A (horizontal), B (vertical), C (random).")
 parser.add_argument("--paper", action="store_true",
                     help="8 x 8 cells, 20 cycles of 2 x 10 steps of 3 h, beta = 5e-5 and 1e-4")
 parser.add_argument("--rves", nargs="+", choices=tuple(RVES), default=list(RVES),
                     help="RVE types (default: A B C)")
-parser.add_argument("--beta", type=float, nargs="+", default=None,
-                    help="thermal expansion [1/K] (default 1e-5; --paper: 5e-5 1e-4)")
-parser.add_argument("--cycles", type=int, default=None, help="cycles (default 1; --paper: 20)")
-parser.add_argument("--n", type=int, default=None, help="cells per side (default 2; --paper: 8)")
-parser.add_argument("--steps-per-phase", type=int, default=None,
-                    help="steps per heating (cooling) phase (default 3; --paper: 10)")
-parser.add_argument("--dt-hours", type=float, default=None,
-                    help="time step [h] (default 10; --paper: 3); a phase lasts "
+parser.add_argument("--beta", type=cli.nonnegative_float, nargs="+", default=None,
+                    help="thermal expansion [1/K], >= 0 with a thermal strain |beta T-high| "
+                         "<= 0.05 (default 1e-5; --paper: 5e-5 1e-4)")
+parser.add_argument("--cycles", type=cli.positive_int, default=None,
+                    help="cycles, >= 1 (default 1; --paper: 20)")
+parser.add_argument("--n", type=cli.positive_int, default=None,
+                    help="cells per side, >= 1 (default 2; --paper: 8)")
+parser.add_argument("--steps-per-phase", type=cli.positive_int, default=None,
+                    help="steps per heating (cooling) phase, >= 1 (default 3; --paper: 10)")
+parser.add_argument("--dt-hours", type=cli.positive_float, default=None,
+                    help="time step [h], > 0 (default 10; --paper: 3); a phase lasts "
                          "steps-per-phase x dt")
-parser.add_argument("--T-high", type=float, default=100.0, help="heating temperature [°C]")
-parser.add_argument("--conductivity", type=float, default=2.4,
-                    help="target bulk conductivity [W/(m K)] for the eta calibration")
-parser.add_argument("--skip-tol", type=float, default=1e-5,
+parser.add_argument("--T-high", type=cli.finite_float, default=100.0,
+                    help="heating temperature [°C] (default 100; negative: cooling)")
+parser.add_argument("--conductivity", type=cli.positive_float, default=2.4,
+                    help="target bulk conductivity [W/(m K)], > 0, for the eta calibration")
+parser.add_argument("--skip-tol", type=cli.nonnegative_float, default=1e-5,
                     help="Gauss points whose strain and thermal strain increments are below "
                          "this reuse their committed response through the element-test "
                          "tangent instead of running DEM (DEMMaterial skip_tol; 0: never)")
@@ -83,6 +89,7 @@ parser.add_argument("--verbose", action="store_true", help="one line per time st
 parser.add_argument("--out", default="output/anisotropy", help="output folder")
 options.add_plots(parser)
 args = parser.parse_args()
+cli.install_error_handler(args)         # user errors in one line (--debug: tracebacks)
 
 import dem_kernel
 from dem_kernel.element_test import element_test
@@ -94,6 +101,8 @@ betas = args.beta or ([5e-5, 1e-4] if args.paper else [1e-5])
 n_side = args.n or (8 if args.paper else 2)
 n_phase = args.steps_per_phase or (10 if args.paper else 3)
 dt = 3600.0 * (args.dt_hours or (3.0 if args.paper else 10.0))
+cli.check_thermal_strain(parser, "--beta", betas, args.T_high, f"T-high = {args.T_high:g} °C")
+packings = {key: cli.load_packing(cli.find_packing(RVES[key])) for key in args.rves}
 out = Path(args.out)
 if rank0:
     out.mkdir(parents=True, exist_ok=True)
@@ -108,15 +117,15 @@ wall_start = time.perf_counter()
 # symmetrised: horizontal ellipses are about twice as stiff along x as along y.
 
 # +
-packings, etas, tangents, tests = {}, {}, {}, {}
+etas, tangents, tests = {}, {}, {}
 for key in args.rves:
-    pk = dem_kernel.Packing.load(dem_kernel.packing_path(RVES[key]))
+    pk = packings[key]
     base = dem_kernel.DEMParams(mu=mu, c_s=800.0)
     etas[key] = dem_kernel.calibrate_eta(pk, args.conductivity, base)
     t = element_test(pk, dem_kernel.DEMParams(mu=mu), strain=1e-4)
     D = np.array([[t.KpG_x, t.KmG_y, 0.0], [t.KmG_x, t.KpG_y, 0.0], [0.0, 0.0, 2 * t.G]])
     tangents[key] = 0.5 * (D + D.T)
-    packings[key], tests[key] = pk, t
+    tests[key] = t
     say(f"RVE {key} ({RVES[key]}): {pk.n} ellipses, void ratio {pk.void_ratio():.3f}, "
         f"eta = {etas[key]:.4g} K/(W m); element tests: dσxx/dεxx = {t.KpG_x:.3g} Pa, "
         f"dσyy/dεyy = {t.KpG_y:.3g} Pa, G = {t.G:.3g} Pa")

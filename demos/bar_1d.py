@@ -45,7 +45,7 @@ import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from fe2dem import Pressure, Roller, Scene, Temperature, ThermoElastic, options
+from fe2dem import Pressure, Roller, Scene, Temperature, ThermoElastic, cli, options
 from fe2dem import analytical as an
 from fe2dem.spaces import evaluate_at_points
 from meshes import bar
@@ -62,9 +62,12 @@ def say(*a):
 # -
 
 # ## Problem definition
+#
+# Every value is checked before any work: a bad one ends in one line naming it and its
+# valid range (``fe2dem.cli``).
 
 # +
-parser = argparse.ArgumentParser(
+parser = cli.DemoParser(
     description="Granular bar of Zhao, Zhao & Lai (2020) §3.1: transient heat conduction "
                 "and thermal stress with DEM RVEs at the Gauss points, against Eqs. 26-27.")
 parser.add_argument("--cases", type=int, nargs="+", choices=(1, 2), default=[1, 2],
@@ -76,25 +79,43 @@ parser.add_argument("--bc", choices=("pressure", "roller"), default="roller",
                          "the paper's 100 kPa pressure (elastic material only: the "
                          "near-frictionless square lattice has no shear stiffness, and "
                          "u_y(x) becomes a mechanism)")
-parser.add_argument("--dt", type=float, default=0.01, help="time step [s] (paper: 0.01)")
-parser.add_argument("--t-end", type=float, default=1.0, help="end of the transient [s]")
-parser.add_argument("--times", type=float, nargs="+", default=[0.03, 0.1, 0.3, 1.0],
-                    help="times of the T(x) and u(x) profiles [s]")
-parser.add_argument("--nx", type=int, default=10, help="cells along the bar (paper: 10)")
+parser.add_argument("--dt", type=cli.positive_float, default=0.01,
+                    help="time step [s], > 0 (paper: 0.01)")
+parser.add_argument("--t-end", type=cli.positive_float, default=1.0,
+                    help="end of the transient [s], >= dt")
+parser.add_argument("--times", type=cli.positive_float, nargs="+",
+                    default=[0.03, 0.1, 0.3, 1.0],
+                    help="times of the T(x) and u(x) profiles [s], each in [dt, t-end]")
+parser.add_argument("--nx", type=cli.positive_int, default=10,
+                    help="cells along the bar, >= 1 (paper: 10)")
 parser.add_argument("--packing", default="square_400_100kPa.h5", help="RVE packing file")
-parser.add_argument("--beta", type=float, default=1e-4, help="thermal expansion [1/K]")
+parser.add_argument("--beta", type=cli.nonnegative_float, default=1e-4,
+                    help="thermal expansion [1/K], 0 <= beta <= 5e-4 (a thermal strain "
+                         "beta x 100 °C <= 0.05; default 1e-4)")
 parser.add_argument("--share-identical", action=argparse.BooleanOptionalAction, default=True,
                     help="compute the RVEs of Gauss points with identical histories once "
                          "(the bar is 1D: points at the same x share; default on)")
 parser.add_argument("--out", default="output/bar_1d", help="output folder")
 options.add_plots(parser)
 args = parser.parse_args()
+cli.install_error_handler(args)   # user errors in one line (--debug: tracebacks)
 
 L, H = 1.0, 0.1                   # m
 sigma0 = 100e3                    # Pa, confining pressure (compression positive)
 T_b = 100.0                       # °C, boundary temperature
 beta = args.beta
+cli.check_thermal_strain(parser, "--beta", [beta], T_b, f"T = {T_b:g} °C")
+if args.t_end < args.dt:
+    parser.error(f"--t-end must be >= --dt = {args.dt:g} s (one time step), got {args.t_end:g}")
+for t in args.times:
+    if not args.dt <= t <= args.t_end:
+        parser.error(f"--times must be in [dt, t-end] = [{args.dt:g}, {args.t_end:g}] s, "
+                     f"got {t:g}")
 n_steps = int(round(args.t_end / args.dt))
+if args.material == "dem":       # the RVE packing: found and readable, or one line
+    import dem_kernel
+    path = cli.find_packing(args.packing)
+    packing = cli.load_packing(path)
 out = Path(args.out)
 if rank0:
     out.mkdir(parents=True, exist_ok=True)
@@ -113,12 +134,6 @@ if args.material == "dem":
     import dem_kernel
     from fe2dem.dem_material import DEMMaterial
 
-    path = Path(args.packing) if Path(args.packing).exists() else Path(
-        dem_kernel.packing_path(args.packing))
-    if not path.exists():
-        sys.exit(f"bar_1d: packing file {args.packing!r} not found; regenerate the shipped "
-                 "ones with `python -m dem_kernel.make_packings`")
-    packing = dem_kernel.Packing.load(str(path))
     params = dem_kernel.DEMParams(mu=packing.meta.get("mu_test", 0.001), beta=beta)
     say(f"RVE {path.name}: {packing.n} grains, friction {params.mu}, z_p = {packing.z_p:g} m")
 

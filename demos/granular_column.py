@@ -41,7 +41,6 @@
 # +
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -52,7 +51,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np
 from mpi4py import MPI
 
-from fe2dem import Pressure, Roller, Scene, Temperature, ThermoElastic, options, square_wave
+from fe2dem import (Pressure, Roller, Scene, Temperature, ThermoElastic, cli, options,
+                    square_wave)
 from fe2dem.tangent import isotropic_mandel
 from meshes import column
 
@@ -68,10 +68,14 @@ def say(*a):
 # -
 
 # ## Problem definition
+#
+# Every value is checked before any work: a bad one ends in one line naming it and its
+# valid range (``fe2dem.cli``).
 
 # +
 CASES = ("CSR", "CST", "CVR", "CVT")
-parser = argparse.ArgumentParser(
+GENERATED = "disks_random_100_20kPa_mu05.h5"    # not shipped: generated on first use
+parser = cli.DemoParser(
     description="Granular column of Zhao, Zhao & Lai (2020) §4.1: square-wave heating of "
                 "one side with DEM RVEs at the Gauss points; NSR, NST, corner displacement.")
 parser.add_argument("--paper", action="store_true",
@@ -80,33 +84,39 @@ parser.add_argument("--paper", action="store_true",
 parser.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES),
                     help="CS/CV: constant stress / constant volume; R/T: heated on the "
                          "right / top (default: all four)")
-parser.add_argument("--cycles", type=int, default=None,
-                    help="heating-cooling cycles (default 2; --paper: 10)")
-parser.add_argument("--beta", type=float, nargs="+", default=None,
-                    help="thermal expansion of the grains [1/K] (default 5e-5; --paper: 1e-5 5e-5)")
-parser.add_argument("--n", type=int, default=None, help="cells per side (default 4; --paper: 8)")
-parser.add_argument("--steps-per-phase", type=int, default=None,
-                    help="time steps per heating (or cooling) phase (default 5; --paper: 10)")
-parser.add_argument("--dt-hours", type=float, default=None,
-                    help="time step [h] (default 6; --paper: 3)")
-parser.add_argument("--T-high", type=float, default=100.0, help="heating temperature [°C]")
+parser.add_argument("--cycles", type=cli.positive_int, default=None,
+                    help="heating-cooling cycles, >= 1 (default 2; --paper: 10)")
+parser.add_argument("--beta", type=cli.nonnegative_float, nargs="+", default=None,
+                    help="thermal expansion of the grains [1/K], >= 0 with a thermal strain "
+                         "|beta T-high| <= 0.05 (default 1e-5; --paper: 1e-5 5e-5)")
+parser.add_argument("--n", type=cli.positive_int, default=None,
+                    help="cells per side, >= 1 (default 4; --paper: 8)")
+parser.add_argument("--steps-per-phase", type=cli.positive_int, default=None,
+                    help="time steps per heating (or cooling) phase, >= 1 (default 5; "
+                         "--paper: 10)")
+parser.add_argument("--dt-hours", type=cli.positive_float, default=None,
+                    help="time step [h], > 0 (default 6; --paper: 3)")
+parser.add_argument("--T-high", type=cli.finite_float, default=100.0,
+                    help="heating temperature [°C] (default 100; negative: cooling)")
 parser.add_argument("--material", choices=("dem", "elastic"), default="dem",
                     help="DEM RVEs (default) or an isotropic thermo-elastic stand-in")
 parser.add_argument("--packing", default=None,
                     help="RVE packing file (default: disks_random_400_20kPa_mu05.h5; "
                          "disks_random_100_20kPa_mu05.h5 is generated if asked for)")
-parser.add_argument("--conductivity", type=float, default=2.4,
-                    help="target bulk conductivity [W/(m K)] for the eta calibration")
-parser.add_argument("--tangent", default="element",
+parser.add_argument("--conductivity", type=cli.positive_float, default=2.4,
+                    help="target bulk conductivity [W/(m K)], > 0, for the eta calibration")
+parser.add_argument("--tangent", choices=("element", "material", "initial", "fd"),
+                    default="element",
                     help="Newton tangent: element (isotropic, from element tests; default), "
-                         "material (Eq. 18), initial")
-parser.add_argument("--skip-tol", type=float, default=1e-5,
+                         "material (Eq. 18), initial (frozen) or fd (finite differences)")
+parser.add_argument("--skip-tol", type=cli.nonnegative_float, default=1e-5,
                     help="Gauss points whose strain and thermal strain increments are below "
                          "this reuse their committed response through the element-test "
                          "tangent instead of running DEM (DEMMaterial skip_tol; 0: never)")
 options.add_newton(parser, stall_atol_rel=1e-2)
-parser.add_argument("--ftol", type=float, default=1e-4,
-                    help="DEM equilibrium tolerance (unbalanced-force ratio) of the RVEs")
+parser.add_argument("--ftol", type=cli.tolerance, default=1e-4,
+                    help="DEM equilibrium tolerance (unbalanced-force ratio, in (0, 1)) of "
+                         "the RVEs")
 parser.add_argument("--out", default="output/granular_column", help="output folder")
 options.add_dem(parser, warm_start=False,
                 warm_start_why=": with friction 0.5 the iterates' path changes the CV case's "
@@ -114,6 +124,7 @@ options.add_dem(parser, warm_start=False,
 parser.add_argument("--verbose", action="store_true", help="one line per time step")
 options.add_plots(parser)
 args = parser.parse_args()
+cli.install_error_handler(args)                 # user errors in one line (--debug: tracebacks)
 
 sigma0 = 20e3                                   # Pa, confining stress (compression +)
 mu = 0.5
@@ -122,6 +133,17 @@ betas = args.beta or ([1e-5, 5e-5] if args.paper else [1e-5])
 n_cells_side = args.n or (8 if args.paper else 4)
 dt = 3600.0 * (args.dt_hours or (3.0 if args.paper else 6.0))
 n_phase = args.steps_per_phase or (10 if args.paper else 5)
+cli.check_thermal_strain(parser, "--beta", betas, args.T_high, f"T-high = {args.T_high:g} °C")
+if args.material == "dem":                      # the RVE packing: found and readable
+    import dem_kernel
+    name = args.packing or "disks_random_400_20kPa_mu05.h5"
+    generate = (name == GENERATED and not Path(name).is_file()
+                and not Path(dem_kernel.packing_path(name)).is_file())
+    if not generate:
+        path = cli.find_packing(name)
+        packing = cli.load_packing(path)
+elif args.packing:
+    parser.error("--packing needs --material dem")
 out = Path(args.out)
 if rank0:
     out.mkdir(parents=True, exist_ok=True)
@@ -142,9 +164,7 @@ if args.material == "dem":
     from dem_kernel.element_test import element_test
     from fe2dem.dem_material import DEMMaterial
 
-    name = args.packing or "disks_random_400_20kPa_mu05.h5"
-    path = Path(name) if Path(name).exists() else Path(dem_kernel.packing_path(name))
-    if not path.exists() and name == "disks_random_100_20kPa_mu05.h5":
+    if generate:
         path = out / name                       # not shipped: generate it once
         if rank0 and not path.exists():
             say(f"generating {name} (100 disks, mu_prep = 0.5, 20 kPa) ...")
@@ -153,9 +173,7 @@ if args.material == "dem":
             pk.meta["mu_test"] = mu
             pk.save(str(path))
         comm.barrier()
-    if not path.exists():
-        sys.exit(f"granular_column: packing file {name!r} not found")
-    packing = dem_kernel.Packing.load(str(path))
+        packing = cli.load_packing(path)
     base = dem_kernel.DEMParams(mu=mu, c_s=800.0)
     k_uncal = 0.5 * np.trace(dem_kernel.RVEBatch.from_packing(packing, 1, base)
                              .committed_response().conductivity[0])

@@ -25,7 +25,6 @@
 # +
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -36,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np
 from mpi4py import MPI
 
-from fe2dem import Pressure, Scene, Temperature, ThermoElastic, options
+from fe2dem import Pressure, Scene, Temperature, ThermoElastic, cli, options
 from fe2dem import analytical as an
 from fe2dem.tangent import isotropic_mandel
 from meshes import hollow_disk
@@ -55,21 +54,28 @@ def say(*a):
 # ## Problem definition
 #
 # The options: the fast default keeps the physics (every Gauss point has its own DEM
-# RVE) but uses a coarser mesh and smaller RVEs than the paper.
+# RVE) but uses a coarser mesh and smaller RVEs than the paper. Every value is checked
+# before any work: a bad one ends in one line naming it and its valid range
+# (``fe2dem.cli``).
 
 # +
-parser = argparse.ArgumentParser(
+parser = cli.DemoParser(
     description="Hollow disk of Zhao, Zhao & Lai (2020) §3.2: steady heat conduction and "
                 "thermally induced stress with DEM RVEs at the Gauss points, against Eqs. 28-29.")
 parser.add_argument("--paper", action="store_true",
                     help="the paper's configuration: 400 cells x 4 Gauss points x 400-disk RVEs, "
                          "T0 = 10, 25, 50 °C")
-parser.add_argument("--T0", type=float, nargs="+", default=None,
-                    help="inner-surface temperatures [°C] (default 50; --paper: 10 25 50)")
+parser.add_argument("--T0", type=cli.finite_float, nargs="+", default=None,
+                    help="inner-surface temperatures [°C] (default 50; --paper: 10 25 50); "
+                         "negative: cooling; |T0| <= 500 (a thermal strain |beta T0| <= "
+                         "0.05 at beta = 1e-4: small strains, DEM overlaps well below "
+                         "their limit)")
 parser.add_argument("--material", choices=("dem", "elastic"), default="dem",
                     help="DEM RVEs (default) or the isotropic thermo-elastic law")
-parser.add_argument("--n-radial", type=int, default=None, help="cells through the wall")
-parser.add_argument("--n-circ", type=int, default=None, help="cells around the disk")
+parser.add_argument("--n-radial", type=cli.positive_int, default=None,
+                    help="cells through the wall, >= 1 (default 4; --paper: 10)")
+parser.add_argument("--n-circ", type=cli.int_at_least(3), default=None,
+                    help="cells around the disk, >= 3 (default 16; --paper: 40)")
 parser.add_argument("--packing", default=None,
                     help="RVE packing file (default: shipped 100-disk packing; --paper: 400)")
 parser.add_argument("--element", choices=("S2", "Q1", "Q2"), default="S2",
@@ -77,19 +83,27 @@ parser.add_argument("--element", choices=("S2", "Q1", "Q2"), default="S2",
                          "(default, the paper's), Lagrange 1 (2x2) or Lagrange 2 (3x3)")
 parser.add_argument("--order", type=int, choices=(1, 2), default=2,
                     help="geometry order: 2 = curved cells on the circles (default)")
-parser.add_argument("--tangent", default="element",
+parser.add_argument("--tangent", choices=("element", "material", "initial", "fd"),
+                    default="element",
                     help="Newton tangent: element (isotropic, from the RVE's element tests; "
                          "default), material (the DEM stiffness of Eq. 18), initial or fd")
-parser.add_argument("--element-strain", type=float, default=None,
-                    help="strain of the element tests that give E for Eq. 29 "
-                         "(default: a quarter of the inner thermal strain, beta*T0/4)")
+parser.add_argument("--element-strain", type=cli.float_in(0, 0.05, include_hi=True),
+                    default=None,
+                    help="strain of the element tests that give E for Eq. 29, in (0, 0.05] "
+                         "(default: a quarter of the inner thermal strain, |beta*T0|/4; "
+                         "1e-4 at T0 = 0)")
 options.add_newton(parser)
-parser.add_argument("--dem-ftol", type=float, default=1e-3,
-                    help="DEM equilibrium tolerance (unbalanced-force ratio, default 1e-3: "
+parser.add_argument("--dem-ftol", type=cli.tolerance, default=1e-3,
+                    help="DEM equilibrium tolerance (unbalanced-force ratio in (0, 1), "
+                         "default 1e-3: "
                          "the stress of a near-frictionless RVE is not reproducible below "
                          "~2 %% anyway, docs/performance.md)")
-parser.add_argument("--strain-per-step", type=float, default=1e-4,
-                    help="DEM loading rate: strain applied per DEM step (default 1e-4)")
+parser.add_argument("--strain-per-step",
+                    type=cli.float_in(0, cli.MAX_STRAIN_PER_STEP, include_hi=True),
+                    default=1e-4,
+                    help="DEM loading rate: strain applied per DEM step, in (0, 1e-3] (a "
+                         "quasi-static ramp: larger steps hit the RVE instead of loading "
+                         "it, see dem_kernel.DEMParams; default 1e-4)")
 options.add_dem(parser, warm_start=True)
 parser.add_argument("--partition", choices=("sectors", "graph"), default="sectors",
                     help="MPI cell partition: angular sectors (equal DEM work per rank) or "
@@ -97,12 +111,21 @@ parser.add_argument("--partition", choices=("sectors", "graph"), default="sector
 parser.add_argument("--out", default="output/hollow_disk", help="output folder")
 options.add_plots(parser)
 args = parser.parse_args()
+cli.install_error_handler(args)         # user errors in one line (--debug: tracebacks)
 
 r0, r1, sigma0 = 0.5, 5.0, 20e3        # m, m, Pa (confining pressure on both surfaces)
 beta = 1e-4                             # linear thermal expansion of the grains [1/K]
 T0_list = args.T0 or ([10.0, 25.0, 50.0] if args.paper else [50.0])
 n_radial = args.n_radial or (10 if args.paper else 4)
 n_circ = args.n_circ or (40 if args.paper else 16)
+cli.check_thermal_strain(parser, "--T0", T0_list, beta, f"beta = {beta:g} 1/K")
+if args.material == "dem":             # the RVE packing: found and readable, or one line
+    import dem_kernel
+    path = cli.find_packing(args.packing or ("disks_random_400_20kPa.h5" if args.paper
+                                             else "disks_random_100_20kPa.h5"))
+    packing = cli.load_packing(path)
+elif args.packing:
+    parser.error("--packing needs --material dem")
 out = Path(args.out)
 if rank0:
     out.mkdir(parents=True, exist_ok=True)
@@ -131,13 +154,6 @@ if args.material == "dem":
     from dem_kernel.element_test import element_test
     from fe2dem.dem_material import DEMMaterial
 
-    name = args.packing or ("disks_random_400_20kPa.h5" if args.paper
-                            else "disks_random_100_20kPa.h5")
-    path = Path(name) if Path(name).exists() else Path(dem_kernel.packing_path(name))
-    if not path.exists():
-        sys.exit(f"hollow_disk: packing file {name!r} not found (looked in {path.parent}); "
-                 "regenerate the shipped ones with `python -m dem_kernel.make_packings`")
-    packing = dem_kernel.Packing.load(str(path))
     controls = {k: v for k, v in (("ftol", args.dem_ftol),
                                   ("strain_per_step", args.strain_per_step),
                                   ("relaxation", args.relaxation)) if v is not None}
@@ -151,7 +167,7 @@ def elastic_constants(T0):
     if args.material != "dem":
         return 8.8e6, 0.372, None, None
     small = element_test(packing, params, strain=1e-4)          # for the Newton tangent
-    strain = args.element_strain or 0.25 * beta * T0
+    strain = args.element_strain or 0.25 * beta * abs(T0) or 1e-4
     c = element_test(packing, params, strain=strain, symmetric=True)  # secant, for Eq. 29
     for s, k in ((1e-4, small), (strain, c)):
         say(f"element tests at strain {s:.2e}: K = {k.K:.4g} Pa, G = {k.G:.4g} Pa, "

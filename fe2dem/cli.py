@@ -187,3 +187,30 @@ def load_packing(path) -> "dem_kernel.Packing":  # noqa: F821
         return dem_kernel.Packing.load(str(path))
     except dem_kernel.PackingFileError as e:
         raise UserError(str(e)) from e
+
+
+# ------------------------------------------------------------- physical ranges
+#: largest thermal strain |beta (T - T_ref)| a demo accepts. Eqs. 26-30 and the
+#: thermo-elastic law are small-strain theory (the paper's cases reach 1e-2), and a DEM
+#: RVE held at its strain sees its contact overlaps grow by about beta dT of a centre
+#: distance: the kernel declares it unstable at 1/4 (dem_kernel.integrate), so 5 % keeps a
+#: factor 5 to that limit.
+MAX_THERMAL_STRAIN = 0.05
+
+#: ``dem_kernel.params.MAX_STRAIN_PER_STEP`` (not imported: it would load Numba)
+MAX_STRAIN_PER_STEP = 1.0e-3
+
+
+def check_thermal_strain(parser: argparse.ArgumentParser, option: str, values,
+                         factor: float, at: str) -> None:
+    """``parser.error`` unless ``|v * factor| <= MAX_THERMAL_STRAIN`` for each value ``v``
+    of ``option`` (a temperature with ``factor`` = beta, or a beta with ``factor`` = the
+    largest temperature); ``at`` says what ``factor`` is, e.g. ``"beta = 1e-4 1/K"``."""
+    if factor == 0:
+        return
+    bound = MAX_THERMAL_STRAIN / abs(factor)
+    for v in values:
+        if not abs(v * factor) <= MAX_THERMAL_STRAIN:
+            parser.error(f"{option} must satisfy |{option.lstrip('-')}| <= {bound:g} (a "
+                         f"thermal strain |beta T| <= {MAX_THERMAL_STRAIN:g} at {at}), "
+                         f"got {v:g}")

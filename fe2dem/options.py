@@ -13,19 +13,23 @@ from __future__ import annotations
 
 import argparse
 
+from . import cli
+
 
 def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
                stall_atol_rel: float = 0.0, atol_rel: float = 1e-10) -> None:
     """``--eps-f``, ``--stall-tol``, ``--stall-atol-rel``, ``--atol-rel``, ``--aitken`` (see
-    :class:`fe2dem.mechanics.MechanicsProblem`); 0 switches a stall test off."""
-    parser.add_argument("--eps-f", type=float, default=0.01, help="Newton tolerance of Eq. 22")
-    parser.add_argument("--stall-tol", type=float, default=stall_tol,
+    :class:`fe2dem.mechanics.MechanicsProblem`); 0 switches a stall test off. All are
+    relative tolerances: ``--eps-f`` in (0, 1), the others in [0, 1)."""
+    parser.add_argument("--eps-f", type=cli.tolerance, default=0.01,
+                        help="Newton tolerance of Eq. 22, in (0, 1)")
+    parser.add_argument("--stall-tol", type=cli.tolerance_or_off, default=stall_tol,
                         help="accept Newton's best iterate once ||R|| stops falling below "
                              "this times ||R0|| (the DEM's noise floor; 0: off)")
-    parser.add_argument("--stall-atol-rel", type=float, default=stall_atol_rel,
+    parser.add_argument("--stall-atol-rel", type=cli.tolerance_or_off, default=stall_atol_rel,
                         help="... or below this times the internal force norm (the noise "
                              "floor of steps whose R0 is itself at the noise level; 0: off)")
-    parser.add_argument("--atol-rel", type=float, default=atol_rel,
+    parser.add_argument("--atol-rel", type=cli.tolerance_or_off, default=atol_rel,
                         help="absolute Newton floor relative to the internal force norm: "
                              "any iterate below it is accepted, improving or not")
     parser.add_argument("--aitken", action="store_true",

@@ -59,3 +59,27 @@ def test_trial_and_commit():
     assert m.outputs()["volumetric_strain"] == pytest.approx([1e-3, 1e-3])
     with pytest.raises(RuntimeError, match="allocate"):
         ThermoElastic(E, NU, BETA).committed()
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    (dict(E=-1.0), "E"), (dict(E=0.0), "E"), (dict(E=np.inf), "E"),
+    (dict(nu=1.0), "nu"), (dict(nu=-1.0), "nu"), (dict(nu=0.5, plane="strain"), "nu"),
+    (dict(beta=np.nan), "beta"), (dict(T_ref=np.inf), "T_ref"),
+    (dict(conductivity=-2.4), "conductivity"),
+    (dict(conductivity=np.diag([1.0, -1.0])), "conductivity"),
+    (dict(heat_capacity=-1.0), "heat_capacity"), (dict(plane="3d"), "plane")])
+def test_constants_out_of_range_are_refused_at_construction(kwargs, name):
+    """One line naming the constant (a UserError, i.e. a ValueError): E = -1 'converged'."""
+    from fe2dem.errors import UserError
+    args = dict(E=E, nu=NU, beta=BETA) | kwargs
+    with pytest.raises(UserError, match=name) as err:
+        ThermoElastic(**args)
+    assert "\n" not in str(err.value)
+
+
+def test_range_of_nu_depends_on_the_plane():
+    """The 2D law accepts -1 < nu < 1 (the column's stand-in has nu = 0.6), plane strain
+    -1 < nu < 0.5; zero conductivity and heat capacity are allowed."""
+    assert ThermoElastic(E, 0.6, BETA).G > 0
+    assert ThermoElastic(E, 0.45, BETA, plane="strain").K > 0
+    ThermoElastic(E, NU, -BETA, conductivity=0.0, heat_capacity=0.0)

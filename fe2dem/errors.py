@@ -2,9 +2,9 @@
 
 :class:`UserError` is raised for bad input found after the command line was parsed (a
 missing or corrupt packing file, an output folder that cannot be written or is in use by
-another run, a value outside its valid range). The demos' entry point
-(:func:`fe2dem.cli.run`) prints its message as one line and exits with code 1; any other
-exception is a bug and keeps its traceback.
+another run, a value outside its valid range). In the demos,
+:func:`fe2dem.cli.install_error_handler` prints its message as one line and exits with
+code 1; any other exception is a bug and keeps its traceback.
 """
 
 from __future__ import annotations

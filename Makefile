@@ -1,3 +1,4 @@
+# Optional shortcuts (make is not needed): each target is the README's command.
 # Every target runs inside the FEniCSx 0.9 environment (set up on first use).
 ENV := scripts/in-env
 

@@ -99,11 +99,13 @@ def test_plan_refuses_a_path_inside_the_roots_system_folders(tmp_path, arg):
 
 def test_plan_keeps_the_roots_own_files_and_binds_host_only_folders(tmp_path):
     """/etc/hostname exists in the (fake) root: the root's file, nothing bound; /usr/share
-    exists here but not in the fake root: the host's folder is bound, hiding nothing."""
-    proc = plan(tmp_path, "/etc/hostname", "/usr/share")
+    exists here but not in the fake root: the host's folder is bound, hiding nothing;
+    /proc and /dev are the host's already."""
+    proc = plan(tmp_path, "/etc/hostname", "/usr/share", "/proc/self/status", "/dev/null")
     assert proc.returncode == 0, proc.stderr
     assert "/etc" not in bound(proc) and "/etc/hostname" not in bound(proc)
     assert "/usr/share" in bound(proc)
+    assert not any(p.startswith(("/proc", "/dev")) for p in bound(proc))
 
 
 def test_plan_refuses_a_mount_point_behind_a_symlink_of_the_root(tmp_path):

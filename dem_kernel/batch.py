@@ -577,6 +577,33 @@ class RVEBatch:
         D[~act] = 0.0
         return D
 
+    def stiffness_tangent(self, active=None, trial: bool = False,
+                          geometric: bool = True) -> np.ndarray:
+        """Relaxed consistent tangent from each RVE's own stiffness matrix
+        (:mod:`dem_kernel.stiffness`): ``D = S_eps + S_q H^-1 Xi`` at the current contact
+        state (sticking contacts kn and kt, sliding ones kn and the cone, rattlers
+        removed), no DEM steps. Disks only.
+
+        Parameters
+        ----------
+        active : (n,) bool, optional
+            RVEs to compute (others return zeros).
+        trial : bool
+            At the trial state of the RVEs computed by the last ``apply`` (the others at
+            their committed state); default the committed states.
+        geometric : bool
+            Include the initial-stress terms (default).
+
+        Returns
+        -------
+        ndarray (n, 2, 2, 2, 2)
+            ``D_ijkl``, Pa, minor symmetry in (k, l). Diagnostics (status, dofs, band per
+            RVE) in ``self.stiffness_info``.
+        """
+        from .stiffness import stiffness_tangent
+        D, self.stiffness_info = stiffness_tangent(self, active, trial, geometric)
+        return D
+
     def update(self, grad_du, temperature, active=None) -> Response:
         """Alias of ``apply`` (the Gauss-point material interface of DESIGN.md)."""
         return self.apply(grad_du, temperature, active)

@@ -99,7 +99,8 @@ parser.add_argument("--conductivity", type=float, default=2.4,
                     help="target bulk conductivity [W/(m K)] for the eta calibration")
 parser.add_argument("--tangent", default="element",
                     help="Newton tangent: element (isotropic, from element tests; default), "
-                         "material (Eq. 18), initial")
+                         "material (Eq. 18), relaxed (each RVE's relaxed consistent tangent "
+                         "from its stiffness matrix), initial")
 parser.add_argument("--skip-tol", type=float, default=1e-5,
                     help="Gauss points whose strain and thermal strain increments are below "
                          "this reuse their committed response through the element-test "
@@ -173,11 +174,12 @@ def make_material(beta):
         params = dem_kernel.DEMParams(mu=mu, c_s=800.0, beta=beta, eta=eta, ftol=args.ftol,
                                       relaxation=args.relaxation)
         tangent = (isotropic_mandel(test.K, test.G) if args.tangent == "element"
-                   else args.tangent)
+                   else "material" if args.tangent == "relaxed" else args.tangent)
         return (lambda s: DEMMaterial(dem_kernel.RVEBatch.from_packing(
                     packing, s.n_points, params, storage=args.storage),
                     skip_tol=args.skip_tol, skip_tangent=isotropic_mandel(test.K, test.G),
-                    warm_start=args.warm_start, page_out_idle=args.storage is not None)), tangent
+                    warm_start=args.warm_start, page_out_idle=args.storage is not None,
+                    tangent="relaxed" if args.tangent == "relaxed" else "affine")), tangent
     return ThermoElastic(2.5e6, 0.6, beta, conductivity=args.conductivity,
                          heat_capacity=1.68e6, initial_stress=-sigma0), "material"
 # -

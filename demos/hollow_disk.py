@@ -79,7 +79,9 @@ parser.add_argument("--order", type=int, choices=(1, 2), default=2,
                     help="geometry order: 2 = curved cells on the circles (default)")
 parser.add_argument("--tangent", default="element",
                     help="Newton tangent: element (isotropic, from the RVE's element tests; "
-                         "default), material (the DEM stiffness of Eq. 18), initial or fd")
+                         "default), material (the DEM stiffness of Eq. 18), relaxed (each "
+                         "RVE's relaxed consistent tangent from its stiffness matrix), "
+                         "initial or fd")
 parser.add_argument("--element-strain", type=float, default=None,
                     help="strain of the element tests that give E for Eq. 29 "
                          "(default: a quarter of the inner thermal strain, beta*T0/4)")
@@ -161,15 +163,17 @@ def elastic_constants(T0):
 
 def make_material_and_tangent(E, nu, K, G):
     if args.material == "dem":
-        tangent = isotropic_mandel(K, G) if args.tangent == "element" else args.tangent
+        tangent = (isotropic_mandel(K, G) if args.tangent == "element"
+                   else "material" if args.tangent == "relaxed" else args.tangent)
 
         def factory(spaces):
             return DEMMaterial(dem_kernel.RVEBatch.from_packing(packing, spaces.n_points,
                                                                 params, storage=args.storage),
                                warm_start=args.warm_start,
-                               page_out_idle=args.storage is not None)
+                               page_out_idle=args.storage is not None,
+                               tangent="relaxed" if args.tangent == "relaxed" else "affine")
         return factory, tangent
-    tangent = "material" if args.tangent == "element" else args.tangent
+    tangent = "material" if args.tangent in ("element", "relaxed") else args.tangent
     return ThermoElastic(E, nu, beta, conductivity=2.4, heat_capacity=2.12e6,
                          initial_stress=-sigma0), tangent
 # -

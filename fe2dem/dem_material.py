@@ -74,6 +74,14 @@ class DEMMaterial:
     share_tol : float, optional
         Inputs (displacement-gradient increment components, ``beta * T``) closer than
         this are the same for ``share_identical`` (default 1e-12; 0: bit for bit).
+    tangent : {"affine", "relaxed"}, optional
+        Tangent in the responses: "affine" (default) the RVE's Eq. 18 stiffness;
+        "relaxed" the relaxed consistent tangent of each RVE at its trial (``update``)
+        or committed (``committed``) contact state, from its own stiffness matrix
+        (``RVEBatch.stiffness_tangent``, disks only; a few ms per 400-disk RVE, no DEM
+        steps). An RVE whose relaxed tangent cannot be computed (singular stiffness
+        matrix) or is not positive definite keeps its Eq. 18 tangent (counted in
+        ``tangent_fallbacks``).
     page_out_idle : bool, optional
         For a batch with ``storage`` (file-backed RVE states, paper §2.3.4): release the
         memory of every RVE at construction and, after each commit, of the RVEs that
@@ -97,7 +105,15 @@ class DEMMaterial:
 
     def __init__(self, batch, skip_tol: float = 0.0, skip_tangent=None,
                  warm_start: bool = False, share_identical: bool = False,
-                 share_tol: float = 1e-12, page_out_idle: bool = False):
+                 share_tol: float = 1e-12, page_out_idle: bool = False,
+                 tangent: str = "affine"):
+        if tangent not in ("affine", "relaxed"):
+            raise ValueError(f"tangent must be 'affine' or 'relaxed', got {tangent!r}")
+        if tangent == "relaxed" and getattr(batch, "kind_name", "disk") != "disk":
+            raise ValueError(f"tangent='relaxed' needs disk RVEs, got {batch.kind_name!r} "
+                             "grains (use tangent='affine')")
+        self.tangent = tangent
+        self.tangent_fallbacks = 0             # relaxed tangents replaced by Eq. 18
         if not (np.isfinite(skip_tol) and skip_tol >= 0):
             raise ValueError(f"skip_tol must be a finite number >= 0, got {skip_tol!r}")
         self.batch = batch
@@ -120,6 +136,7 @@ class DEMMaterial:
         self._pending = np.zeros((n, 2, 2))
         self._T_rve = np.array(batch.committed.T, dtype=float)
         self._committed = self._convert(batch.committed_response())
+        self._relax_tangent(self._committed, np.ones(n, bool), trial=False)
         self._rve_stress = self._committed.stress.copy()   # stress of each RVE's own state
         # history labels: equal labels = identical RVE, pending load and temperature
         self._label = (np.asarray(batch.history_label).copy() if self.share_identical
@@ -142,6 +159,18 @@ class DEMMaterial:
             conductivity=np.asarray(r.conductivity, dtype=float),  # Eq. 13 (docs/physics.md §1)
             heat_capacity=np.asarray(r.heat_capacity, dtype=float),
         )
+
+    def _relax_tangent(self, resp, pts, trial) -> None:
+        """``tangent="relaxed"``: replace the Mandel tangent of points ``pts`` by the
+        relaxed consistent tangent of their RVEs (trial or committed state); points
+        where it is singular or not positive definite keep Eq. 18."""
+        if self.tangent != "relaxed" or not np.any(pts):
+            return
+        D = tensor_to_mandel(self.batch.stiffness_tangent(active=pts, trial=trial))
+        ok = pts & (np.asarray(self.batch.stiffness_info.status) == 0)
+        ok[ok] = np.linalg.eigvalsh(0.5 * (D[ok] + D[ok].swapaxes(1, 2)))[:, 0] > 0
+        self.tangent_fallbacks += int(np.sum(pts & ~ok))
+        resp.tangent[ok] = D[ok]
 
     def committed(self) -> MaterialResponse:
         return self._committed.copy()
@@ -201,6 +230,7 @@ class DEMMaterial:
             self.shared += int(copied.sum())
         self.not_converged = int(np.sum(act & ~np.asarray(r.converged)))
         resp = self._convert(r)
+        self._relax_tangent(resp, act, trial=True)
         idle = ~act
         if np.any(idle):
             self._extrapolate(resp, idle, total, temperature)

@@ -287,7 +287,8 @@ def rve_tangent(s, rx, pi, pj, ft, npair, h, a, kn, kt, mu, z_p, slip_tol, geo, 
     Sq_all = np.zeros((4, nd))
     D[:, :] = 0.0
     D_aff[:, :] = 0.0
-    sig = np.zeros(4)
+    sig = np.zeros(4)                         # Love stress of the kept contacts
+    sig_all = np.zeros(4)                     # ... of all touching contacts
     Kl = np.empty((6, 6))
     Xl = np.empty((6, 3))
     Sql = np.empty((4, 6))
@@ -305,8 +306,10 @@ def rve_tangent(s, rx, pi, pj, ft, npair, h, a, kn, kt, mu, z_p, slip_tol, geo, 
         F1 = rec[c, _FN] * rec[c, _NY] + rec[c, _FS] * rec[c, _NX]
         for p in range(2):
             for q in range(2):
+                fl = (F0 if p == 0 else F1) * rec[c, _LX + q] / V
+                sig_all[2 * p + q] -= fl
                 if live:
-                    sig[2 * p + q] -= (F0 if p == 0 else F1) * rec[c, _LX + q] / V
+                    sig[2 * p + q] -= fl
                 for mode in range(3):
                     D_aff[2 * p + q, mode] += Sel[2 * p + q, mode]
                     if live:
@@ -337,7 +340,7 @@ def rve_tangent(s, rx, pi, pj, ft, npair, h, a, kn, kt, mu, z_p, slip_tol, geo, 
     for pq in range(4):
         for mode in range(2):
             D[pq, mode] -= geo * sig[pq]
-            D_aff[pq, mode] -= geo * sig[pq]
+            D_aff[pq, mode] -= geo * sig_all[pq]
     if count == 0:
         return -1, nd, b, kept
     status = envelope_lu(A, b, first, 1e-300)

@@ -244,26 +244,8 @@ def contact_blocks(r, kn, kt, mu, geo, V, Kloc, Xloc, Sq, Se):
 
 
 @njit(cache=True, error_model="numpy")
-def rve_tangent(s, rx, pi, pj, ft, npair, h, a, kn, kt, mu, z_p, slip_tol, geo, reg,
-                D, D_aff):
-    """Relaxed tangent ``D`` and affine tangent ``D_aff`` (4, 3) (stress components xx,
-    xy, yx, yy by strain modes) of one disk RVE at its state. Returns
-    (status, dofs, half bandwidth, grains kept): status 0 ok, k > 0 zero pivot at dof
-    k - 1, -1 no grains kept."""
-    n = s.shape[0]
-    V = (h[0, 0] * h[1, 1] - h[0, 1] * h[1, 0]) * z_p
-    ci = np.empty(npair, np.int64)
-    cj = np.empty(npair, np.int64)
-    rec = np.empty((npair, 10))
-    m = touching_contacts(s, rx, pi, pj, ft, npair, h, a, kn, mu, slip_tol, ci, cj, rec)
-    alive = np.empty(n, np.bool_)
-    kept = prune_rattlers(n, ci, cj, m, alive)
-    start, adj = grain_graph(n, ci, cj, m, alive)
-    order = np.empty(n, np.int64)
-    count = rcm_order(alive, start, adj, order)
-    dof = np.empty((n, 3), np.int64)
-    nd = number_dofs(n, ci, cj, rec, m, alive, kt, order, count, dof)
-    # envelope: first column of each row, half bandwidth
+def envelope_pattern(ci, cj, m, alive, dof, nd):
+    """First column of each row of H's envelope and its half bandwidth."""
     first = np.arange(nd)
     for c in range(m):
         i = ci[c]
@@ -282,11 +264,13 @@ def rve_tangent(s, rx, pi, pj, ft, npair, h, a, kn, kt, mu, z_p, slip_tol, geo, 
     b = 0
     for g in range(nd):
         b = max(b, g - first[g])
-    A = np.zeros((nd, 2 * b + 1))
-    X = np.zeros((nd, 3))
-    Sq_all = np.zeros((4, nd))
-    D[:, :] = 0.0
-    D_aff[:, :] = 0.0
+    return first, b
+
+
+@njit(cache=True, error_model="numpy")
+def assemble(ci, cj, rec, m, alive, dof, b, kn, kt, mu, geo, V, A, X, Sq, D, D_aff):
+    """Scatter the contact blocks: H into the band ``A``, Ξ into ``X``, S_q into ``Sq``;
+    S_ε and -γ σ tr ε into ``D`` (kept contacts) and ``D_aff`` (all contacts)."""
     sig = np.zeros(4)                         # Love stress of the kept contacts
     sig_all = np.zeros(4)                     # ... of all touching contacts
     Kl = np.empty((6, 6))
@@ -294,26 +278,22 @@ def rve_tangent(s, rx, pi, pj, ft, npair, h, a, kn, kt, mu, z_p, slip_tol, geo, 
     Sql = np.empty((4, 6))
     Sel = np.empty((4, 3))
     loc = np.empty(6, np.int64)
-    rmean = 0.0
-    for p in range(n):
-        rmean += a * rx[p] / n
     for c in range(m):
         contact_blocks(rec[c], kn, kt, mu, geo, V, Kl, Xl, Sql, Sel)
         i = ci[c]
         j = cj[c]
         live = alive[i] and alive[j]
-        F0 = rec[c, _FN] * rec[c, _NX] - rec[c, _FS] * rec[c, _NY]
-        F1 = rec[c, _FN] * rec[c, _NY] + rec[c, _FS] * rec[c, _NX]
-        for p in range(2):
-            for q in range(2):
-                fl = (F0 if p == 0 else F1) * rec[c, _LX + q] / V
-                sig_all[2 * p + q] -= fl
-                if live:
-                    sig[2 * p + q] -= fl
+        F = (rec[c, _FN] * rec[c, _NX] - rec[c, _FS] * rec[c, _NY],
+             rec[c, _FN] * rec[c, _NY] + rec[c, _FS] * rec[c, _NX])
+        for pq in range(4):
+            fl = F[pq // 2] * rec[c, _LX + pq % 2] / V
+            sig_all[pq] -= fl
+            for mode in range(3):
+                D_aff[pq, mode] += Sel[pq, mode]
+            if live:
+                sig[pq] -= fl
                 for mode in range(3):
-                    D_aff[2 * p + q, mode] += Sel[2 * p + q, mode]
-                    if live:
-                        D[2 * p + q, mode] += Sel[2 * p + q, mode]
+                    D[pq, mode] += Sel[pq, mode]
         if not live:
             continue
         for e in range(3):
@@ -326,21 +306,63 @@ def rve_tangent(s, rx, pi, pj, ft, npair, h, a, kn, kt, mu, z_p, slip_tol, geo, 
             for mode in range(3):
                 X[g, mode] += Xl[r_, mode]
             for pq in range(4):
-                Sq_all[pq, g] += Sql[pq, r_]
+                Sq[pq, g] += Sql[pq, r_]
             for c_ in range(6):
                 g2 = loc[c_]
                 if g2 >= 0:
                     A[g, g2 - g + b] += Kl[r_, c_]
+    for pq in range(4):       # -σ tr ε of the volume change (modes 0, 1: trace 1)
+        for mode in range(2):
+            D[pq, mode] -= geo * sig[pq]
+            D_aff[pq, mode] -= geo * sig_all[pq]
+
+
+@njit(cache=True, error_model="numpy")
+def rve_system(s, rx, pi, pj, ft, npair, h, a, kn, kt, mu, z_p, slip_tol, geo, reg,
+               D, D_aff):
+    """Contacts, rattlers, ordering and the assembled system of one disk RVE:
+    (A, b, first, X, Sq, grains ordered, grains kept); ``D``, ``D_aff`` get S_ε."""
+    n = s.shape[0]
+    V = (h[0, 0] * h[1, 1] - h[0, 1] * h[1, 0]) * z_p
+    ci = np.empty(npair, np.int64)
+    cj = np.empty(npair, np.int64)
+    rec = np.empty((npair, 10))
+    m = touching_contacts(s, rx, pi, pj, ft, npair, h, a, kn, mu, slip_tol, ci, cj, rec)
+    alive = np.empty(n, np.bool_)
+    kept = prune_rattlers(n, ci, cj, m, alive)
+    start, adj = grain_graph(n, ci, cj, m, alive)
+    order = np.empty(n, np.int64)
+    count = rcm_order(alive, start, adj, order)
+    dof = np.empty((n, 3), np.int64)
+    nd = number_dofs(n, ci, cj, rec, m, alive, kt, order, count, dof)
+    first, b = envelope_pattern(ci, cj, m, alive, dof, nd)
+    A = np.zeros((nd, 2 * b + 1))
+    X = np.zeros((nd, 3))
+    Sq = np.zeros((4, nd))
+    D[:, :] = 0.0
+    D_aff[:, :] = 0.0
+    assemble(ci, cj, rec, m, alive, dof, b, kn, kt, mu, geo, V, A, X, Sq, D, D_aff)
+    rmean = 0.0
+    for p in range(n):
+        rmean += a * rx[p] / n
     for p in range(n):                        # floppy modes: regularisation
         for e in range(3):
             g = dof[p, e]
             if g >= 0:
                 A[g, b] += reg * kn * (rmean * rmean if e == 2 else 1.0)
-    # -σ tr ε of the volume change (modes 0 and 1 have trace 1, mode 2 none)
-    for pq in range(4):
-        for mode in range(2):
-            D[pq, mode] -= geo * sig[pq]
-            D_aff[pq, mode] -= geo * sig_all[pq]
+    return A, b, first, X, Sq, count, kept
+
+
+@njit(cache=True, error_model="numpy")
+def rve_tangent(s, rx, pi, pj, ft, npair, h, a, kn, kt, mu, z_p, slip_tol, geo, reg,
+                D, D_aff):
+    """Relaxed tangent ``D`` and affine tangent ``D_aff`` (4, 3) (stress components xx,
+    xy, yx, yy by strain modes) of one disk RVE at its state. Returns
+    (status, dofs, half bandwidth, grains kept): status 0 ok, k > 0 zero pivot at dof
+    k - 1, -1 no grains kept."""
+    A, b, first, X, Sq, count, kept = rve_system(s, rx, pi, pj, ft, npair, h, a, kn, kt,
+                                                 mu, z_p, slip_tol, geo, reg, D, D_aff)
+    nd = A.shape[0]
     if count == 0:
         return -1, nd, b, kept
     status = envelope_lu(A, b, first, 1e-300)
@@ -351,7 +373,7 @@ def rve_tangent(s, rx, pi, pj, ft, npair, h, a, kn, kt, mu, z_p, slip_tol, geo, 
         for mode in range(3):
             acc = 0.0
             for g in range(nd):
-                acc += Sq_all[pq, g] * X[g, mode]
+                acc += Sq[pq, g] * X[g, mode]
             D[pq, mode] += acc
     return 0, nd, b, kept
 

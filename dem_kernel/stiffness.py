@@ -49,11 +49,15 @@ from numba import njit, prange
 from .envelope import envelope_lu, envelope_solve, rcm_order
 from .integrate import contact_disk, branch
 
-#: a contact with |fs| >= mu fn (1 - slip_tol) slides. The DEM clips fs to exactly
-#: ±mu fn, so a sliding contact sits on the cone to within the change of fn over its last
-#: relaxation step; measured on the shipped mu = 0.5 packing (docs/performance.md) the
-#: sliding ones lie within 1e-7 of the cone and the nearest sticking one 1e-4 away.
-SLIP_TOL = 1e-6
+#: a contact with |fs| >= mu fn (1 - slip_tol) slides (the tolerance of Eq. 18,
+#: homogenise.SLIP_TOL). The DEM clips fs to exactly ±mu fn, but fn changes over the last
+#: relaxation steps, so a contact that slid sits on the cone only to about the
+#: equilibrium tolerance. Measured on the shipped mu = 0.5 packing after a 2e-4 shear
+#: (599 contacts): with ftol 1e-4 the margins
+#: 1 - |fs|/(mu fn) of the contacts that slid are -1.1e-4..1.8e-4 and the next one is
+#: 1.3e-3; with ftol 1e-6 they are -2.3e-6..1.1e-5, next 4.4e-4. 1e-3 separates them at
+#: the default ftol; a tighter slip_tol would call contacts that slid sticking.
+SLIP_TOL = 1e-3
 #: regularisation of floppy modes, relative to kn (kn r_mean^2 for rotations)
 REG = 1e-9
 _STICK, _SLIDE = 1, 2

@@ -105,10 +105,11 @@ parser.add_argument("--packing", default=None,
                          "disks_random_100_20kPa_mu05.h5 is generated if asked for)")
 parser.add_argument("--conductivity", type=cli.positive_float, default=2.4,
                     help="target bulk conductivity [W/(m K)], > 0, for the eta calibration")
-parser.add_argument("--tangent", choices=("element", "material", "initial", "fd"),
-                    default="element",
+parser.add_argument("--tangent", default="element",
+                    choices=("element", "material", "relaxed", "initial", "fd"),
                     help="Newton tangent: element (isotropic, from element tests; default), "
-                         "material (Eq. 18), initial (frozen) or fd (finite differences)")
+                         "material (Eq. 18), relaxed (each RVE's relaxed consistent tangent "
+                         "from its stiffness matrix), initial (frozen) or fd (finite differences)")
 parser.add_argument("--skip-tol", type=cli.nonnegative_float, default=1e-5,
                     help="Gauss points whose strain and thermal strain increments are below "
                          "this reuse their committed response through the element-test "
@@ -190,11 +191,12 @@ def make_material(beta):
         params = dem_kernel.DEMParams(mu=mu, c_s=800.0, beta=beta, eta=eta, ftol=args.ftol,
                                       relaxation=args.relaxation)
         tangent = (isotropic_mandel(test.K, test.G) if args.tangent == "element"
-                   else args.tangent)
+                   else "material" if args.tangent == "relaxed" else args.tangent)
         return (lambda s: DEMMaterial(dem_kernel.RVEBatch.from_packing(
                     packing, s.n_points, params, storage=args.storage),
                     skip_tol=args.skip_tol, skip_tangent=isotropic_mandel(test.K, test.G),
-                    warm_start=args.warm_start, page_out_idle=args.storage is not None)), tangent
+                    warm_start=args.warm_start, page_out_idle=args.storage is not None,
+                    tangent="relaxed" if args.tangent == "relaxed" else "affine")), tangent
     return ThermoElastic(2.5e6, 0.6, beta, conductivity=args.conductivity,
                          heat_capacity=1.68e6, initial_stress=-sigma0), "material"
 # -

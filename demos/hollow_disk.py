@@ -84,10 +84,12 @@ parser.add_argument("--element", choices=("S2", "Q1", "Q2"), default="S2",
                          "(default, the paper's), Lagrange 1 (2x2) or Lagrange 2 (3x3)")
 parser.add_argument("--order", type=int, choices=(1, 2), default=2,
                     help="geometry order: 2 = curved cells on the circles (default)")
-parser.add_argument("--tangent", choices=("element", "material", "initial", "fd"),
-                    default="element",
+parser.add_argument("--tangent", default="element",
+                    choices=("element", "material", "relaxed", "initial", "fd"),
                     help="Newton tangent: element (isotropic, from the RVE's element tests; "
-                         "default), material (the DEM stiffness of Eq. 18), initial or fd")
+                         "default), material (the DEM stiffness of Eq. 18), relaxed (each "
+                         "RVE's relaxed consistent tangent from its stiffness matrix), "
+                         "initial or fd")
 parser.add_argument("--element-strain", type=cli.float_in(0, 0.05, include_hi=True),
                     default=None,
                     help="strain of the element tests that give E for Eq. 29, in (0, 0.05] "
@@ -177,15 +179,17 @@ def elastic_constants(T0):
 
 def make_material_and_tangent(E, nu, K, G):
     if args.material == "dem":
-        tangent = isotropic_mandel(K, G) if args.tangent == "element" else args.tangent
+        tangent = (isotropic_mandel(K, G) if args.tangent == "element"
+                   else "material" if args.tangent == "relaxed" else args.tangent)
 
         def factory(spaces):
             return DEMMaterial(dem_kernel.RVEBatch.from_packing(packing, spaces.n_points,
                                                                 params, storage=args.storage),
                                warm_start=args.warm_start,
-                               page_out_idle=args.storage is not None)
+                               page_out_idle=args.storage is not None,
+                               tangent="relaxed" if args.tangent == "relaxed" else "affine")
         return factory, tangent
-    tangent = "material" if args.tangent == "element" else args.tangent
+    tangent = "material" if args.tangent in ("element", "relaxed") else args.tangent
     return ThermoElastic(E, nu, beta, conductivity=2.4, heat_capacity=2.12e6,
                          initial_stress=-sigma0), tangent
 # -

@@ -34,6 +34,9 @@ import numpy as np
 from mpi4py import MPI
 
 from fe2dem import Pressure, Roller, Scene, Temperature, cli, options, square_wave
+from fe2dem.io import Output
+from fe2dem.progress import Progress
+from fe2dem.resume import CaseCheckpoints, case_key, run_steps
 from fe2dem.runs import RunFolder
 from meshes import column
 
@@ -86,6 +89,7 @@ parser.add_argument("--skip-tol", type=cli.nonnegative_float, default=1e-5,
 options.add_newton(parser, stall_atol_rel=1e-2)
 options.add_dem(parser, warm_start=False)
 parser.add_argument("--verbose", action="store_true", help="one line per time step")
+options.add_resume(parser, "a phase")
 parser.add_argument("--out", default="output/anisotropy", help="output folder")
 options.add_plots(parser)
 args = parser.parse_args()
@@ -101,9 +105,11 @@ betas = args.beta or ([5e-5, 1e-4] if args.paper else [1e-5])
 n_side = args.n or (8 if args.paper else 2)
 n_phase = args.steps_per_phase or (10 if args.paper else 3)
 dt = 3600.0 * (args.dt_hours or (3.0 if args.paper else 10.0))
+checkpoint_every = n_phase if args.checkpoint_every is None else args.checkpoint_every
 cli.check_thermal_strain(parser, "--beta", betas, args.T_high, f"T-high = {args.T_high:g} °C")
 packings = {key: cli.load_packing(cli.find_packing(RVES[key])) for key in args.rves}
-folder = RunFolder(args.out, args, comm, demo="anisotropy")  # checked, locked
+folder = RunFolder(args.out, args, comm, demo="anisotropy",  # checked, locked
+                   keep_results=args.resume)
 out = folder.path
 wall_start = time.perf_counter()
 # -
@@ -170,6 +176,14 @@ def orientations(scene, where):
 # +
 def run(key: str, beta: float) -> dict:
     t0 = time.perf_counter()
+    n_steps = 2 * n_phase * cycles
+    name = f"{key}_beta{beta:g}"
+    checkpoints = CaseCheckpoints(out, name, case_key(args, rve=key, beta=beta), comm,
+                                  resume=args.resume, every=checkpoint_every, say=say)
+    done = checkpoints.result()                 # --resume: finished in an earlier run
+    if done is not None:
+        progress.done(n_steps)
+        return done
     params = dem_kernel.DEMParams(mu=mu, c_s=800.0, beta=beta, eta=etas[key],
                                   relaxation=args.relaxation)
     scene = Scene(mesh, facet_tags,
@@ -181,31 +195,45 @@ def run(key: str, beta: float) -> dict:
                   tangent=tangents[key], **options.newton_kwargs(args),
                   predictor=args.predictor,
                   balance_initial_stress=True,
-                  verbose=rank0 and args.verbose,
-                  output=str(out / f"aniso_{key}_beta{beta:g}"), output_every=n_phase)
+                  verbose=rank0 and args.verbose)
     where = observed_point(scene)
     th0 = orientations(scene, where)
     X = gather(scene.gauss_points())
     void0 = gather(scene.material.outputs()["void_ratio"])
     hist = {"t_h": [0.0], "NSR": [-scene.mean_normal_stress(column.RIGHT)],
-            "corner": [scene.displacement_at(corner)[0].tolist()], "newton": []}
+            "corner": [scene.displacement_at(corner)[0].tolist()], "newton": [],
+            "stalled": [], "th0": th0.tolist(),
+            "void0": None if void0 is None else void0.tolist()}
+    k0, hist = checkpoints.start(scene, hist)   # --resume: from the last checkpoint
+    progress.done(k0)
+    scene.output = Output(out / (f"aniso_{name}" + (f"_from_step{k0}" if k0 else "")),
+                          scene.spaces)
+    scene.output_every = n_phase
+    scene.write()
+    th0 = np.array(hist["th0"])
+    void0 = None if hist["void0"] is None else np.array(hist["void0"])
 
     def record(sc, info):
         hist["t_h"].append(sc.t / 3600.0)
         hist["NSR"].append(-sc.mean_normal_stress(column.RIGHT))
         hist["corner"].append(sc.displacement_at(corner)[0].tolist())
         hist["newton"].append(info.newton.iterations)
+        hist["stalled"].append(bool(info.newton.stalled))
 
-    scene.run(2 * n_phase * cycles, callback=record)
+    run_steps(scene, n_steps, hist, record, checkpoints, progress, name)
     scene.close()
     th1 = orientations(scene, where)
     void1 = gather(scene.material.outputs()["void_ratio"])
     if not rank0:
+        checkpoints.finish({})
         return {}
     nsr, c = np.array(hist["NSR"]), np.array(hist["corner"])
     mean_cos2 = lambda th: float(np.mean(np.cos(2 * th)))    # +1: all horizontal, -1: vertical
     res = {"rve": key, "beta": beta, "wall_s": time.perf_counter() - t0,
            "newton_iterations_total": int(sum(hist["newton"])),
+           "newton_iterations_mean": float(np.mean(hist["newton"])),
+           # steps accepted by the stall test at the DEM noise floor instead of Eq. 22
+           "newton_stalled_steps": int(sum(hist["stalled"])),
            "NSR_initial_Pa": float(nsr[0]), "NSR_peak_Pa": float(nsr.max()),
            "NSR_rise_first_heating_Pa": float(nsr[n_phase] - nsr[0]),
            "NSR_end_Pa": float(nsr[-1]),
@@ -221,9 +249,11 @@ def run(key: str, beta: float) -> dict:
         f"{res['orientation_mean_cos2theta_end']:.3f}, Newton its "
         f"{res['newton_iterations_total']}; {res['wall_s']:.1f} s")
     res["_plot"] = dict(hist=hist, X=X, void0=void0, void1=void1, th0=th0, th1=th1)
+    checkpoints.finish(res)
     return res
 
 
+progress = Progress(len(betas) * len(args.rves) * 2 * n_phase * cycles, comm)
 results = [run(key, beta) for beta in betas for key in args.rves]
 # -
 

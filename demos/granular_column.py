@@ -52,6 +52,9 @@ from mpi4py import MPI
 
 from fe2dem import (Pressure, Roller, Scene, Temperature, ThermoElastic, cli, options,
                     square_wave)
+from fe2dem.io import Output
+from fe2dem.progress import Progress
+from fe2dem.resume import CaseCheckpoints, case_key, run_steps
 from fe2dem.runs import RunFolder
 from fe2dem.tangent import isotropic_mandel
 from meshes import column
@@ -123,6 +126,7 @@ options.add_dem(parser, warm_start=False,
                 warm_start_why=": with friction 0.5 the iterates' path changes the CV case's "
                                "NSR rise by 12 %%")
 parser.add_argument("--verbose", action="store_true", help="one line per time step")
+options.add_resume(parser, "a phase")
 options.add_plots(parser)
 args = parser.parse_args()
 cli.install_error_handler(args)                 # user errors in one line (--debug: tracebacks)
@@ -134,6 +138,7 @@ betas = args.beta or ([1e-5, 5e-5] if args.paper else [1e-5])
 n_cells_side = args.n or (8 if args.paper else 4)
 dt = 3600.0 * (args.dt_hours or (3.0 if args.paper else 6.0))
 n_phase = args.steps_per_phase or (10 if args.paper else 5)
+checkpoint_every = n_phase if args.checkpoint_every is None else args.checkpoint_every
 cli.check_thermal_strain(parser, "--beta", betas, args.T_high, f"T-high = {args.T_high:g} °C")
 if args.material == "dem":                      # the RVE packing: found and readable
     import dem_kernel
@@ -145,7 +150,8 @@ if args.material == "dem":                      # the RVE packing: found and rea
         packing = cli.load_packing(path)
 elif args.packing:
     parser.error("--packing needs --material dem")
-folder = RunFolder(args.out, args, comm, demo="granular_column")  # checked, locked
+folder = RunFolder(args.out, args, comm, demo="granular_column",  # checked, locked
+                   keep_results=args.resume)
 out = folder.path
 comm.barrier()
 wall_start = time.perf_counter()
@@ -240,18 +246,32 @@ def gather(a):
 # +
 def run_case(case: str, beta: float) -> dict:
     t0 = time.perf_counter()
+    n_steps = 2 * n_phase * cycles
+    name = f"{case}_beta{beta:g}"
+    checkpoints = CaseCheckpoints(out, name, case_key(args, case=case, beta=beta), comm,
+                                  resume=args.resume, every=checkpoint_every, say=say)
+    done = checkpoints.result()                 # --resume: finished in an earlier run
+    if done is not None:
+        progress.done(n_steps)
+        return done
     thermal, mech = boundary_conditions(case)
     material, tangent = make_material(beta)
     scene = Scene(mesh, facet_tags, material, dt=dt, thermal_bcs=thermal, mechanical_bcs=mech,
                   tangent=tangent, **options.newton_kwargs(args), predictor=args.predictor,
-                  balance_initial_stress=True,
-                  verbose=rank0 and args.verbose,
-                  output=str(out / f"column_{case}_beta{beta:g}"), output_every=n_phase)
-    hist = {"t_h": [0.0], "NSR": [-scene.mean_normal_stress(column.RIGHT)],
-            "NST": [-scene.mean_normal_stress(column.TOP)],
-            "corner": [scene.displacement_at(corner)[0].tolist()], "newton": []}
+                  balance_initial_stress=True, verbose=rank0 and args.verbose)
     X = gather(scene.gauss_points())
     void0 = gather(scene.material.outputs().get("void_ratio", np.zeros(scene.spaces.n_points)))
+    hist = {"t_h": [0.0], "NSR": [-scene.mean_normal_stress(column.RIGHT)],
+            "NST": [-scene.mean_normal_stress(column.TOP)],
+            "corner": [scene.displacement_at(corner)[0].tolist()], "newton": [],
+            "stalled": [], "void0": None if void0 is None else void0.tolist()}
+    k0, hist = checkpoints.start(scene, hist)   # --resume: from the last checkpoint
+    progress.done(k0)
+    scene.output = Output(out / (f"column_{name}" + (f"_from_step{k0}" if k0 else "")),
+                          scene.spaces)
+    scene.output_every = n_phase
+    scene.write()
+    void0 = None if hist["void0"] is None else np.array(hist["void0"])
 
     def record(sc, info):
         hist["t_h"].append(sc.t / 3600.0)
@@ -259,12 +279,14 @@ def run_case(case: str, beta: float) -> dict:
         hist["NST"].append(-sc.mean_normal_stress(column.TOP))
         hist["corner"].append(sc.displacement_at(corner)[0].tolist())
         hist["newton"].append(info.newton.iterations)
+        hist["stalled"].append(bool(info.newton.stalled))
 
-    scene.run(2 * n_phase * cycles, callback=record)
+    run_steps(scene, n_steps, hist, record, checkpoints, progress, name)
     scene.close()
     U = gather(scene.spaces.evaluate(scene.u))
     void = gather(scene.material.outputs().get("void_ratio", np.zeros(scene.spaces.n_points)))
     if not rank0:
+        checkpoints.finish({})
         return {}
     nsr, nst = np.array(hist["NSR"]), np.array(hist["NST"])
     c = np.array(hist["corner"])
@@ -276,6 +298,9 @@ def run_case(case: str, beta: float) -> dict:
         "case": case, "beta": beta, "wall_s": time.perf_counter() - t0,
         "steps": len(hist["newton"]), "newton_iterations_total": int(sum(hist["newton"])),
         "newton_iterations_max": int(max(hist["newton"])),
+        "newton_iterations_mean": float(np.mean(hist["newton"])),
+        # steps accepted by the stall test at the DEM noise floor instead of Eq. 22
+        "newton_stalled_steps": int(sum(hist["stalled"])),
         "NSR_initial_Pa": float(nsr[0]), "NST_initial_Pa": float(nst[0]),
         # rise of the boundary stresses during the first heating phase
         "NSR_rise_first_heating_Pa": float(nsr[n_phase] - nsr[0]),
@@ -299,9 +324,11 @@ def run_case(case: str, beta: float) -> dict:
         f"u = ({c[-1, 0] * 1e3:.3f}, {c[-1, 1] * 1e3:.3f}) mm, u_y swing "
         f"{res['corner_uy_swing_last_cycle_m'] * 1e3:.3f} mm; void ratio {void0.mean():.4f} -> "
         f"{void.mean():.4f}; {res['wall_s']:.1f} s")
+    checkpoints.finish(res)
     return res
 
 
+progress = Progress(len(betas) * len(args.cases) * 2 * n_phase * cycles, comm)
 results = []
 for beta in betas:
     for case in args.cases:

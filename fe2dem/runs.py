@@ -63,6 +63,10 @@ class RunFolder:
         the same :class:`UserError` (no rank is left waiting). ``None``: serial.
     demo : str, optional
         The demo's name, recorded in the summary.
+    keep_results : bool
+        Keep the result files the earlier summary lists (only the summary goes): for a
+        run that resumes an earlier one (``--resume``) and reads back its finished
+        cases instead of writing them again.
 
     Raises
     ------
@@ -70,9 +74,11 @@ class RunFolder:
         The folder cannot be created or written, or another run holds it.
     """
 
-    def __init__(self, path, args=None, comm=None, demo: str | None = None):
+    def __init__(self, path, args=None, comm=None, demo: str | None = None,
+                 keep_results: bool = False):
         self.path = Path(os.path.expanduser(os.fspath(path)))
         self.args, self.comm, self.demo = args, comm, demo
+        self.keep_results = bool(keep_results)
         self.rank = 0 if comm is None else comm.rank
         self.started = time.time()
         self.complete = False
@@ -144,7 +150,9 @@ class RunFolder:
             files = strict_json.loads(summary.read_text()).get("files", [])
         except (OSError, ValueError, AttributeError):
             files = []
-        for name in files if isinstance(files, list) else []:
+        if self.keep_results or not isinstance(files, list):
+            files = []
+        for name in files:
             p = self.path / str(name)
             if (str(name) == p.name and p.name not in (SUMMARY, LOCK)
                     and p.is_file() and not p.is_symlink()):

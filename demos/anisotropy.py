@@ -202,7 +202,7 @@ def run(key: str, beta: float) -> dict:
     void0 = gather(scene.material.outputs()["void_ratio"])
     hist = {"t_h": [0.0], "NSR": [-scene.mean_normal_stress(column.RIGHT)],
             "corner": [scene.displacement_at(corner)[0].tolist()], "newton": [],
-            "stalled": [], "th0": th0.tolist(),
+            "stalled": [], "th0": th0.tolist(), "cos2_cycle": [], "rotation_cycle": [],
             "void0": None if void0 is None else void0.tolist()}
     k0, hist = checkpoints.start(scene, hist)   # --resume: from the last checkpoint
     progress.done(k0)
@@ -219,6 +219,11 @@ def run(key: str, beta: float) -> dict:
         hist["corner"].append(sc.displacement_at(corner)[0].tolist())
         hist["newton"].append(info.newton.iterations)
         hist["stalled"].append(bool(info.newton.stalled))
+        if len(hist["newton"]) % (2 * n_phase) == 0:     # end of a cycle: the fabric
+            th = orientations(sc, where)
+            hist["cos2_cycle"].append(float(np.mean(np.cos(2 * th))))
+            turn = np.angle(np.exp(1j * (th - th0)))       # grain rotation, (-pi, pi]
+            hist["rotation_cycle"].append(float(np.mean(np.abs(turn))))
 
     run_steps(scene, n_steps, hist, record, checkpoints, progress, name)
     scene.close()
@@ -241,7 +246,11 @@ def run(key: str, beta: float) -> dict:
            "void_ratio_mean_initial": float(void0.mean()),
            "void_ratio_mean_end": float(void1.mean()),
            "orientation_mean_cos2theta_initial": mean_cos2(th0),
-           "orientation_mean_cos2theta_end": mean_cos2(th1)}
+           "orientation_mean_cos2theta_end": mean_cos2(th1),
+           # fabric of the observed RVE at the end of every cycle: <cos 2θ> of the major
+           # axes and the mean |rotation| of its grains since the start
+           "orientation_mean_cos2theta_cycle": hist["cos2_cycle"],
+           "grain_rotation_mean_abs_cycle_rad": hist["rotation_cycle"]}
     say(f"RVE {key}, beta = {beta:g}: NSR {nsr[0] / 1e3:.2f} -> peak {nsr.max() / 1e3:.2f} -> end "
         f"{nsr[-1] / 1e3:.2f} kPa, corner u_y end {c[-1, 1] * 1e3:.3f} mm (swing "
         f"{res['corner_uy_swing_m'] * 1e3:.3f} mm), void ratio {void0.mean():.4f} -> "

@@ -313,6 +313,8 @@ def run_case(case: str, beta: float) -> dict:
         "corner_ux_end_m": float(c[-1, 0]), "corner_uy_end_m": float(c[-1, 1]),
         "corner_uy_swing_last_cycle_m": float(np.ptp(c[last, 1])),
         "corner_ux_swing_last_cycle_m": float(np.ptp(c[last, 0])),
+        # ratcheting: the corner at the end of every cycle (back at 0 °C)
+        "corner_uy_end_of_cycle_m": [float(c[per * (k + 1), 1]) for k in range(cycles)],
         "void_ratio_mean_initial": float(void0.mean()),
         "void_ratio_mean_end": float(void.mean()),
     }

@@ -1,0 +1,39 @@
+"""Thermal cycling of frictional RVEs (paper §4, issue #12 item 5), reduced: a column at
+5 beta0 ratchets (its corner settles further cycle after cycle and the soil densifies),
+and an ellipse RVE at 10 beta0 changes its fabric (grain rotations accumulate, the major
+axes turn away from their initial direction) while the column densifies."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from test_demos import run_demo
+
+pytest.importorskip("dolfinx")
+pytest.importorskip("dem_kernel")
+
+
+def test_column_ratchets_at_five_beta0(tmp_path):
+    s = run_demo("granular_column.py", tmp_path, "--cases", "CSR", "--n", "2", "--cycles",
+                 "3", "--steps-per-phase", "2", "--beta", "5e-5")
+    c = s["cases"][0]
+    uy = np.array(c["corner_uy_end_of_cycle_m"])          # back at 0 °C each time
+    assert len(uy) == 3
+    assert np.all(np.diff(uy) < -1e-5), uy                  # settles > 10 µm per cycle
+    assert uy[0] < 0
+    assert c["void_ratio_mean_end"] < c["void_ratio_mean_initial"] - 1e-3
+
+
+def test_ellipse_fabric_evolves_at_ten_beta0(tmp_path):
+    s = run_demo("anisotropy.py", tmp_path, "--rves", "A", "--n", "1", "--cycles", "3",
+                 "--steps-per-phase", "2", "--beta", "1e-4")
+    c = s["cases"][0]
+    rot = np.array(c["grain_rotation_mean_abs_cycle_rad"])
+    cos2 = np.array(c["orientation_mean_cos2theta_cycle"])
+    assert np.all(np.diff(rot) > 0.01), rot                 # rotations accumulate
+    assert rot[0] > 0.01
+    # RVE A: major axes horizontal (<cos 2θ> ~ 0.9), turned away from it by cycling
+    assert 0.8 < cos2[-1] < c["orientation_mean_cos2theta_initial"] - 1e-3
+    assert np.all(np.diff(cos2) < 0), cos2
+    assert c["void_ratio_mean_end"] < c["void_ratio_mean_initial"] - 1e-3

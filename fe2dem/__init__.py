@@ -4,6 +4,10 @@ Public API (imported lazily, so ``fe2dem.material`` needs no DOLFINx)::
 
     from fe2dem import Scene, Spaces, HeatProblem, MechanicsProblem, ThermoElastic
     from fe2dem import Temperature, HeatFlux, Displacement, Roller, Traction, Pressure
+    from fe2dem import rectangle, LEFT, RIGHT, BOTTOM, TOP       # a tagged rectangle mesh
+    from fe2dem import stress_to_mandel, mandel_to_stress, tensor_to_mandel, RunFolder
+
+A scene of one's own: docs/scene.md; a material of one's own: docs/material.md.
 
 Modules, one idea each: ``material`` (the Gauss-point material door), ``spaces``
 (function and quadrature spaces, Gauss-point arrays), ``bcs`` (boundary conditions and
@@ -44,6 +48,13 @@ _API = {
     "GaussPointMaterial": "material", "MaterialResponse": "material",
     "DEMMaterial": "dem_material", "isotropic_mandel": "tangent",
     "save_checkpoint": "checkpoint", "load_checkpoint": "checkpoint",
+    # what a user scene needs besides the Scene: Mandel helpers, a tagged rectangle and
+    # its tag names, Gauss-point sampling, the output and run-folder helpers
+    "tensor_to_mandel": "material", "stress_to_mandel": "material",
+    "mandel_to_stress": "material", "evaluate_at_points": "spaces",
+    "RunFolder": "runs", "UserError": "errors",
+    "rectangle": "meshes", "LEFT": "meshes.rectangle", "RIGHT": "meshes.rectangle",
+    "BOTTOM": "meshes.rectangle", "TOP": "meshes.rectangle",
 }
 
 __all__ = sorted(_API)
@@ -51,5 +62,9 @@ __all__ = sorted(_API)
 
 def __getattr__(name):
     if name in _API:
-        return getattr(importlib.import_module(f".{_API[name]}", __name__), name)
+        where = _API[name]                      # "meshes...": the installed meshes package
+        module = importlib.import_module(where if where.startswith("meshes")
+                                         else f".{where}", __name__)
+        return getattr(module, name) if hasattr(module, name) else (
+            importlib.import_module(f"{where}.{name}"))
     raise AttributeError(f"module 'fe2dem' has no attribute {name!r}")

@@ -4,18 +4,13 @@ from __future__ import annotations
 
 from mpi4py import MPI
 
-from ._gmsh import gmsh_model, structured_rectangle, to_dolfinx
-
-LEFT, RIGHT, BOTTOM, TOP = 1, 2, 3, 4
-TAGS = {"LEFT": LEFT, "RIGHT": RIGHT, "BOTTOM": BOTTOM, "TOP": TOP}
+from . import rectangle
+from .rectangle import BOTTOM, LEFT, RIGHT, TAGS, TOP  # noqa: F401 - the bar's tag names
 
 
 def build(nx: int = 10, ny: int = 1, length: float = 1.0, height: float = 0.1,
           order: int = 1, comm: MPI.Comm = MPI.COMM_WORLD, cell: str = "quadrilateral"):
     """Structured quadrilateral (or ``cell="triangle"``) mesh of the bar; returns
     (mesh, cell_tags, facet_tags) with facet tags LEFT=1 (x=0), RIGHT=2 (x=length),
-    BOTTOM=3, TOP=4."""
-    with gmsh_model("bar", comm) as gmsh:
-        if gmsh is not None:
-            structured_rectangle(gmsh, length, height, nx, ny, TAGS, order, cell)
-        return to_dolfinx(comm)
+    BOTTOM=3, TOP=4 (:func:`meshes.rectangle.build`)."""
+    return rectangle.build(nx, ny, length, height, order, comm, cell, name="bar")

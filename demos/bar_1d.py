@@ -41,24 +41,14 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
-from mpi4py import MPI
 from petsc4py import PETSc
 
-from fe2dem import Pressure, Roller, Scene, Temperature, ThermoElastic, cli, options
-from fe2dem.runs import RunFolder
+from fe2dem import Pressure, Roller, Scene, Temperature, ThermoElastic, cli, demo, options
 from fe2dem import analytical as an
+from fe2dem.demo import comm, gather, rank0, say, total
+from fe2dem.runs import RunFolder
 from fe2dem.spaces import evaluate_at_points
 from meshes import bar
-
-comm = MPI.COMM_WORLD
-rank0 = comm.rank == 0
-
-
-def say(*a):
-    if rank0:
-        print(*a, flush=True)
-
-
 # -
 
 # ## Problem definition
@@ -113,9 +103,7 @@ for t in args.times:
                      f"got {t:g}")
 n_steps = int(round(args.t_end / args.dt))
 if args.material == "dem":       # the RVE packing: found and readable, or one line
-    import dem_kernel
-    path = cli.find_packing(args.packing)
-    packing = cli.load_packing(path)
+    path, packing = demo.packing(args.packing)
 folder = RunFolder(args.out, args, comm, demo="bar_1d")  # checked, locked
 out = folder.path
 wall_start = time.perf_counter()
@@ -187,11 +175,6 @@ def remove_vertical_translation(scene):
         pc.getFactorMatrix().setMumpsIcntl(24, 1)          # null pivot detection
 
 
-def gather(a):
-    parts = comm.gather(np.asarray(a), root=0)
-    return np.concatenate(parts) if rank0 else None
-
-
 x_line = np.linspace(0.0, L, 101)
 line = np.stack([x_line, np.full_like(x_line, 0.5 * H)], 1)   # mid-height sample line
 # -
@@ -216,8 +199,8 @@ def run_case(case: int) -> dict:
         remove_vertical_translation(scene)
     X = gather(scene.gauss_points())
     sigma_init = scene.stress.copy()
-    Kx = comm.allreduce(float(scene.material.committed().tangent[:, 0, 0].sum())) / \
-        comm.allreduce(scene.spaces.n_points)                      # D_1111 (Mandel 00)
+    Kx = total(float(scene.material.committed().tangent[:, 0, 0].sum())) / \
+        total(scene.spaces.n_points)                               # D_1111 (Mandel 00)
     history = {"t": [0.0], "dsx": [0.0], "dsx_reaction": [0.0], "newton": [], "wall": []}
     sx_reaction0 = scene.mean_normal_stress(bar.RIGHT)
     profiles = {}
@@ -225,9 +208,8 @@ def run_case(case: int) -> dict:
 
     def record(sc, info, label=None):
         ds = sc.stress[:, 0, 0] - sigma_init[:, 0, 0]
-        n = comm.allreduce(len(ds))
         history["t"].append(sc.t)
-        history["dsx"].append(comm.allreduce(float(ds.sum())) / n)
+        history["dsx"].append(total(float(ds.sum())) / total(len(ds)))
         history["dsx_reaction"].append(sc.mean_normal_stress(bar.RIGHT) - sx_reaction0)
         history["newton"].append(info.newton.iterations)
         history["wall"].append(info.wall)
@@ -300,7 +282,8 @@ for case in args.cases:
 
 # ## Post-processing: summary and the paper's Figs. 5-7
 #
-# Stresses are plotted as magnitudes of the (compressive) thermal stress, as in Fig. 7.
+# Stresses are plotted as magnitudes of the (compressive) thermal stress, as in Fig. 7
+# (``--plots``, or later ``python -m fe2dem.plots OUT``: :func:`fe2dem.plots.bar_1d`).
 
 # +
 if rank0:
@@ -319,57 +302,8 @@ if rank0:
     if args.material == "dem":
         summary["rve"] = {"packing": path.name, "grains": int(packing.n), "mu": params.mu}
 
-    if args.plots:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        xx = np.linspace(0, L, 201)
-        for name, what in (("temperature", "T"), ("displacement", "u")):
-            fig, axes = plt.subplots(1, len(results), figsize=(6 * len(results), 4.3),
-                                     squeeze=False)
-            for ax, r in zip(axes[0], results):
-                case, pl = r["case"], r["_plot"]
-                for key, p in pl["profiles"].items():
-                    if what == "T":
-                        ex = (an.bar_temperature(xx, key, case, T_b, L) if key != "steady"
-                              else (T_b * xx / L if case == 1 else np.full_like(xx, T_b)))
-                        xs, ys = pl["X"][:, 0], p["T_gauss"]
-                    else:
-                        ex = (an.bar_displacement(xx, key, case, beta, T_b, L) * 1e3
-                              if key != "steady" else
-                              (beta * T_b * (xx ** 2 / 2 - xx / 2) * 1e3 if case == 1
-                               else 0 * xx))
-                        xs, ys = pl["X"][:, 0], p["ux_gauss"] * 1e3
-                    lab = f"t = {key:g} s" if key != "steady" else "steady"
-                    line_ = ax.plot(xx, ex, lw=1)[0]
-                    ax.plot(xs, ys, "o", ms=3, color=line_.get_color(), label=lab)
-                ax.set_xlabel("x [m]")
-                ax.set_ylabel("T [°C]" if what == "T" else "u_x [mm]")
-                ax.set_title(f"case {case}: symbols FEMxDEM (Gauss points), lines Eq. "
-                             f"{'26' if what == 'T' else '27b'}", fontsize=9)
-                ax.legend(fontsize=7)
-            fig.tight_layout()
-            fig.savefig(out / f"bar_{name}.png", dpi=110)
-            plt.close(fig)
-
-        fig, ax = plt.subplots(figsize=(6, 4.3))
-        tt = np.linspace(1e-3, args.t_end, 300)
-        for r in results:
-            case, h = r["case"], r["_plot"]["history"]
-            ex = [-an.bar_thermal_stress(t, case, beta, r["Kx_D1111_Pa"], T_b, L) / 1e3
-                  for t in tt]
-            line_ = ax.plot(tt, ex, lw=1, label=f"Eq. 27a, case {case}")[0]
-            ax.plot(h["t"][:-1:2], -np.array(h["dsx"][:-1:2]) / 1e3, "o", ms=3,
-                    color=line_.get_color(), label=f"FEMxDEM, case {case}")
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel("thermal stress -Δσ_x [kPa] (compression +)")
-        ax.set_title(f"bar, {args.material}, K_x = D_1111", fontsize=9)
-        ax.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(out / "bar_stress.png", dpi=110)
-        plt.close(fig)
-    folder.write_summary(summary)   # last (after the pictures), atomic, "complete": true
+    demo.finish(folder, "bar_1d", summary, results, args.plots,   # pictures: fe2dem.plots
+                constants={"L": L, "T_b": T_b})
     say(f"wrote {out}/summary.json, XDMF files"
         f"{'' if not args.plots else ', bar_temperature.png, bar_displacement.png, bar_stress.png'}"
         f"; wall time {wall:.1f} s on {comm.size} rank(s)")

@@ -47,6 +47,8 @@ from .errors import UserError
 SUMMARY = "summary.json"
 LOCK = ".lock"
 RESULT_SUFFIXES = (".xdmf", ".png", ".csv", ".txt", ".json")
+#: result files by name: the demos' data for their pictures (fe2dem.plots)
+RESULT_NAMES = ("plot_data.h5",)
 
 
 class RunFolder:
@@ -171,7 +173,7 @@ class RunFolder:
         changed = {n for n, m in now.items() if self._before.get(n) != m and n != SUMMARY}
         stems = {n[:-len(".xdmf")] for n in changed if n.endswith(".xdmf")}
         return sorted(n for n in changed
-                      if n.endswith(RESULT_SUFFIXES)
+                      if n.endswith(RESULT_SUFFIXES) or n in RESULT_NAMES
                       or (n.endswith(".h5") and (n[:-3] in stems
                                                  or n[:-len("_gauss.h5")] in stems)))
 

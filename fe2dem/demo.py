@@ -1,0 +1,128 @@
+"""The plumbing the demos share, so that each demo reads as the method.
+
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # run from a checkout
+    from fe2dem.demo import comm, rank0, say, gather
+
+* :data:`comm`, :data:`rank0`, :func:`say` (print on rank 0), :func:`gather` (rows of
+  every rank on rank 0), :func:`total` (sum over the ranks);
+* :func:`packing`: an RVE packing file found and read, or one line naming it;
+* :func:`tangents`: the ``--tangent`` choice as the scene's tangent and the RVEs' own;
+* :func:`add_tangent`, :func:`add_cycling`: switches two demos share;
+* :func:`finish`: the end of a run, on rank 0: the plot data (``plot_data.h5``), the
+  pictures with ``--plots`` (:mod:`fe2dem.plots`), then ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import resource
+
+import numpy as np
+from mpi4py import MPI
+
+from . import cli
+
+comm = MPI.COMM_WORLD
+rank0 = comm.rank == 0
+
+
+def say(*parts) -> None:
+    """``print`` on rank 0, flushed."""
+    if rank0:
+        print(*parts, flush=True)
+
+
+def gather(a):
+    """The rows of ``a`` of every rank, concatenated in rank order, on rank 0 (None
+    elsewhere)."""
+    parts = comm.gather(np.asarray(a), root=0)
+    return np.concatenate(parts) if rank0 else None
+
+
+def total(value, op=MPI.SUM):
+    """``value`` reduced over the ranks (a sum unless ``op``), on every rank."""
+    return comm.allreduce(value, op=op)
+
+
+def peak_rss_bytes() -> int:
+    """Peak resident memory of all ranks together [bytes]."""
+    return total(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)
+
+
+def packing(name: str):
+    """(path, packing) of the packing file ``name`` (a path or a shipped packing); a
+    missing or corrupt file is a one-line :class:`fe2dem.errors.UserError`."""
+    path = cli.find_packing(name)
+    return path, cli.load_packing(path)
+
+
+def public(results: list[dict]) -> list[dict]:
+    """The cases as ``summary.json`` holds them: without their ``_`` entries."""
+    return [{k: v for k, v in r.items() if not k.startswith("_")} for r in results]
+
+
+# ------------------------------------------------------------------- switches
+TANGENT_CHOICES = ("element", "material", "relaxed", "initial", "fd")
+
+
+def add_tangent(parser) -> None:
+    """``--tangent``: the Newton tangent of a scene of DEM RVEs."""
+    parser.add_argument("--tangent", default="element", choices=TANGENT_CHOICES,
+                        help="Newton tangent: element (isotropic, from the RVE's element "
+                             "tests; default), material (the DEM stiffness of Eq. 18), "
+                             "relaxed (each RVE's relaxed consistent tangent from its "
+                             "stiffness matrix), initial (frozen) or fd (finite differences)")
+
+
+def tangents(choice: str, element):
+    """(scene tangent, RVE tangent) of ``--tangent choice``: ``element`` gives the
+    element-test matrix ``element`` (Mandel, 3 x 3), ``relaxed`` the RVEs' relaxed
+    consistent tangent through ``"material"``; the RVEs' own tangent is ``"relaxed"``
+    for that choice, else ``"affine"`` (Eq. 18)."""
+    scene = element if choice == "element" else "material" if choice == "relaxed" else choice
+    return scene, "relaxed" if choice == "relaxed" else "affine"
+
+
+def add_cycling(parser, cycles: tuple, n: tuple, steps: tuple, dt_hours: tuple) -> None:
+    """The square-wave column switches: ``--cycles``, ``--n``, ``--steps-per-phase``,
+    ``--dt-hours``, ``--T-high``, ``--conductivity``, ``--skip-tol``, ``--verbose``; each
+    tuple is (default, --paper default), the defaults being applied by the demo."""
+    parser.add_argument("--cycles", type=cli.positive_int, default=None,
+                        help=f"heating-cooling cycles, >= 1 (default {cycles[0]}; "
+                             f"--paper: {cycles[1]})")
+    parser.add_argument("--n", type=cli.positive_int, default=None,
+                        help=f"cells per side, >= 1 (default {n[0]}; --paper: {n[1]})")
+    parser.add_argument("--steps-per-phase", type=cli.positive_int, default=None,
+                        help=f"time steps per heating (or cooling) phase, >= 1 (default "
+                             f"{steps[0]}; --paper: {steps[1]})")
+    parser.add_argument("--dt-hours", type=cli.positive_float, default=None,
+                        help=f"time step [h], > 0 (default {dt_hours[0]:g}; --paper: "
+                             f"{dt_hours[1]:g}); a phase lasts steps-per-phase x dt")
+    parser.add_argument("--T-high", type=cli.finite_float, default=100.0,
+                        help="heating temperature [°C] (default 100; negative: cooling)")
+    parser.add_argument("--conductivity", type=cli.positive_float, default=2.4,
+                        help="target bulk conductivity [W/(m K)], > 0, for the eta "
+                             "calibration")
+    parser.add_argument("--skip-tol", type=cli.nonnegative_float, default=1e-5,
+                        help="Gauss points whose strain and thermal strain increments are "
+                             "below this reuse their committed response through the "
+                             "element-test tangent instead of running DEM (DEMMaterial "
+                             "skip_tol; 0: never)")
+    parser.add_argument("--verbose", action="store_true", help="one line per time step")
+
+
+# ------------------------------------------------------------------ the end of a run
+def finish(folder, demo: str, summary: dict, results: list[dict], plots: bool,
+           constants: dict | None = None) -> None:
+    """On rank 0: write every case's ``_plot`` data and ``constants`` to
+    ``plot_data.h5``, draw the pictures if ``plots`` (:func:`fe2dem.plots.draw`, from
+    that file, as ``python -m fe2dem.plots OUT`` does), then write ``summary.json``
+    (last, atomic, ``"complete": true``)."""
+    if not rank0:
+        return
+    from . import plots as post
+    post.write_data(folder.path, [r.get("_plot", {}) for r in results], constants or {})
+    if plots:
+        post.draw(folder.path, {**summary, "run": {"demo": demo}})
+    folder.write_summary(summary)

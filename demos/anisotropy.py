@@ -33,22 +33,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np
 from mpi4py import MPI
 
-from fe2dem import Pressure, Roller, Scene, Temperature, cli, options, square_wave
-from fe2dem.io import Output
+from fe2dem import Pressure, Roller, Scene, Temperature, cli, demo, options, square_wave
+from fe2dem.demo import comm, gather, rank0, say
 from fe2dem.progress import Progress
-from fe2dem.resume import CaseCheckpoints, case_key, run_steps
+from fe2dem.resume import run_steps
 from fe2dem.runs import RunFolder
 from meshes import column
-
-comm = MPI.COMM_WORLD
-rank0 = comm.rank == 0
-
-
-def say(*a):
-    if rank0:
-        print(*a, flush=True)
-
-
 # -
 
 # ## Problem definition
@@ -69,26 +59,9 @@ parser.add_argument("--rves", nargs="+", choices=tuple(RVES), default=list(RVES)
 parser.add_argument("--beta", type=cli.nonnegative_float, nargs="+", default=None,
                     help="thermal expansion [1/K], >= 0 with a thermal strain |beta T-high| "
                          "<= 0.05 (default 1e-5; --paper: 5e-5 1e-4)")
-parser.add_argument("--cycles", type=cli.positive_int, default=None,
-                    help="cycles, >= 1 (default 1; --paper: 20)")
-parser.add_argument("--n", type=cli.positive_int, default=None,
-                    help="cells per side, >= 1 (default 2; --paper: 8)")
-parser.add_argument("--steps-per-phase", type=cli.positive_int, default=None,
-                    help="steps per heating (cooling) phase, >= 1 (default 3; --paper: 10)")
-parser.add_argument("--dt-hours", type=cli.positive_float, default=None,
-                    help="time step [h], > 0 (default 10; --paper: 3); a phase lasts "
-                         "steps-per-phase x dt")
-parser.add_argument("--T-high", type=cli.finite_float, default=100.0,
-                    help="heating temperature [°C] (default 100; negative: cooling)")
-parser.add_argument("--conductivity", type=cli.positive_float, default=2.4,
-                    help="target bulk conductivity [W/(m K)], > 0, for the eta calibration")
-parser.add_argument("--skip-tol", type=cli.nonnegative_float, default=1e-5,
-                    help="Gauss points whose strain and thermal strain increments are below "
-                         "this reuse their committed response through the element-test "
-                         "tangent instead of running DEM (DEMMaterial skip_tol; 0: never)")
+demo.add_cycling(parser, cycles=(1, 20), n=(2, 8), steps=(3, 10), dt_hours=(10, 3))
 options.add_newton(parser, stall_atol_rel=1e-2)
 options.add_dem(parser, warm_start=False)
-parser.add_argument("--verbose", action="store_true", help="one line per time step")
 options.add_resume(parser, "a phase")
 parser.add_argument("--out", default="output/anisotropy", help="output folder")
 options.add_plots(parser)
@@ -107,7 +80,7 @@ n_phase = args.steps_per_phase or (10 if args.paper else 3)
 dt = 3600.0 * (args.dt_hours or (3.0 if args.paper else 10.0))
 checkpoint_every = n_phase if args.checkpoint_every is None else args.checkpoint_every
 cli.check_thermal_strain(parser, "--beta", betas, args.T_high, f"T-high = {args.T_high:g} °C")
-packings = {key: cli.load_packing(cli.find_packing(RVES[key])) for key in args.rves}
+packings = {key: demo.packing(RVES[key])[1] for key in args.rves}
 folder = RunFolder(args.out, args, comm, demo="anisotropy",  # checked, locked
                    keep_results=args.resume)
 out = folder.path
@@ -146,11 +119,7 @@ thermal = [Temperature(column.RIGHT, wave)] + [
 mechanical = [Roller(column.LEFT, 0), Roller(column.RIGHT, 0), Roller(column.BOTTOM, 1),
               Pressure(column.TOP, sigma0)]
 corner = np.array([[1.0, 1.0]])
-
-
-def gather(a):
-    parts = comm.gather(np.asarray(a), root=0)
-    return np.concatenate(parts) if rank0 else None
+MEASURED = {"NSR": column.RIGHT}                # the normal stress on the heated side
 
 
 def observed_point(scene, target=(1.0, 0.5)):
@@ -175,14 +144,10 @@ def orientations(scene, where):
 
 # +
 def run(key: str, beta: float) -> dict:
-    t0 = time.perf_counter()
-    n_steps = 2 * n_phase * cycles
-    name = f"{key}_beta{beta:g}"
-    checkpoints = CaseCheckpoints(out, name, case_key(args, rve=key, beta=beta), comm,
-                                  resume=args.resume, every=checkpoint_every, say=say)
-    done = checkpoints.result()                 # --resume: finished in an earlier run
-    if done is not None:
-        progress.done(n_steps)
+    name, n_steps, t0 = f"{key}_beta{beta:g}", 2 * n_phase * cycles, time.perf_counter()
+    checkpoints, done = demo.open_case(out, name, args, checkpoint_every, progress, n_steps,
+                                       rve=key, beta=beta)
+    if done is not None:                        # --resume: finished in an earlier run
         return done
     params = dem_kernel.DEMParams(mu=mu, c_s=800.0, beta=beta, eta=etas[key],
                                   relaxation=args.relaxation)
@@ -200,25 +165,16 @@ def run(key: str, beta: float) -> dict:
     th0 = orientations(scene, where)
     X = gather(scene.gauss_points())
     void0 = gather(scene.material.outputs()["void_ratio"])
-    hist = {"t_h": [0.0], "NSR": [-scene.mean_normal_stress(column.RIGHT)],
-            "corner": [scene.displacement_at(corner)[0].tolist()], "newton": [],
-            "stalled": [], "th0": th0.tolist(), "cos2_cycle": [], "rotation_cycle": [],
+    hist = {**demo.boundary_history(scene, MEASURED, corner),
+            "th0": th0.tolist(), "cos2_cycle": [], "rotation_cycle": [],
             "void0": None if void0 is None else void0.tolist()}
-    k0, hist = checkpoints.start(scene, hist)   # --resume: from the last checkpoint
-    progress.done(k0)
-    scene.output = Output(out / (f"aniso_{name}" + (f"_from_step{k0}" if k0 else "")),
-                          scene.spaces)
-    scene.output_every = n_phase
-    scene.write()
+    hist = demo.start_case(scene, checkpoints, hist, progress,   # --resume: from the
+                           out / f"aniso_{name}", n_phase)          # last checkpoint
     th0 = np.array(hist["th0"])
     void0 = None if hist["void0"] is None else np.array(hist["void0"])
 
     def record(sc, info):
-        hist["t_h"].append(sc.t / 3600.0)
-        hist["NSR"].append(-sc.mean_normal_stress(column.RIGHT))
-        hist["corner"].append(sc.displacement_at(corner)[0].tolist())
-        hist["newton"].append(info.newton.iterations)
-        hist["stalled"].append(bool(info.newton.stalled))
+        demo.record_boundary(hist, sc, info, MEASURED, corner)
         if len(hist["newton"]) % (2 * n_phase) == 0:     # end of a cycle: the fabric
             th = orientations(sc, where)
             hist["cos2_cycle"].append(float(np.mean(np.cos(2 * th))))
@@ -266,7 +222,7 @@ progress = Progress(len(betas) * len(args.rves) * 2 * n_phase * cycles, comm)
 results = [run(key, beta) for beta in betas for key in args.rves]
 # -
 
-# ## Post-processing: Figs. 18-21
+# ## Post-processing: summary; Figs. 18-21 with ``--plots`` (or ``python -m fe2dem.plots OUT``)
 
 # +
 if rank0:
@@ -276,62 +232,9 @@ if rank0:
                "wall_time_s": wall,
                "rves": {k: {"packing": RVES[k], "eta": etas[k], "KpG_x": tests[k].KpG_x,
                             "KpG_y": tests[k].KpG_y, "G": tests[k].G} for k in args.rves},
-               "cases": [{k: v for k, v in r.items() if not k.startswith("_")} for r in results]}
+               "cases": demo.public(results)}
 
-    if args.plots:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        colour = {"A": "C0", "B": "C1", "C": "C2"}
-        fig, ax = plt.subplots(1, 2, figsize=(11, 3.8))          # Fig. 19
-        for r in results:
-            h = r["_plot"]["hist"]
-            ls = "-" if r["beta"] == betas[0] else "--"
-            lab = f"RVE {r['rve']}, beta={r['beta']:g}"
-            ax[0].plot(h["t_h"], np.array(h["NSR"]) / 1e3, ls, color=colour[r["rve"]], label=lab)
-            ax[1].plot(h["t_h"], np.array(h["corner"])[:, 1] * 1e3, ls, color=colour[r["rve"]],
-                       label=lab)
-        ax[0].set_ylabel("NSR [kPa] (compression +)")
-        ax[1].set_ylabel("top-right corner u_y [mm]")
-        for a in ax:
-            a.set_xlabel("t [h]")
-            a.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(out / "aniso_nsr_corner.png", dpi=100)
-        plt.close(fig)
-
-        last = [r for r in results if r["beta"] == betas[-1]]        # Fig. 20
-        fig, ax = plt.subplots(1, len(last), figsize=(3.8 * len(last), 3.5), squeeze=False)
-        for a, r in zip(ax[0], last):
-            p = r["_plot"]
-            m = a.tricontourf(p["X"][:, 0], p["X"][:, 1], p["void1"] - p["void0"], levels=12)
-            fig.colorbar(m, ax=a, label="change of void ratio")
-            a.set_aspect("equal")
-            a.set_title(f"RVE {r['rve']}: e after cycling - e0 (e0 = {p['void0'].mean():.4f})",
-                        fontsize=8)
-        fig.tight_layout()
-        fig.savefig(out / "aniso_void_ratio.png", dpi=100)
-        plt.close(fig)
-
-        fig, ax = plt.subplots(1, len(last), figsize=(3.6 * len(last), 3.8), squeeze=False,
-                               subplot_kw={"projection": "polar"})   # Figs. 18, 21
-        bins = np.linspace(0, 2 * np.pi, 37)
-        for a, r in zip(ax[0], last):
-            p = r["_plot"]
-            for th, lab, style in ((p["th0"], "initial", dict(alpha=0.35)),
-                                   (p["th1"], "after cycling", dict(fill=False, edgecolor="k"))):
-                both = np.concatenate([th, th + np.pi])           # axes have no direction
-                cnt, _ = np.histogram(both, bins)
-                a.bar(0.5 * (bins[1:] + bins[:-1]), cnt / cnt.sum(), width=bins[1] - bins[0],
-                      label=lab, **style)
-            a.set_title(f"RVE {r['rve']}: major-axis orientations", fontsize=9)
-            a.set_yticklabels([])
-        ax[0, 0].legend(fontsize=7, loc="lower left")
-        fig.tight_layout()
-        fig.savefig(out / "aniso_orientation.png", dpi=100)
-        plt.close(fig)
-    folder.write_summary(summary)   # last (after the pictures), atomic, "complete": true
+    demo.finish(folder, "anisotropy", summary, results, args.plots)  # fe2dem.plots
     say(f"wrote {out}/summary.json, XDMF files{'' if not args.plots else ', aniso_*.png'}; "
         f"wall time {wall:.1f} s on {comm.size} rank(s)")
 # -

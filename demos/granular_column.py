@@ -48,26 +48,15 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
-from mpi4py import MPI
 
-from fe2dem import (Pressure, Roller, Scene, Temperature, ThermoElastic, cli, options,
+from fe2dem import (Pressure, Roller, Scene, Temperature, ThermoElastic, cli, demo, options,
                     square_wave)
-from fe2dem.io import Output
+from fe2dem.demo import comm, gather, rank0, say
 from fe2dem.progress import Progress
-from fe2dem.resume import CaseCheckpoints, case_key, run_steps
+from fe2dem.resume import run_steps
 from fe2dem.runs import RunFolder
 from fe2dem.tangent import isotropic_mandel
 from meshes import column
-
-comm = MPI.COMM_WORLD
-rank0 = comm.rank == 0
-
-
-def say(*a):
-    if rank0:
-        print(*a, flush=True)
-
-
 # -
 
 # ## Problem definition
@@ -87,36 +76,16 @@ parser.add_argument("--paper", action="store_true",
 parser.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES),
                     help="CS/CV: constant stress / constant volume; R/T: heated on the "
                          "right / top (default: all four)")
-parser.add_argument("--cycles", type=cli.positive_int, default=None,
-                    help="heating-cooling cycles, >= 1 (default 2; --paper: 10)")
 parser.add_argument("--beta", type=cli.nonnegative_float, nargs="+", default=None,
                     help="thermal expansion of the grains [1/K], >= 0 with a thermal strain "
                          "|beta T-high| <= 0.05 (default 1e-5; --paper: 1e-5 5e-5)")
-parser.add_argument("--n", type=cli.positive_int, default=None,
-                    help="cells per side, >= 1 (default 4; --paper: 8)")
-parser.add_argument("--steps-per-phase", type=cli.positive_int, default=None,
-                    help="time steps per heating (or cooling) phase, >= 1 (default 5; "
-                         "--paper: 10)")
-parser.add_argument("--dt-hours", type=cli.positive_float, default=None,
-                    help="time step [h], > 0 (default 6; --paper: 3)")
-parser.add_argument("--T-high", type=cli.finite_float, default=100.0,
-                    help="heating temperature [°C] (default 100; negative: cooling)")
+demo.add_cycling(parser, cycles=(2, 10), n=(4, 8), steps=(5, 10), dt_hours=(6, 3))
 parser.add_argument("--material", choices=("dem", "elastic"), default="dem",
                     help="DEM RVEs (default) or an isotropic thermo-elastic stand-in")
 parser.add_argument("--packing", default=None,
                     help="RVE packing file (default: disks_random_400_20kPa_mu05.h5; "
                          "disks_random_100_20kPa_mu05.h5 is generated if asked for)")
-parser.add_argument("--conductivity", type=cli.positive_float, default=2.4,
-                    help="target bulk conductivity [W/(m K)], > 0, for the eta calibration")
-parser.add_argument("--tangent", default="element",
-                    choices=("element", "material", "relaxed", "initial", "fd"),
-                    help="Newton tangent: element (isotropic, from element tests; default), "
-                         "material (Eq. 18), relaxed (each RVE's relaxed consistent tangent "
-                         "from its stiffness matrix), initial (frozen) or fd (finite differences)")
-parser.add_argument("--skip-tol", type=cli.nonnegative_float, default=1e-5,
-                    help="Gauss points whose strain and thermal strain increments are below "
-                         "this reuse their committed response through the element-test "
-                         "tangent instead of running DEM (DEMMaterial skip_tol; 0: never)")
+demo.add_tangent(parser)
 options.add_newton(parser, stall_atol_rel=1e-2)
 parser.add_argument("--ftol", type=cli.tolerance, default=1e-4,
                     help="DEM equilibrium tolerance (unbalanced-force ratio, in (0, 1)) of "
@@ -125,7 +94,6 @@ parser.add_argument("--out", default="output/granular_column", help="output fold
 options.add_dem(parser, warm_start=False,
                 warm_start_why=": with friction 0.5 the iterates' path changes the CV case's "
                                "NSR rise by 12 %%")
-parser.add_argument("--verbose", action="store_true", help="one line per time step")
 options.add_resume(parser, "a phase")
 options.add_plots(parser)
 args = parser.parse_args()
@@ -146,8 +114,7 @@ if args.material == "dem":                      # the RVE packing: found and rea
     generate = (name == GENERATED and not Path(name).is_file()
                 and not Path(dem_kernel.packing_path(name)).is_file())
     if not generate:
-        path = cli.find_packing(name)
-        packing = cli.load_packing(path)
+        path, packing = demo.packing(name)
 elif args.packing:
     parser.error("--packing needs --material dem")
 folder = RunFolder(args.out, args, comm, demo="granular_column",  # checked, locked
@@ -196,13 +163,12 @@ def make_material(beta):
     if args.material == "dem":
         params = dem_kernel.DEMParams(mu=mu, c_s=800.0, beta=beta, eta=eta, ftol=args.ftol,
                                       relaxation=args.relaxation)
-        tangent = (isotropic_mandel(test.K, test.G) if args.tangent == "element"
-                   else "material" if args.tangent == "relaxed" else args.tangent)
+        tangent, rve_tangent = demo.tangents(args.tangent, isotropic_mandel(test.K, test.G))
         return (lambda s: DEMMaterial(dem_kernel.RVEBatch.from_packing(
                     packing, s.n_points, params, storage=args.storage),
                     skip_tol=args.skip_tol, skip_tangent=isotropic_mandel(test.K, test.G),
                     warm_start=args.warm_start, page_out_idle=args.storage is not None,
-                    tangent="relaxed" if args.tangent == "relaxed" else "affine")), tangent
+                    tangent=rve_tangent)), tangent
     return ThermoElastic(2.5e6, 0.6, beta, conductivity=args.conductivity,
                          heat_capacity=1.68e6, initial_stress=-sigma0), "material"
 # -
@@ -217,6 +183,7 @@ def make_material(beta):
 # +
 mesh, _, facet_tags = column.build(n_cells_side, comm=comm)
 SIDES = {"L": column.LEFT, "R": column.RIGHT, "B": column.BOTTOM, "T": column.TOP}
+MEASURED = {"NSR": column.RIGHT, "NST": column.TOP}   # normal stresses right and top
 wave = square_wave(n_phase * dt, n_phase * dt, args.T_high)
 corner = np.array([[1.0, 1.0]])
 
@@ -228,11 +195,6 @@ def boundary_conditions(case):
     mech = [Roller(column.LEFT, 0), Roller(column.RIGHT, 0), Roller(column.BOTTOM, 1)]
     mech.append(Pressure(column.TOP, sigma0) if case[:2] == "CS" else Roller(column.TOP, 1))
     return thermal, mech
-
-
-def gather(a):
-    parts = comm.gather(np.asarray(a), root=0)
-    return np.concatenate(parts) if rank0 else None
 # -
 
 # ## Cycling one case
@@ -248,11 +210,9 @@ def run_case(case: str, beta: float) -> dict:
     t0 = time.perf_counter()
     n_steps = 2 * n_phase * cycles
     name = f"{case}_beta{beta:g}"
-    checkpoints = CaseCheckpoints(out, name, case_key(args, case=case, beta=beta), comm,
-                                  resume=args.resume, every=checkpoint_every, say=say)
-    done = checkpoints.result()                 # --resume: finished in an earlier run
-    if done is not None:
-        progress.done(n_steps)
+    checkpoints, done = demo.open_case(out, name, args, checkpoint_every, progress, n_steps,
+                                       case=case, beta=beta)
+    if done is not None:                        # --resume: finished in an earlier run
         return done
     thermal, mech = boundary_conditions(case)
     material, tangent = make_material(beta)
@@ -261,25 +221,14 @@ def run_case(case: str, beta: float) -> dict:
                   balance_initial_stress=True, verbose=rank0 and args.verbose)
     X = gather(scene.gauss_points())
     void0 = gather(scene.material.outputs().get("void_ratio", np.zeros(scene.spaces.n_points)))
-    hist = {"t_h": [0.0], "NSR": [-scene.mean_normal_stress(column.RIGHT)],
-            "NST": [-scene.mean_normal_stress(column.TOP)],
-            "corner": [scene.displacement_at(corner)[0].tolist()], "newton": [],
-            "stalled": [], "void0": None if void0 is None else void0.tolist()}
-    k0, hist = checkpoints.start(scene, hist)   # --resume: from the last checkpoint
-    progress.done(k0)
-    scene.output = Output(out / (f"column_{name}" + (f"_from_step{k0}" if k0 else "")),
-                          scene.spaces)
-    scene.output_every = n_phase
-    scene.write()
+    hist = {**demo.boundary_history(scene, MEASURED, corner),
+            "void0": None if void0 is None else void0.tolist()}
+    hist = demo.start_case(scene, checkpoints, hist, progress,   # --resume: from the
+                           out / f"column_{name}", n_phase)          # last checkpoint
     void0 = None if hist["void0"] is None else np.array(hist["void0"])
 
     def record(sc, info):
-        hist["t_h"].append(sc.t / 3600.0)
-        hist["NSR"].append(-sc.mean_normal_stress(column.RIGHT))
-        hist["NST"].append(-sc.mean_normal_stress(column.TOP))
-        hist["corner"].append(sc.displacement_at(corner)[0].tolist())
-        hist["newton"].append(info.newton.iterations)
-        hist["stalled"].append(bool(info.newton.stalled))
+        demo.record_boundary(hist, sc, info, MEASURED, corner)
 
     run_steps(scene, n_steps, hist, record, checkpoints, progress, name)
     scene.close()
@@ -344,6 +293,8 @@ for beta in betas:
 # - CVR and CVT are rotations of each other: NSR of one against NST of the other lies on
 #   the 1:1 line (for an isotropic RVE),
 # - the corner displacement swings more in CSR than in CST (paper: about 2.5 times).
+#
+# The pictures (Figs. 14-17): ``--plots``, or later ``python -m fe2dem.plots OUT``.
 
 # +
 if rank0:
@@ -375,83 +326,14 @@ if rank0:
                "gauss_points": 4 * n_cells_side ** 2, "cycles": cycles,
                "steps_per_phase": n_phase, "dt_s": dt, "ranks": comm.size,
                "wall_time_s": wall, "checks": checks,
-               "cases": [{k: v for k, v in r.items() if not k.startswith("_")} for r in results]}
+               "cases": demo.public(results)}
     if args.material == "dem":
         summary["rve"] = {"packing": path.name, "grains": int(packing.n), "mu": mu,
                           "eta_calibrated": eta, "conductivity_at_eta_1.5e5": float(k_uncal),
                           "element_test_1e-4": {"K": test.K, "G": test.G, "nu": test.nu,
                                                 "E": test.E}}
 
-    if args.plots:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        style = {"CSR": "C0-", "CST": "C1-", "CVR": "C2-", "CVT": "C3-"}
-        # Figs. 14-15: NSR and NST against time
-        fig, ax = plt.subplots(len(betas), 2, figsize=(11, 3.8 * len(betas)), squeeze=False)
-        for i, beta in enumerate(betas):
-            for r in results:
-                if r["beta"] != beta:
-                    continue
-                h = r["_plot"]["hist"]
-                ax[i, 0].plot(h["t_h"], np.array(h["NSR"]) / 1e3, style[r["case"]], label=r["case"])
-                ax[i, 1].plot(h["t_h"], np.array(h["NST"]) / 1e3, style[r["case"]], label=r["case"])
-            for a, lab in zip(ax[i], ("NSR", "NST")):
-                a.set_xlabel("t [h]")
-                a.set_ylabel(f"{lab} [kPa] (compression +)")
-                a.set_title(f"{lab}, beta = {beta:g} /K", fontsize=9)
-                a.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(out / "column_nsr_nst.png", dpi=100)
-        plt.close(fig)
-
-        # the CVR-CVT 1:1 plot
-        pairs = [beta for beta in betas if ("CVR", beta) in by and ("CVT", beta) in by]
-        if pairs:
-            fig, ax = plt.subplots(figsize=(4.6, 4.4))
-            lo, hi = np.inf, -np.inf
-            for beta in pairs:
-                a = np.array(by[("CVR", beta)]["_plot"]["hist"]["NSR"]) / 1e3
-                c = np.array(by[("CVT", beta)]["_plot"]["hist"]["NST"]) / 1e3
-                ax.plot(a, c, "o", ms=3, label=f"beta = {beta:g}")
-                lo, hi = min(lo, a.min(), c.min()), max(hi, a.max(), c.max())
-            ax.plot([lo, hi], [lo, hi], "k--", lw=1, label="1:1")
-            ax.set_xlabel("NSR of CVR [kPa]")
-            ax.set_ylabel("NST of CVT [kPa]")
-            ax.legend(fontsize=7)
-            fig.tight_layout()
-            fig.savefig(out / "column_cv_1to1.png", dpi=100)
-            plt.close(fig)
-
-        # Fig. 17: corner displacement (u_x = 0 there: rollers on the right)
-        fig, ax = plt.subplots(figsize=(6, 3.8))
-        for r in results:
-            h = r["_plot"]["hist"]
-            ls = "-" if r["beta"] == betas[-1] else ":"
-            ax.plot(h["t_h"], np.array(h["corner"])[:, 1] * 1e3, style[r["case"]][:2] + ls,
-                    label=f"{r['case']}, beta={r['beta']:g}")
-        ax.set_xlabel("t [h]")
-        ax.set_ylabel("top-right corner u_y [mm]")
-        ax.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(out / "column_corner.png", dpi=100)
-        plt.close(fig)
-
-        # Fig. 16: displacement fields after cycling (largest beta)
-        last = [r for r in results if r["beta"] == betas[-1]]
-        fig, ax = plt.subplots(1, len(last), figsize=(3.8 * len(last), 3.6), squeeze=False)
-        for a, r in zip(ax[0], last):
-            X, U = r["_plot"]["X"], r["_plot"]["U"]
-            m = a.tricontourf(X[:, 0], X[:, 1], np.hypot(U[:, 0], U[:, 1]) * 1e3, levels=20)
-            a.quiver(X[:, 0], X[:, 1], U[:, 0], U[:, 1], color="w", width=0.004)
-            fig.colorbar(m, ax=a, label="|u| [mm]")
-            a.set_aspect("equal")
-            a.set_title(f"{r['case']} after {cycles} cycles", fontsize=9)
-        fig.tight_layout()
-        fig.savefig(out / "column_displacement.png", dpi=100)
-        plt.close(fig)
-    folder.write_summary(summary)   # last (after the pictures), atomic, "complete": true
+    demo.finish(folder, "granular_column", summary, results, args.plots)  # fe2dem.plots
     say(f"wrote {out}/summary.json, XDMF files"
         f"{'' if not args.plots else ', column_*.png'}; wall time {wall:.1f} s on "
         f"{comm.size} rank(s)")

@@ -126,3 +126,53 @@ def finish(folder, demo: str, summary: dict, results: list[dict], plots: bool,
     if plots:
         post.draw(folder.path, {**summary, "run": {"demo": demo}})
     folder.write_summary(summary)
+
+
+# ------------------------------------------------------------------ column histories
+def boundary_history(scene, sides: dict, corner) -> dict:
+    """The history of a column case at its start: time [h], the mean normal stress on
+    each of ``sides`` (name -> facet tag; compression positive), the displacement at
+    ``corner`` (1, 2), and the (empty) Newton iterations and stall flags per step."""
+    hist = {"t_h": [0.0]}
+    hist.update({name: [-scene.mean_normal_stress(tag)] for name, tag in sides.items()})
+    hist.update(corner=[scene.displacement_at(corner)[0].tolist()], newton=[], stalled=[])
+    return hist
+
+
+def record_boundary(hist: dict, scene, info, sides: dict, corner) -> None:
+    """Append the state after a step (``info``: its StepInfo) to ``hist``
+    (:func:`boundary_history`); collective."""
+    hist["t_h"].append(scene.t / 3600.0)
+    for name, tag in sides.items():
+        hist[name].append(-scene.mean_normal_stress(tag))
+    hist["corner"].append(scene.displacement_at(corner)[0].tolist())
+    hist["newton"].append(info.newton.iterations)
+    hist["stalled"].append(bool(info.newton.stalled))
+
+
+# ------------------------------------------------------------------ resumable cases
+def open_case(out, name: str, args, every: int, progress, n_steps: int, **case):
+    """(checkpoints, result): the :class:`fe2dem.resume.CaseCheckpoints` of the case
+    ``name`` (identified by ``args`` and ``case``, :func:`fe2dem.resume.case_key`) and, if
+    ``--resume`` finds it finished in an earlier run, its result (its steps counted as
+    done in ``progress``); else None."""
+    from .resume import CaseCheckpoints, case_key
+    checkpoints = CaseCheckpoints(out, name, case_key(args, **case), comm,
+                                  resume=args.resume, every=every, say=say)
+    done = checkpoints.result()
+    if done is not None:
+        progress.done(n_steps)
+    return checkpoints, done
+
+
+def start_case(scene, checkpoints, hist: dict, progress, stem, every: int) -> dict:
+    """Go on from the case's last checkpoint (``--resume``) or start it: the history to
+    continue, the XDMF output ``stem`` (``_from_step<k>`` for a resumed case) written
+    every ``every`` steps, the initial state written."""
+    from .io import Output
+    k0, hist = checkpoints.start(scene, hist)
+    progress.done(k0)
+    scene.output = Output(f"{stem}_from_step{k0}" if k0 else stem, scene.spaces)
+    scene.output_every = every
+    scene.write()
+    return hist

@@ -48,14 +48,21 @@ def run_demo(name: str, out: Path, *options: str, timeout: float = 600) -> dict:
 
 
 def test_hollow_disk(tmp_path):
-    """Eq. 28 temperatures and the radial compression peak of Eq. 29 (near 2 r0) with
-    DEM RVEs on a coarse mesh."""
-    s = run_demo("hollow_disk.py", tmp_path, "--n-radial", "3", "--n-circ", "12",
+    """Eq. 28 temperatures, the radial compression peak of Eq. 29 (near 2 r0) and the
+    DEM stresses against Eq. 29 with DEM RVEs on a coarse mesh: the ring-averaged σ_r and
+    σ_θ errors outside the inner 10 % of the wall that the demo prints, below bounds the
+    default run (4 x 16 cells: 3.45 % / 5.72 %) meets too. This mesh (4 x 12) gives
+    1.87 % / 2.98 %; the inner 10 %, where a few cells resolve the steep gradients at
+    r0, is not bounded."""
+    s = run_demo("hollow_disk.py", tmp_path, "--n-radial", "4", "--n-circ", "12",
                  "--no-plots")
     case = s["cases"][0]
     assert case["error_T_max_rel"] < 0.02
     assert 1.5 <= case["r_at_max_compression_sigma_r"] / 0.5 <= 3.0
     assert case["newton_iterations"] <= 25
+    assert case["error_sigma_r_ring_outer90"] < 0.045, case["error_sigma_r_ring_outer90"]
+    assert case["error_sigma_theta_ring_outer90"] < 0.07, case["error_sigma_theta_ring_outer90"]
+    assert case["error_sigma_r_ring"] < 0.06                  # everywhere, σ_r too
 
 
 def test_bar_dem(tmp_path):
@@ -118,6 +125,27 @@ def test_no_pictures_unless_asked(tmp_path):
     run_demo("hollow_disk.py", tmp_path / "plots", "--material", "elastic", "--plots")
     assert {p.name for p in (tmp_path / "plots").glob("*.png")} >= {"profiles.png",
                                                                      "fields.png"}
+
+
+def test_plots_drawn_later_from_the_run_folder_are_the_same(tmp_path):
+    """``python -m fe2dem.plots OUT`` draws, from summary.json and plot_data.h5 alone,
+    the pictures the demo draws with ``--plots``; a folder without them is one line."""
+    import matplotlib.image as image
+    run_demo("hollow_disk.py", tmp_path / "a", "--material", "elastic", "--T0", "20", "50",
+             "--plots")
+    run_demo("hollow_disk.py", tmp_path / "b", "--material", "elastic", "--T0", "20", "50")
+    assert not list((tmp_path / "b").glob("*.png"))
+    proc = subprocess.run([sys.executable, "-m", "fe2dem.plots", str(tmp_path / "b")],
+                          capture_output=True, text=True, cwd=DEMOS.parent, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert sorted(Path(p).name for p in proc.stdout.split()) == ["fields.png", "profiles.png"]
+    for name in ("fields.png", "profiles.png"):
+        assert (image.imread(tmp_path / "a" / name)
+                == image.imread(tmp_path / "b" / name)).all(), name
+    proc = subprocess.run([sys.executable, "-m", "fe2dem.plots", str(tmp_path)],
+                          capture_output=True, text=True, cwd=DEMOS.parent, timeout=120)
+    assert proc.returncode == 1 and len(proc.stderr.strip().splitlines()) == 1
+    assert "holds no summary.json" in proc.stderr
 
 
 def test_hollow_disk_without_thermal_load_gives_null_with_reason(tmp_path):

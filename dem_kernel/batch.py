@@ -25,6 +25,7 @@ from .contacts import (STATUS_CELL_TOO_SMALL, STATUS_NOT_CONVERGED, STATUS_OK,
                        STATUS_PAIR_OVERFLOW, STATUS_UNSTABLE, build_pairs, transfer_history)
 from .homogenise import homogenise_batch
 from .integrate import KIND_DISK, KIND_SUPERELLIPSE, relax_batch
+from .mandel import stress_to_mandel, tangent_to_mandel  # noqa: F401 (re-exported)
 from .packing import Packing
 from .params import DEMParams
 from .store import DiskStore, runs
@@ -70,25 +71,6 @@ class Response:
     def tangent_mandel(self) -> np.ndarray:
         """(n, 3, 3) minor- and major-symmetrised tangent in Mandel form."""
         return tangent_to_mandel(self.tangent)
-
-
-def stress_to_mandel(stress: np.ndarray) -> np.ndarray:
-    s = np.asarray(stress)
-    r2 = math.sqrt(2.0)
-    return np.stack([s[..., 0, 0], s[..., 1, 1], r2 * 0.5 * (s[..., 0, 1] + s[..., 1, 0])], -1)
-
-
-def tangent_to_mandel(D: np.ndarray) -> np.ndarray:
-    """Symmetrise D_ijkl over (ij), (kl) and (ij)<->(kl), return Mandel (..., 3, 3)."""
-    D = np.asarray(D)
-    Ds = 0.25 * (D + D.swapaxes(-4, -3) + D.swapaxes(-2, -1) + D.swapaxes(-4, -3).swapaxes(-2, -1))
-    idx = [(0, 0), (1, 1), (0, 1)]
-    w = [1.0, 1.0, math.sqrt(2.0)]
-    M = np.empty(D.shape[:-4] + (3, 3))
-    for a, (i, j) in enumerate(idx):
-        for b, (k, l) in enumerate(idx):
-            M[..., a, b] = w[a] * w[b] * Ds[..., i, j, k, l]
-    return 0.5 * (M + M.swapaxes(-1, -2))
 
 
 class RVEBatch:

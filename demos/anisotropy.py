@@ -34,6 +34,7 @@ import numpy as np
 from mpi4py import MPI
 
 from fe2dem import Pressure, Roller, Scene, Temperature, cli, options, square_wave
+from fe2dem.scene_options import TimeStepping
 from fe2dem.io import Output
 from fe2dem.progress import Progress
 from fe2dem.resume import CaseCheckpoints, case_key, run_steps
@@ -191,11 +192,11 @@ def run(key: str, beta: float) -> dict:
                       packings[key], s.n_points, params, storage=args.storage),
                       skip_tol=args.skip_tol, skip_tangent=tangents[key],
                       warm_start=args.warm_start, page_out_idle=args.storage is not None),
-                  dt=dt, thermal_bcs=thermal, mechanical_bcs=mechanical,
-                  tangent=tangents[key], **options.newton_kwargs(args),
-                  predictor=args.predictor,
-                  balance_initial_stress=True,
-                  verbose=rank0 and args.verbose)
+                  stepping=TimeStepping(dt=dt, verbose=rank0 and args.verbose),
+                  thermal_bcs=thermal, mechanical_bcs=mechanical,
+                  newton=options.newton_options(args, tangent=tangents[key],
+                                                predictor=args.predictor,
+                                                balance_initial_stress=True))
     where = observed_point(scene)
     th0 = orientations(scene, where)
     X = gather(scene.gauss_points())

@@ -45,6 +45,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from fe2dem import Pressure, Roller, Scene, Temperature, ThermoElastic, cli, options
+from fe2dem.scene_options import HeatOptions, NewtonOptions, TimeStepping
 from fe2dem.runs import RunFolder
 from fe2dem import analytical as an
 from fe2dem.spaces import evaluate_at_points
@@ -206,12 +207,14 @@ line = np.stack([x_line, np.full_like(x_line, 0.5 * H)], 1)   # mid-height sampl
 def run_case(case: int) -> dict:
     t_case = time.perf_counter()
     T_left = 0.0 if case == 1 else T_b
-    scene = Scene(mesh, facet_tags, make_material(), dt=args.dt, T_init=0.0,
-                  heat="transient",
+    scene = Scene(mesh, facet_tags, make_material(),
+                  stepping=TimeStepping(dt=args.dt, verbose=False,
+                                        output_every=max(1, n_steps // 10)),
+                  T_init=0.0, heat_options=HeatOptions(mode="transient"),
                   thermal_bcs=[Temperature(bar.LEFT, T_left), Temperature(bar.RIGHT, T_b)],
-                  mechanical_bcs=mechanical_bcs, tangent="material",
-                  balance_initial_stress=True, verbose=False,
-                  output=str(out / f"bar_case{case}"), output_every=max(1, n_steps // 10))
+                  mechanical_bcs=mechanical_bcs,
+                  newton=NewtonOptions(tangent="material", balance_initial_stress=True),
+                  output=str(out / f"bar_case{case}"))
     if args.bc == "pressure":
         remove_vertical_translation(scene)
     X = gather(scene.gauss_points())

@@ -52,6 +52,7 @@ from mpi4py import MPI
 
 from fe2dem import (Pressure, Roller, Scene, Temperature, ThermoElastic, cli, options,
                     square_wave)
+from fe2dem.scene_options import TimeStepping
 from fe2dem.io import Output
 from fe2dem.progress import Progress
 from fe2dem.resume import CaseCheckpoints, case_key, run_steps
@@ -256,9 +257,10 @@ def run_case(case: str, beta: float) -> dict:
         return done
     thermal, mech = boundary_conditions(case)
     material, tangent = make_material(beta)
-    scene = Scene(mesh, facet_tags, material, dt=dt, thermal_bcs=thermal, mechanical_bcs=mech,
-                  tangent=tangent, **options.newton_kwargs(args), predictor=args.predictor,
-                  balance_initial_stress=True, verbose=rank0 and args.verbose)
+    scene = Scene(mesh, facet_tags, material, thermal_bcs=thermal, mechanical_bcs=mech,
+                  stepping=TimeStepping(dt=dt, verbose=rank0 and args.verbose),
+                  newton=options.newton_options(args, tangent=tangent, predictor=args.predictor,
+                                                balance_initial_stress=True))
     X = gather(scene.gauss_points())
     void0 = gather(scene.material.outputs().get("void_ratio", np.zeros(scene.spaces.n_points)))
     hist = {"t_h": [0.0], "NSR": [-scene.mean_normal_stress(column.RIGHT)],

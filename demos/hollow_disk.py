@@ -35,6 +35,8 @@ import numpy as np
 from mpi4py import MPI
 
 from fe2dem import Pressure, Scene, Temperature, ThermoElastic, cli, options
+from fe2dem.scene_options import HeatOptions, TimeStepping
+from fe2dem.spaces import Spaces
 from fe2dem.runs import RunFolder
 from fe2dem.strict_json import ratio
 from fe2dem import analytical as an
@@ -229,16 +231,16 @@ def run_case(T0: float) -> dict:
     t_case = time.perf_counter()
     E, nu, K, G = elastic_constants(T0)
     material, tangent = make_material_and_tangent(E, nu, K, G)
-    scene = Scene(mesh, facet_tags, material, heat="steady",
+    spaces = Spaces(mesh, "S" if args.element == "S2" else "Lagrange", int(args.element[1]))
+    scene = Scene(spaces, facet_tags, material, heat_options=HeatOptions(mode="steady"),
                   thermal_bcs=[Temperature(hollow_disk.INNER, T0),
                                Temperature(hollow_disk.OUTER, 0.0)],
                   mechanical_bcs=[Pressure(hollow_disk.INNER, sigma0),
                                   Pressure(hollow_disk.OUTER, sigma0)],
-                  family="S" if args.element == "S2" else "Lagrange",
-                  degree=int(args.element[1]),
-                  tangent=tangent, **options.newton_kwargs(args), balance_initial_stress=True,
-                  predictor=args.predictor,
-                  output=str(out / f"hollow_disk_T{T0:g}"), verbose=rank0)
+                  newton=options.newton_options(args, tangent=tangent, predictor=args.predictor,
+                                                balance_initial_stress=True),
+                  output=str(out / f"hollow_disk_T{T0:g}"),
+                  stepping=TimeStepping(verbose=rank0))
     stress_initial = scene.stress.copy()
     info = scene.step()
     scene.close()

@@ -3,12 +3,15 @@
 Public API (imported lazily, so ``fe2dem.material`` needs no DOLFINx)::
 
     from fe2dem import Scene, Spaces, HeatProblem, MechanicsProblem, ThermoElastic
+    from fe2dem import NewtonOptions, HeatOptions, TimeStepping
     from fe2dem import Temperature, HeatFlux, Displacement, Roller, Traction, Pressure
 
 Modules, one idea each: ``material`` (the Gauss-point material door), ``spaces``
 (function and quadrature spaces, Gauss-point arrays), ``bcs`` (boundary conditions and
 loads), ``thermal`` (heat conduction, Eq. 7), ``mechanics`` (residual, Jacobian, Newton),
-``tangent`` (tangent choices), ``elastic`` (thermo-elastic material), ``coupling``
+``newton`` (Newton iterations, step cutting, roll-back), ``scene_options`` (the validated
+option records ``NewtonOptions``, ``HeatOptions``, ``TimeStepping``), ``tangent`` (tangent
+choices), ``elastic`` (thermo-elastic material), ``coupling``
 (the staggered Scene), ``io`` (XDMF / HDF5), ``analytical`` (Eqs. 26-30),
 ``dem_material`` (DEM RVEs behind the door), ``checkpoint`` (save / resume a Scene),
 ``runs`` (a run's output folder: lock, summary), ``strict_json`` (summaries without NaN),
@@ -19,7 +22,7 @@ Example (the hollow disk of §3.2)::
     from meshes import hollow_disk
     mesh, _, facets = hollow_disk.build(10, 40, order=2)
     scene = Scene(mesh, facets, ThermoElastic(8.8e6, 0.372, 1e-4, initial_stress=-2e4),
-                  heat="steady",
+                  heat_options=HeatOptions(mode="steady"),
                   thermal_bcs=[Temperature(hollow_disk.INNER, 50.0),
                                Temperature(hollow_disk.OUTER, 0.0)],
                   mechanical_bcs=[Pressure(hollow_disk.INNER, 2e4),
@@ -35,8 +38,10 @@ import importlib
 _API = {
     "Scene": "coupling", "StepInfo": "coupling",
     "Spaces": "spaces", "HeatProblem": "thermal",
-    "MechanicsProblem": "mechanics", "NewtonResult": "mechanics",
-    "ConvergenceError": "mechanics",
+    "MechanicsProblem": "mechanics", "NewtonResult": "newton",
+    "ConvergenceError": "newton", "NewtonSolver": "newton",
+    "NewtonOptions": "scene_options", "HeatOptions": "scene_options",
+    "TimeStepping": "scene_options", "TrialCommitMaterial": "material",
     "ThermoElastic": "elastic", "Output": "io", "make_tangent": "tangent",
     "Temperature": "bcs", "TemperatureField": "bcs", "HeatFlux": "bcs", "Displacement": "bcs",
     "DisplacementField": "bcs", "Roller": "bcs", "Traction": "bcs", "Pressure": "bcs",

@@ -2,12 +2,14 @@
 
 A checkpoint holds everything a run needs to go on as if it had never stopped: time
 and step counters, the committed displacement, the temperature fields, the Gauss-point
-temperatures and stresses, and the material's committed state — for DEM RVEs their
-positions, cells, contact lists and tangential spring histories (paper §2.3.4 notes
-that RVE histories can be dumped to disk).
+temperatures and stresses, and the material's committed state through the material
+door (:mod:`fe2dem.material`): the arrays of its ``state()``, and, if it has ``save``,
+what it writes to its own file (DEM RVEs: positions, cells, contact lists and tangential
+spring histories; paper §2.3.4 notes that RVE histories can be dumped to disk). The
+checkpoint knows nothing else about the material.
 
 Files: one HDF5 file per MPI rank, ``<prefix>.rank<r>of<size>.h5`` (plus
-``<prefix>.rank<r>of<size>.rves.h5`` for DEM RVEs). A run resumes on the same mesh
+``<prefix>.rank<r>of<size>.material.h5`` for a material with ``save``/``load``). A run resumes on the same mesh
 and the same number of ranks (the partition, hence the local arrays, must match; this
 is checked).
 
@@ -26,13 +28,15 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from .material import optional_method
+
 FORMAT = "fe2dem.checkpoint/1"
 
 
 def _files(scene, prefix) -> tuple[Path, Path]:
     comm = scene.comm
     base = f"{prefix}.rank{comm.rank}of{comm.size}"
-    return Path(base + ".h5"), Path(base + ".rves.h5")
+    return Path(base + ".h5"), Path(base + ".material.h5")
 
 
 def _fields(scene) -> dict:
@@ -43,17 +47,16 @@ def _fields(scene) -> dict:
 def save_checkpoint(scene, prefix) -> None:
     """Write the committed state of ``scene`` under ``prefix`` (collective)."""
     material = scene.material
-    if not hasattr(material, "state"):
+    if optional_method(material, "state") is None:
         raise TypeError(f"material {type(material).__name__} has no state()/set_state(): "
                         "it cannot be checkpointed")
-    main, rves = _files(scene, prefix)
+    main, extra = _files(scene, prefix)
     main.parent.mkdir(parents=True, exist_ok=True)
     tmp = main.with_suffix(".tmp")
     with h5py.File(tmp, "w") as f:
         f.attrs["format"] = FORMAT
         f.attrs["t"] = scene.t
         f.attrs["step_index"] = scene.step_index
-        f.attrs["mechanics_t"] = scene.mechanics.t
         f.attrs["n_points"] = scene.spaces.n_points
         for name, fn in _fields(scene).items():
             f["fields/" + name] = fn.x.array
@@ -61,16 +64,17 @@ def save_checkpoint(scene, prefix) -> None:
         f["committed_stress"] = scene.mechanics.committed_stress
         for k, v in material.state().items():
             f["material/" + k] = v
-    if hasattr(material, "save_rves"):
-        material.save_rves(rves.with_suffix(".tmp"))
-        os.replace(rves.with_suffix(".tmp"), rves)
+    save = optional_method(material, "save")
+    if save is not None:
+        save(extra.with_suffix(".tmp"))
+        os.replace(extra.with_suffix(".tmp"), extra)
     os.replace(tmp, main)          # the main file last: its presence means complete
     scene.comm.Barrier()
 
 
 def load_checkpoint(scene, prefix) -> None:
     """Restore ``scene`` (built like the one that was saved) from ``prefix``."""
-    main, rves = _files(scene, prefix)
+    main, extra = _files(scene, prefix)
     if not main.exists():
         raise FileNotFoundError(f"no checkpoint {main} (was it written with "
                                 f"{scene.comm.size} rank(s)?)")
@@ -88,15 +92,15 @@ def load_checkpoint(scene, prefix) -> None:
         state = {k: f["material/" + k][()] for k in f["material"]}
         T_gauss = f["T_gauss"][()]
         stress = f["committed_stress"][()]
-        t, step, t_mech = (f.attrs["t"], int(f.attrs["step_index"]), f.attrs["mechanics_t"])
+        t, step = f.attrs["t"], int(f.attrs["step_index"])
     material = scene.material
-    if hasattr(material, "load_rves"):
-        material.load_rves(rves)
+    load = optional_method(material, "load")
+    if load is not None:
+        load(extra)
     material.set_state(state)
     for name, fn in _fields(scene).items():
         fn.x.array[:] = fields[name]
     scene.T_gauss = T_gauss
     scene.mechanics.committed_stress = stress
-    scene.mechanics.t = t_mech
     scene.t = scene.heat.t = float(t)
     scene.step_index = step

@@ -22,11 +22,13 @@ import numpy as np
 
 from . import bcs as _bcs
 from .io import Output
-from .mechanics import MechanicsProblem, NewtonResult
+from .errors import UserError
+from .material import optional_method
+from .mechanics import MechanicsProblem
+from .newton import NewtonResult
+from .scene_options import HEAT_MODES, HeatOptions, NewtonOptions, TimeStepping  # noqa: F401
 from .spaces import Spaces
 from .thermal import HeatProblem
-
-HEAT_MODES = ("transient", "steady", "none")
 
 
 @dataclass
@@ -54,12 +56,17 @@ class Scene:
 
     Parameters
     ----------
-    mesh, facet_tags : dolfinx Mesh and MeshTags
+    mesh : dolfinx Mesh or :class:`~fe2dem.spaces.Spaces`
+        A mesh (the spaces are then ``Spaces(mesh)``: serendipity degree 2) or spaces
+        built on it, e.g. ``Spaces(mesh, "Lagrange", 1)``.
+    facet_tags : dolfinx MeshTags
     material : GaussPointMaterial or callable(spaces) -> GaussPointMaterial
         A factory is called with the scene's :class:`~fe2dem.spaces.Spaces` (so a DEM
         batch can be sized with ``spaces.n_points`` and placed at
         ``spaces.gauss_points()``). If ``n_points`` is None and the material has
-        ``allocate(n)``, the scene allocates it.
+        ``allocate(n)``, the scene allocates it. A mechanical-only material (no
+        conductivity or heat capacity, :mod:`fe2dem.material`) is refused with thermal
+        loading.
     thermal_bcs : Temperature / HeatFlux conditions
     mechanical_bcs : Displacement / Traction / Pressure conditions
     body_force : 2-vector or callable(t), optional
@@ -67,74 +74,47 @@ class Scene:
     T_init : float or callable(x)
         Initial temperature field (the material's own reference temperature is that of
         zero thermal strain; a T_init different from it is applied in the first step).
-    heat : {"transient", "steady", "none"}, optional
-        Default: "transient" if there is any thermal loading (thermal boundary
-        conditions, a source or a non-uniform ``T_init``), else "none" (no heat solve).
-    dt, n_steps, t0 : time step [s], default number of steps of :meth:`run`, start time.
-    family, degree, quadrature_degree : element choice (see :class:`fe2dem.spaces.Spaces`).
-    tangent, eps_f, atol, atol_rel, max_iter, max_cuts, balance_initial_stress, acceleration,
-    stall_tol, stall_atol_rel, stagnation, predictor :
-        Newton options
-        (see :class:`fe2dem.mechanics.MechanicsProblem`).
-    dt_policy, critical_factor : Eq. 7 policy ("substep", "refuse", "ignore") and b.
+    stepping : :class:`~fe2dem.scene_options.TimeStepping`, optional
+        dt, default number of steps of :meth:`run`, start time, output interval and
+        progress lines.
+    newton : :class:`~fe2dem.scene_options.NewtonOptions`, optional
+        Tangent, Newton's stopping tests, step cutting, linear solver.
+    heat_options : :class:`~fe2dem.scene_options.HeatOptions`, optional
+        Heat mode ("transient", "steady", "none"; default: transient if there is any
+        thermal loading), Eq. 7 policy and factor b, sub-step cap, linear solver.
     output : path (without extension) or :class:`fe2dem.io.Output`, optional
-    output_every : write every this many steps (and the initial state).
-    verbose : print one progress line per step on rank 0.
-    spaces : Spaces, optional
-        Use these spaces (built on ``mesh``) instead of building them from
-        family/degree/quadrature_degree.
     """
 
     def __init__(self, mesh, facet_tags, material, *, thermal_bcs: Sequence = (),
                  mechanical_bcs: Sequence = (), body_force=None, heat_source=None,
-                 T_init=0.0, heat: str | None = None, dt: float = 1.0, n_steps: int = 1,
-                 t0: float = 0.0, family: str = "S", degree: int = 2,
-                 quadrature_degree: int | None = None, tangent="material",
-                 eps_f: float = 0.01, atol: float | None = None, atol_rel: float = 1e-10,
-                 max_iter: int = 25, balance_initial_stress: bool = False,
-                 max_cuts: int = 6, acceleration: str | None = None,
-                 stall_tol: float | None = None, predictor: bool = True,
-                 stall_atol_rel: float | None = None, stagnation: int | None = 8,
-                 dt_policy: str = "substep",
-                 critical_factor: float = 1.0,
-                 output=None, output_every: int = 1, verbose: bool = True,
-                 spaces: Spaces | None = None):
-        comm = mesh.comm
-        self.comm, self.verbose = comm, verbose
+                 T_init=0.0, stepping: TimeStepping | None = None,
+                 newton: NewtonOptions | None = None,
+                 heat_options: HeatOptions | None = None, output=None):
+        stepping = _option(stepping, TimeStepping, "stepping")
+        newton = _option(newton, NewtonOptions, "newton")
+        heat_options = _option(heat_options, HeatOptions, "heat_options")
+        self.spaces = mesh if isinstance(mesh, Spaces) else Spaces(mesh)
+        comm = self.comm = self.spaces.mesh.comm
         _bcs.check_tags(facet_tags, [c.tag for c in list(thermal_bcs) + list(mechanical_bcs)],
                         comm, "scene boundary condition")
-        self.spaces = spaces if spaces is not None else Spaces(mesh, family, degree,
-                                                               quadrature_degree)
-        if not hasattr(material, "update") and callable(material):
-            material = material(self.spaces)          # factory: material(spaces)
-        if getattr(material, "n_points", None) is None and hasattr(material, "allocate"):
-            material.allocate(self.spaces.n_points)
-        self.material = material
+        self.material = _make_material(material, self.spaces)
         # an insulated body with a non-uniform initial field still conducts
         thermal_loading = bool(thermal_bcs) or heat_source is not None or callable(T_init)
-        if heat is None:
-            heat = "transient" if thermal_loading else "none"
-        if heat not in HEAT_MODES:
-            raise ValueError(f"heat must be one of {HEAT_MODES}, got {heat!r}")
-        self.heat_mode = heat
-        resp = material.committed()
+        self.heat_mode = heat_options.mode or ("transient" if thermal_loading else "none")
+        resp = self.material.committed()
+        _check_thermal(resp, self.heat_mode, self.material)
+        k, rc = (resp.conductivity, resp.heat_capacity) if resp.thermal else (1.0, 1.0)
         self.heat = HeatProblem(self.spaces, facet_tags, thermal_bcs, source=heat_source,
-                                T_init=T_init, conductivity=resp.conductivity,
-                                heat_capacity=resp.heat_capacity, policy=dt_policy,
-                                b=critical_factor)
-        self.mechanics = MechanicsProblem(self.spaces, facet_tags, material, mechanical_bcs,
-                                          body_force=body_force, tangent=tangent, eps_f=eps_f,
-                                          atol=atol, atol_rel=atol_rel, max_iter=max_iter,
-                                          max_cuts=max_cuts, acceleration=acceleration,
-                                          stall_tol=stall_tol, predictor=predictor,
-                                          stall_atol_rel=stall_atol_rel,
-                                          stagnation=stagnation,
-                                          balance_initial_stress=balance_initial_stress,
-                                          t0=t0)
-        self.dt, self.n_steps = float(dt), int(n_steps)
+                                T_init=T_init, conductivity=k, heat_capacity=rc,
+                                options=heat_options)
+        self.mechanics = MechanicsProblem(self.spaces, facet_tags, self.material,
+                                          mechanical_bcs, body_force=body_force,
+                                          options=newton, t0=stepping.t0)
+        self.dt, self.n_steps = float(stepping.dt), int(stepping.n_steps)
+        self.verbose = stepping.verbose
         if self.heat_mode == "transient":
             self.heat.substeps(self.dt)      # refuse an impossible step before any work
-        self.t = self.heat.t = float(t0)
+        self.t = self.heat.t = float(stepping.t0)      # the scene's clock
         self.step_index = 0
         self.T_gauss = self.heat.temperature_at_gauss_points()
         self.history: list[StepInfo] = []
@@ -143,7 +123,7 @@ class Scene:
             self.output = output
         else:
             self.output = Output(output, self.spaces)
-        self.output_every = int(output_every)
+        self.output_every = int(stepping.output_every)
         if self.output is not None:
             self.write()
 
@@ -270,3 +250,33 @@ class Scene:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def _option(value, kind, name: str):
+    """``value`` if it is a ``kind`` record, the defaults if None; refuses anything else."""
+    if value is None:
+        return kind()
+    if not isinstance(value, kind):
+        raise UserError(f"Scene: {name} must be a {kind.__name__} (fe2dem.scene_options), "
+                        f"got {type(value).__name__}")
+    return value
+
+
+def _make_material(material, spaces: Spaces):
+    """The material (a factory is called with ``spaces``), allocated if it can be."""
+    if not hasattr(material, "update") and callable(material):
+        material = material(spaces)          # factory: material(spaces)
+    allocate = optional_method(material, "allocate")
+    if getattr(material, "n_points", None) is None and allocate is not None:
+        allocate(spaces.n_points)
+    return material
+
+
+def _check_thermal(resp, heat_mode: str, material) -> None:
+    """A mechanical-only material (no conductivity or heat capacity) cannot carry heat."""
+    if heat_mode != "none" and not resp.thermal:
+        raise UserError(f"material {type(material).__name__} is mechanical only (no "
+                        "conductivity or heat capacity): a scene with it takes no thermal "
+                        f"loading (heat mode {heat_mode!r}); drop the thermal boundary "
+                        "conditions, heat source and non-uniform T_init, or give the "
+                        "material thermal fields")

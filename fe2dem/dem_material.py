@@ -304,8 +304,8 @@ class DEMMaterial:
     _ARRAYS = ("_pending", "_T_rve", "_rve_stress", "_label")
 
     def state(self) -> dict[str, np.ndarray]:
-        """Adapter arrays of the committed state; the RVEs go through
-        :meth:`save_rves` (their own HDF5 file)."""
+        """Adapter arrays of the committed state; the RVEs go through :meth:`save`
+        (their own HDF5 file, ``RVEBatch.save_state``)."""
         c = self._committed
         out = {name: getattr(self, name).copy() for name in self._ARRAYS}
         out.update(stress=c.stress, tangent=c.tangent, conductivity=c.conductivity,
@@ -343,12 +343,14 @@ class DEMMaterial:
         if self.page_out_idle:
             self.batch.page_out()
 
-    def save_rves(self, path) -> None:
-        """Write the committed RVE states (positions, contacts, histories) to ``path``."""
+    def save(self, path) -> None:
+        """Write the committed RVE states (positions, contacts, histories) to ``path``
+        (the door's optional ``save``: checkpoints)."""
         self.batch.save_state(path)
 
-    def load_rves(self, path) -> None:
-        """Replace the batch by the one saved in ``path`` (same number of RVEs)."""
+    def load(self, path) -> None:
+        """Replace the batch by the one saved in ``path`` by :meth:`save` (same number
+        of RVEs)."""
         from dem_kernel import RVEBatch
         store = getattr(self.batch, "store", None)
         batch = RVEBatch.load_state(path, storage=None if store is None else store.root)

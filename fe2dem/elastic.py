@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import UserError
-from .material import MaterialResponse
+from .material import MaterialResponse, TrialCommitMaterial
 
 I2 = np.eye(2)
 
@@ -62,7 +62,7 @@ def check_constants(E, nu, beta, T_ref, conductivity, heat_capacity, plane) -> N
                         f"[J/(m^3 K)], got {heat_capacity!r}")
 
 
-class ThermoElastic:
+class ThermoElastic(TrialCommitMaterial):
     """Linear isotropic thermo-elastic Gauss-point material (tension positive).
 
     Parameters
@@ -107,7 +107,6 @@ class ThermoElastic:
         self._k = k * I2 if k.ndim == 0 else k
         self._rhoc = float(heat_capacity)
         self._initial_stress = initial_stress
-        self.n_points = None
         if n_points is not None:
             self.allocate(n_points)
 
@@ -119,19 +118,28 @@ class ThermoElastic:
     def allocate(self, n_points: int) -> None:
         """Create the state for ``n_points`` Gauss points (initial state committed)."""
         n = int(n_points)
-        self.n_points = n
         s0 = np.asarray(self._initial_stress, dtype=float)
-        self.sigma_init = np.broadcast_to(s0 * I2 if s0.ndim == 0 else s0, (n, 2, 2)).copy()
-        self._eps = np.zeros((n, 2, 2))
-        self._T = np.full(n, float(self.T_ref))
-        self._trial = (self._eps.copy(), self._T.copy())
+        self.start({"eps": np.zeros((n, 2, 2)), "T": np.full(n, float(self.T_ref)),
+                    "sigma_init": np.broadcast_to(s0 * I2 if s0.ndim == 0 else s0,
+                                                  (n, 2, 2))})
 
-    # -- interface -----------------------------------------------------------------
-    def _response(self, eps: np.ndarray, T: np.ndarray) -> MaterialResponse:
+    @property
+    def sigma_init(self) -> np.ndarray:
+        """Initial stress (n, 2, 2) [Pa]."""
+        return self.committed_state["sigma_init"]
+
+    # -- the law (TrialCommitMaterial) -----------------------------------------------
+    def trial_state(self, committed: dict, grad_du: np.ndarray, T: np.ndarray) -> dict:
+        """Strain ``committed eps + sym(grad_du)`` at temperature ``T``."""
+        eps = committed["eps"] + 0.5 * (grad_du + grad_du.swapaxes(1, 2))
+        return {"eps": eps, "T": T, "sigma_init": committed["sigma_init"]}
+
+    def response(self, state: dict) -> MaterialResponse:
         n = self.n_points
+        eps, T = state["eps"], state["T"]
         e_el = eps - (self.beta * (T - self.T_ref))[:, None, None] * I2
         tr = e_el[:, 0, 0] + e_el[:, 1, 1]
-        stress = (self.sigma_init + 2 * self.G * e_el
+        stress = (state["sigma_init"] + 2 * self.G * e_el
                   + ((self.K - self.G) * tr)[:, None, None] * I2)
         # correct the volumetric part for plane strain's thermal modulus
         if self.plane == "strain":
@@ -143,48 +151,14 @@ class ThermoElastic:
             conductivity=np.broadcast_to(self._k, (n, 2, 2)).copy(),
             heat_capacity=np.full(n, self._rhoc))
 
-    def committed(self) -> MaterialResponse:
-        self._require()
-        return self._response(self._eps, self._T)
-
-    def update(self, grad_du, temperature, active=None) -> MaterialResponse:
-        self._require()
-        grad_du = np.asarray(grad_du, dtype=float).reshape(self.n_points, 2, 2)
-        T = np.asarray(temperature, dtype=float).reshape(self.n_points)
-        eps = self._eps + 0.5 * (grad_du + grad_du.swapaxes(1, 2))
-        self._trial = (eps, T.copy())
-        return self._response(eps, T)
-
-    def commit(self) -> None:
-        self._eps, self._T = self._trial[0].copy(), self._trial[1].copy()
-
     def outputs(self) -> dict[str, np.ndarray]:
-        e = self._eps
+        self._require()
+        e, T = self.committed_state["eps"], self.committed_state["T"]
         return {
             "volumetric_strain": e[:, 0, 0] + e[:, 1, 1],
             "shear_strain": 2 * np.sqrt((0.5 * (e[:, 0, 0] - e[:, 1, 1])) ** 2 + e[:, 0, 1] ** 2),
-            "temperature": self._T.copy(),
+            "temperature": T.copy(),
         }
-
-    def state(self) -> dict[str, np.ndarray]:
-        """Committed state (for checkpoints, :mod:`fe2dem.checkpoint`)."""
-        self._require()
-        return {"eps": self._eps.copy(), "T": self._T.copy(),
-                "sigma_init": self.sigma_init.copy()}
-
-    def set_state(self, state: dict) -> None:
-        """Restore a state written by :meth:`state`."""
-        self._require()
-        if state["eps"].shape != self._eps.shape:
-            raise ValueError(f"checkpoint holds {state['eps'].shape[0]} Gauss points, "
-                             f"this material {self.n_points}")
-        self._eps, self._T = state["eps"].copy(), state["T"].copy()
-        self.sigma_init = state["sigma_init"].copy()
-        self._trial = (self._eps.copy(), self._T.copy())
-
-    def _require(self):
-        if self.n_points is None:
-            raise RuntimeError("ThermoElastic: call allocate(n_points) (the Scene does it)")
 
 
 __all__ = ["ThermoElastic"]

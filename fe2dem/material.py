@@ -1,26 +1,38 @@
 """The one door between the macro and the micro scale: a Gauss-point material.
 
 A Gauss-point material serves *all* Gauss points a process owns, as arrays. The macro
-solvers of :mod:`fe2dem` only ever talk to a material through this interface, so the
-DEM RVE batch (:class:`fe2dem.dem_material.DEMMaterial`), the analytical thermo-elastic
-law (:class:`fe2dem.elastic.ThermoElastic`) and any user object with the same methods
-are interchangeable.
+solvers of :mod:`fe2dem` only ever talk to a material through this door, so the DEM RVE
+batch (:class:`fe2dem.dem_material.DEMMaterial`), the analytical thermo-elastic law
+(:class:`fe2dem.elastic.ThermoElastic`) and any user object with the same methods are
+interchangeable.
+
+The door has two parts:
+
+* :class:`GaussPointMaterial`, what every material must offer: ``n_points``,
+  ``committed()``, ``update(grad_du, temperature)``, ``commit()``, ``outputs()``;
+* :class:`OptionalMaterialMethods`, what the solvers use *if it is there*, each with
+  what it is for and what happens without it (``allocate``, ``discard``, ``predict``,
+  ``state``/``set_state``, ``save``/``load``, ``snapshot``/``restore``). The solvers
+  look these up only through :func:`optional_method`, which refuses any other name, so
+  this list is the whole of what they may call.
+
+:class:`TrialCommitMaterial` is a small base class that keeps a committed and a trial
+state (dicts of arrays) and provides ``committed``/``update``/``commit``/``discard``/
+``state``/``set_state`` from two methods of the law: ``trial_state`` and ``response``.
 
 Conventions
 -----------
 * Continuum mechanics: tension positive.
 * ``grad_du`` is the displacement-gradient increment since the last commit; its
   symmetric part is the strain increment, its skew part the rigid rotation.
-* Tangents are in Mandel notation, components ordered (xx, yy, xy) with a factor
-  sqrt(2) on the shear terms: ``[s_xx, s_yy, sqrt(2) s_xy] = D_mandel @ [e_xx, e_yy,
-  sqrt(2) e_xy]``.  In this form a symmetric fourth-order tensor becomes a symmetric
-  3x3 matrix whose norm is physical.
+* Tangents are in Mandel notation (:mod:`dem_kernel.mandel`, re-exported here),
+  components ordered (xx, yy, xy) with a factor sqrt(2) on the shear terms.
 * Trial/commit: :meth:`GaussPointMaterial.update` always starts from the state of the
   last :meth:`GaussPointMaterial.commit`, however often it is called (Newton
-  iterations); only ``commit`` makes a trial state permanent. A material may keep
-  internal trial data to make the next update cheaper (``DEMMaterial(warm_start=True)``);
-  it then offers an optional ``discard()``, which the Newton solver calls before every
-  attempt so that each attempt starts from the committed state.
+  iterations); only ``commit`` makes a trial state permanent.
+* Thermal fields are optional: a purely mechanical material returns
+  ``conductivity=None`` and ``heat_capacity=None``; a scene with such a material refuses
+  thermal loading (one line) and solves no heat equation.
 """
 
 from __future__ import annotations
@@ -30,7 +42,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-SQRT2 = np.sqrt(2.0)
+from dem_kernel.mandel import (SQRT2, mandel_to_stress, stress_to_mandel,  # noqa: F401
+                               tangent_to_mandel, tensor_to_mandel)
 
 
 @dataclass
@@ -44,72 +57,178 @@ class MaterialResponse:
         the macro solver uses its symmetric part).
     tangent : (n, 3, 3) ndarray
         Consistent (or user-chosen) tangent in Mandel form [Pa].
-    conductivity : (n, 2, 2) ndarray
-        Thermal conductivity tensor [W/(m K)].
-    heat_capacity : (n,) ndarray
-        Volumetric heat capacity rho*c [J/(m^3 K)].
+    conductivity : (n, 2, 2) ndarray or None
+        Thermal conductivity tensor [W/(m K)]; None for a mechanical-only material.
+    heat_capacity : (n,) ndarray or None
+        Volumetric heat capacity rho*c [J/(m^3 K)]; None for a mechanical-only material.
     """
 
     stress: np.ndarray
     tangent: np.ndarray
-    conductivity: np.ndarray
-    heat_capacity: np.ndarray
+    conductivity: np.ndarray | None = None
+    heat_capacity: np.ndarray | None = None
+
+    @property
+    def thermal(self) -> bool:
+        """True if the response has conductivity and heat capacity."""
+        return self.conductivity is not None and self.heat_capacity is not None
 
     def copy(self) -> "MaterialResponse":
+        c = lambda a: None if a is None else a.copy()      # noqa: E731
         return MaterialResponse(self.stress.copy(), self.tangent.copy(),
-                                self.conductivity.copy(), self.heat_capacity.copy())
+                                c(self.conductivity), c(self.heat_capacity))
 
 
 @runtime_checkable
 class GaussPointMaterial(Protocol):
-    """What the macro solvers need from a material (see module docstring)."""
+    """What the macro solvers need from every material (see module docstring)."""
 
     n_points: int
 
     def committed(self) -> MaterialResponse:
-        """Response of the last committed state (used for the initial stress and the
-        conductivity of the next heat solve)."""
+        """Response of the last committed state (the initial stress, the conductivity
+        of the next heat solve, the tangent of the predictor)."""
 
-    def update(self, grad_du: np.ndarray, temperature: np.ndarray,
-               active: np.ndarray | None = None) -> MaterialResponse:
+    def update(self, grad_du: np.ndarray, temperature: np.ndarray) -> MaterialResponse:
         """Trial response for ``grad_du`` (n, 2, 2) and ``temperature`` (n,) applied to
-        the committed state. ``active`` (n,) bool marks points that must really be
-        recomputed; the others may return their committed response."""
+        the committed state. A material may take further keyword arguments of its own;
+        the solvers pass only these two."""
 
     def commit(self) -> None:
-        """Accept the last trial state."""
+        """Accept the last trial state (nothing to do if there was no update)."""
 
     def outputs(self) -> dict[str, np.ndarray]:
         """Named per-point fields of the committed state, e.g. ``void_ratio`` (n,)."""
 
 
-def tensor_to_mandel(D: np.ndarray) -> np.ndarray:
-    """Minor-symmetrise fourth-order tensors ``D[..., i, j, k, l]`` (2D) and return
-    their Mandel matrices (..., 3, 3)."""
-    D = np.asarray(D)
-    Ds = 0.25 * (D + D.swapaxes(-4, -3) + D.swapaxes(-2, -1)
-                 + D.swapaxes(-4, -3).swapaxes(-2, -1))
-    idx = [(0, 0), (1, 1), (0, 1)]
-    w = np.array([1.0, 1.0, SQRT2])
-    M = np.empty(D.shape[:-4] + (3, 3))
-    for a, (i, j) in enumerate(idx):
-        for b, (k, l) in enumerate(idx):
-            M[..., a, b] = w[a] * w[b] * Ds[..., i, j, k, l]
-    return M
+class OptionalMaterialMethods(Protocol):
+    """Methods the solvers call if a material has them (none is required)."""
+
+    def allocate(self, n_points: int) -> None:
+        """Size the material for ``n_points`` Gauss points. The Scene calls it when
+        ``n_points`` is None. Without it the material must be built with its size."""
+
+    def discard(self) -> None:
+        """Forget any trial state. Newton calls it before every attempt, so that each
+        starts from the committed state even if the material keeps trial data to make
+        later updates cheaper (``DEMMaterial(warm_start=True)``). Without it, nothing."""
+
+    def predict(self, grad_du: np.ndarray, temperature: np.ndarray,
+                tangent: np.ndarray) -> MaterialResponse:
+        """A cheap extrapolation of the response through ``tangent`` (n, 3, 3), nothing
+        to commit: with ``NewtonOptions(predictor=True)`` the first iterate of every
+        increment. Without it, the first iterate is an ``update``."""
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The committed state as named arrays (copies): checkpoints
+        (:mod:`fe2dem.checkpoint`), and the roll-back of a failed step if there is no
+        ``snapshot``. Without it a scene cannot be checkpointed, and a failed step that
+        committed sub-increments marks the scene broken."""
+
+    def set_state(self, state: dict[str, np.ndarray]) -> None:
+        """Return to a state given by :meth:`state` (the trial is forgotten)."""
+
+    def save(self, path) -> None:
+        """Write the part of the committed state that does not travel as
+        :meth:`state` arrays (DEM RVEs: positions, contacts, spring histories) to the
+        file ``path``. A checkpoint calls it after :meth:`state`; without it, nothing."""
+
+    def load(self, path) -> None:
+        """Read what :meth:`save` wrote; a restart calls it before :meth:`set_state`."""
+
+    def snapshot(self) -> object:
+        """An in-memory copy of the whole committed state (faster than state/save):
+        taken before the first committed sub-increment of a step that may fail."""
+
+    def restore(self, snapshot: object) -> None:
+        """Return to a :meth:`snapshot`, bit for bit (a failed step is undone)."""
 
 
-def stress_to_mandel(s: np.ndarray) -> np.ndarray:
-    """Symmetric part of 2D stresses (..., 2, 2) as Mandel vectors (..., 3)."""
-    s = np.asarray(s)
-    return np.stack([s[..., 0, 0], s[..., 1, 1],
-                     SQRT2 * 0.5 * (s[..., 0, 1] + s[..., 1, 0])], axis=-1)
+#: every optional method of the door
+OPTIONAL_METHODS = ("allocate", "discard", "predict", "state", "set_state", "save", "load",
+                    "snapshot", "restore")
 
 
-def mandel_to_stress(v: np.ndarray) -> np.ndarray:
-    """Mandel vectors (..., 3) back to symmetric tensors (..., 2, 2)."""
-    v = np.asarray(v)
-    out = np.empty(v.shape[:-1] + (2, 2))
-    out[..., 0, 0] = v[..., 0]
-    out[..., 1, 1] = v[..., 1]
-    out[..., 0, 1] = out[..., 1, 0] = v[..., 2] / SQRT2
-    return out
+def optional_method(material, name: str):
+    """The bound optional method ``name`` of ``material``, or None if it has none.
+
+    Raises
+    ------
+    KeyError
+        If ``name`` is not one of :data:`OPTIONAL_METHODS` (a solver bug: the door
+        would no longer list what the solvers call).
+    """
+    if name not in OPTIONAL_METHODS:
+        raise KeyError(f"{name!r} is not an optional method of the material door "
+                       f"({', '.join(OPTIONAL_METHODS)})")
+    method = getattr(material, name, None)
+    return method if callable(method) else None
+
+
+class TrialCommitMaterial:
+    """Trial/commit bookkeeping for a material whose state is a few arrays per point.
+
+    A subclass implements the law:
+
+    * ``trial_state(committed, grad_du, temperature) -> dict``: the state after
+      ``grad_du`` (n, 2, 2) and ``temperature`` (n,) applied to ``committed`` (a dict
+      of arrays; not to be modified);
+    * ``response(state) -> MaterialResponse``;
+
+    and calls :meth:`start` with its initial state (e.g. in ``allocate``). This class
+    then is the whole door's trial/commit part: ``committed``, ``update``, ``commit``,
+    ``discard``, and ``state``/``set_state`` for checkpoints and roll-back.
+    """
+
+    n_points: int | None = None
+    committed_state: dict | None = None
+    trial_state_: dict | None = None
+
+    def start(self, state: dict) -> None:
+        """Commit ``state`` (arrays with ``n_points`` rows) as the initial state."""
+        self.committed_state = {k: np.array(v, dtype=float, copy=True)
+                                for k, v in state.items()}
+        self.n_points = len(next(iter(self.committed_state.values())))
+        self.trial_state_ = None
+
+    def committed(self) -> MaterialResponse:
+        self._require()
+        return self.response(self.committed_state)
+
+    def update(self, grad_du, temperature, active=None) -> MaterialResponse:
+        """Trial response from the committed state (``active`` is ignored: every point
+        is computed)."""
+        self._require()
+        n = self.n_points
+        grad_du = np.asarray(grad_du, dtype=float).reshape(n, 2, 2)
+        T = np.array(temperature, dtype=float).reshape(n)
+        self.trial_state_ = self.trial_state(self.committed_state, grad_du, T)
+        return self.response(self.trial_state_)
+
+    def commit(self) -> None:
+        if self.trial_state_ is not None:
+            self.committed_state, self.trial_state_ = self.trial_state_, None
+
+    def discard(self) -> None:
+        self.trial_state_ = None
+
+    def state(self) -> dict[str, np.ndarray]:
+        """Copies of the committed state's arrays."""
+        self._require()
+        return {k: v.copy() for k, v in self.committed_state.items()}
+
+    def set_state(self, state: dict) -> None:
+        """Return to ``state`` (from :meth:`state`); refuses another number of points."""
+        self._require()
+        for k, v in self.committed_state.items():
+            if np.shape(state[k]) != v.shape:
+                raise ValueError(f"checkpoint holds {np.shape(state[k])[0]} Gauss points, "
+                                 f"this material {self.n_points}")
+        self.committed_state = {k: np.array(state[k], dtype=float, copy=True)
+                                for k in self.committed_state}
+        self.trial_state_ = None
+
+    def _require(self) -> None:
+        if self.committed_state is None:
+            raise RuntimeError(f"{type(self).__name__}: call allocate(n_points) "
+                               "(the Scene does it)")

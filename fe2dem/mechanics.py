@@ -1,4 +1,4 @@
-"""Quasi-static mechanics with a Gauss-point material: residual, Jacobian, Newton.
+"""Quasi-static mechanics with a Gauss-point material: residual, Jacobian, linear solve.
 
 Residual and Jacobian (paper Eqs. 10, 20b-21d), with the stress and the tangent taken
 from quadrature Functions in Mandel form (``eps_m(v) = [e_xx, e_yy, sqrt2 e_xy]``)::
@@ -6,21 +6,14 @@ from quadrature Functions in Mandel form (``eps_m(v) = [e_xx, e_yy, sqrt2 e_xy]`
     R(u; v)  = ∫ eps_m(v) . sigma_q dx - ∫ v . b dx - ∫ v . t_bar ds + ∫ p v . n ds
     J(du; v) = ∫ eps_m(v) . D_q eps_m(du) dx
 
-Newton (hand-written, :mod:`dolfinx.fem.petsc` assembly, one direct LU solve per
-iteration). Trial/commit (docs/physics.md §2): every iteration hands the material the whole
-step increment ``grad(u_k - u_n)`` from the last converged state; the material is
-committed only when the step converged. Convergence (Eq. 22): ``||R_k|| <= eps_f
-||R_0||`` or ``||R_k|| <= atol``. ``R_0`` is the residual at the start of the step with the
-Dirichlet increment lifted into it (so a displacement-driven step has a non-zero
-reference). A step that diverges (non-finite values, ``max_iter`` reached or growth by
-``divergence`` times ``R_0``) is retried with half the increment (loads at the
-intermediate time, Gauss-point temperatures interpolated linearly), up to ``max_cuts``
-times; then :class:`ConvergenceError` is raised.
+assembled with :mod:`dolfinx.fem.petsc`, one direct LU solve per iteration. Newton's
+iterations, stopping tests (Eq. 22), step cutting and roll-back are
+:class:`fe2dem.newton.NewtonSolver`, configured by a
+:class:`fe2dem.scene_options.NewtonOptions`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
@@ -33,27 +26,14 @@ from petsc4py import PETSc
 from . import bcs as _bcs
 from ._petsc import direct_solver
 from .material import SQRT2, stress_to_mandel
+from .newton import ConvergenceError, NewtonResult, NewtonSolver
+from .scene_options import NewtonOptions
 from .spaces import Spaces, set_values
 from .tangent import make_tangent
 
+__all__ = ["MechanicsProblem", "ConvergenceError", "NewtonResult", "eps_mandel"]
 
-class ConvergenceError(RuntimeError):
-    """Newton did not converge even after the allowed step cuts."""
-
-
-@dataclass
-class NewtonResult:
-    """Outcome of one (possibly cut) load step."""
-    iterations: int = 0                    # linear solves, all sub-increments together
-    residuals: list = field(default_factory=list)   # ||R|| of the last sub-increment
-    cuts: int = 0                          # how many times the increment was halved
-    increments: int = 0                    # committed sub-increments
-    stalled: bool = False                  # accepted by the stall test, not by Eq. 22
-
-    @property
-    def relative_residual(self) -> float:
-        r = self.residuals
-        return r[-1] / r[0] if r and r[0] > 0 else 0.0
+_MECHANICAL = (_bcs.Displacement, _bcs.DisplacementField, _bcs.Traction, _bcs.Pressure)
 
 
 def eps_mandel(v):
@@ -76,119 +56,74 @@ class MechanicsProblem:
         :class:`~fe2dem.bcs.Pressure`
     body_force : 2-vector or callable(t), optional
         Body force per unit volume rho b [N/m^3].
-    tangent : "material", "initial", "fd", callable or array
-        See :mod:`fe2dem.tangent`.
-    eps_f : float
-        Eq. 22 tolerance on ||R||/||R0|| (paper: 0.01).
-    atol : float, optional
-        Absolute floor on ||R||; default ``atol_rel`` times the norm of the internal
-        force vector at the start of the step, reactions included (or of R0 if larger).
-    atol_rel : float
-        See ``atol`` (1e-10: round-off for exact materials; a noisy DEM response may
-        need e.g. 1e-6).
-    max_iter, max_cuts : int
-        Newton iteration cap per increment; how often an increment may be halved.
-    stagnation : int or None
-        End an attempt as failed (and cut the step) once this many iterations in a row
-        brought ||R|| no lower than 90 % of its best before them, instead of running on
-        to ``max_iter`` (default 8). A fixed tangent can fall into a two-state cycle of
-        a frictional RVE's branches (heating/cooling reversals of the granular column:
-        25 iterations at a constant residual); the halved step converges. None: off.
-    divergence : float
-        ||R|| > divergence * ||R0|| counts as divergence.
-    balance_initial_stress : bool
-        Subtract the residual of the initial state (committed stress, loads at t = 0)
-        from every later residual, so that an initial stress slightly out of balance
-        with the boundary loads (DEM RVEs consolidated to about -sigma0 I) causes no
-        spurious deformation. Default False: the first step equilibrates it.
+    options : NewtonOptions, optional
+        Tangent, stopping tests, step cutting and linear solver (defaults if None).
     t0 : float
         Start time (loads of the initial state).
-    stall_tol, stall_window : float or None, int
-        Noise floor of a DEM response. A DEM RVE's stress is not a smooth function of
-        its strain at the level of its grain rearrangements, so ||R|| can stall above
-        ``eps_f * ||R0||``. With ``stall_tol`` set, an iterate is also accepted when
-        ``||R|| <= stall_tol * ||R0||`` and the last ``stall_window`` iterations did not
-        bring ||R|| 10 % below its previous best: the best iterate is then taken (the
-        step's ``NewtonResult.stalled`` is True). None (default): Eq. 22 only.
-    stall_atol_rel : float, optional
-        A force scale for the stall test: it also passes when the best ||R|| is below
-        ``stall_atol_rel`` times the internal force norm of the start of the step (the
-        scale of ``atol_rel``), whatever ||R0||. For steps whose R0 is itself at the
-        DEM noise level (the hold phases of a thermal cycle), where no relative test can
-        pass. Unlike an absolute floor (``atol_rel``), it accepts only once Newton has
-        stopped making progress, so iterates that are still improving are not taken
-        (docs/cases.md, granular column: an absolute floor of 1e-2 left the corner
-        displacement 0.17 mm off the converged one). Either test may be used alone.
-    predictor : bool
-        Materials with a ``predict`` method (``DEMMaterial``): the first iterate of
-        every increment takes the material's extrapolation through its committed tangent
-        (no DEM run) instead of an update at the committed displacement, so the first
-        real RVE update already sees a near-equilibrium strain. Saves one material update
-        per increment; R0 of Eq. 22 is then the predicted residual. Default True
-        (no effect on materials without ``predict``).
-    acceleration : {None, "aitken"}
-        None: plain (modified) Newton. "aitken": each correction is scaled by Aitken's
-        dynamic relaxation factor, which restores fast convergence when the tangent is
-        too stiff (the affine DEM stiffness, an element-test tangent at a smaller strain).
+
+    Attributes
+    ----------
+    u, u_n : Functions
+        Current iterate and committed displacement.
+    committed_stress : (n, 2, 2)
+        Stress of the committed state (the material's, symmetric part in ``sigma``).
+    newton : NewtonSolver
+    broken : str or None
+        Why the problem cannot go on (a failed step that could not be undone).
     """
 
     def __init__(self, spaces: Spaces, facet_tags, material, bcs: Sequence = (),
-                 body_force=None, tangent="material", eps_f: float = 0.01,
-                 atol: float | None = None, max_iter: int = 25, max_cuts: int = 6,
-                 divergence: float = 1e8, petsc_options: dict | None = None,
-                 atol_rel: float = 1e-10, balance_initial_stress: bool = False,
-                 t0: float = 0.0, acceleration: str | None = None,
-                 stall_tol: float | None = None, stall_window: int = 2,
-                 predictor: bool = True, stall_atol_rel: float | None = None,
-                 stagnation: int | None = 8):
-        if acceleration not in (None, "aitken"):
-            raise ValueError(f"acceleration must be None or 'aitken', got {acceleration!r}")
-        self.acceleration = acceleration
-        if stall_tol is not None and not (np.isfinite(stall_tol) and stall_tol > 0):
-            raise ValueError(f"stall_tol must be a positive number or None, got {stall_tol!r}")
-        if stall_atol_rel is not None and not (np.isfinite(stall_atol_rel)
-                                               and stall_atol_rel > 0):
-            raise ValueError("stall_atol_rel must be a positive number or None, got "
-                             f"{stall_atol_rel!r}")
-        self.stall_tol, self.stall_window = stall_tol, int(stall_window)
-        self.stall_atol_rel = stall_atol_rel
-        if stagnation is not None and int(stagnation) < 2:
-            raise ValueError(f"stagnation must be >= 2 or None, got {stagnation!r}")
-        self.stagnation = None if stagnation is None else int(stagnation)
-        self.predictor = bool(predictor)
+                 body_force=None, options: NewtonOptions | None = None, t0: float = 0.0):
+        options = NewtonOptions() if options is None else options
+        if not isinstance(options, NewtonOptions):
+            raise TypeError(f"options must be a NewtonOptions, got {type(options).__name__}")
+        self.options = options
         self.spaces, self.material = spaces, material
-        self.eps_f, self.atol, self.max_iter = float(eps_f), atol, int(max_iter)
-        self.atol_rel = float(atol_rel)
-        self.max_cuts, self.divergence = int(max_cuts), float(divergence)
-        mesh, V = spaces.mesh, spaces.V
-        comm = mesh.comm
+        comm = spaces.mesh.comm
         if getattr(material, "n_points", None) != spaces.n_points:
             raise ValueError(f"material serves {getattr(material, 'n_points', None)} points, "
                              f"the mesh has {spaces.n_points} on this process")
+        unknown = [c for c in bcs if not isinstance(c, _MECHANICAL)]
+        if unknown:
+            raise TypeError(f"not a mechanical boundary condition: {unknown}")
+        _bcs.check_tags(facet_tags, [c.tag for c in bcs], comm, "mechanical boundary condition")
         self.displacement_bcs = [c for c in bcs if isinstance(
             c, (_bcs.Displacement, _bcs.DisplacementField))]
         self.tractions = [c for c in bcs if isinstance(c, _bcs.Traction)]
         self.pressures = [c for c in bcs if isinstance(c, _bcs.Pressure)]
-        unknown = [c for c in bcs if not isinstance(
-            c, (_bcs.Displacement, _bcs.DisplacementField, _bcs.Traction, _bcs.Pressure))]
-        if unknown:
-            raise TypeError(f"not a mechanical boundary condition: {unknown}")
-        _bcs.check_tags(facet_tags, [c.tag for c in bcs], comm, "mechanical boundary condition")
-
         self.facet_tags = facet_tags
+        V = spaces.V
         self.u = fem.Function(V, name="u")
         self.u_n = fem.Function(V, name="u_n")
+        self.correction = fem.Function(V)        # the last linear solve's du
         self.sigma = spaces.quadrature_function((3,), "sigma_mandel")
-        self.grad_du_q = spaces.quadrature_function((2, 2), "grad_du")
-        self.temperature_q = spaces.quadrature_function((), "temperature")
         self.D = spaces.quadrature_function((3, 3), "tangent_mandel")
-        self.tangent = make_tangent(tangent, material)
+        self.tangent = make_tangent(options.tangent, material)
         resp = material.committed()
         set_values(spaces, self.sigma, stress_to_mandel(resp.stress))
         set_values(spaces, self.D, resp.tangent)
         self.committed_stress = np.array(resp.stress, copy=True)
+        self._setup_dirichlet()
+        self._setup_forms(body_force)
+        self._setup_solver()
+        self._grad_du = spaces.expression(ufl.grad(self.u - self.u_n))
+        self.last_response = resp
+        self.last_failure = None
+        self.newton = NewtonSolver(self, options)
+        self.set_loads(float(t0))
+        self.loads_committed = self.load_values()
+        self._r_init = None
+        self.broken = None          # why the problem cannot go on (see solve_step)
+        # is the committed state an equilibrium? (a zero increment is then accepted)
+        self.equilibrated = bool(options.balance_initial_stress)
+        if options.balance_initial_stress:
+            r = self.assemble_residual().copy()
+            fpetsc.set_bc(r, self.dirichlet_bcs, alpha=0.0)    # free rows only
+            self._r_init = r
 
-        # Dirichlet data (Functions: serendipity dofs are not point values)
+    def _setup_dirichlet(self) -> None:
+        """Dirichlet data as Functions (serendipity dofs are not point values)."""
+        V, mesh = self.spaces.V, self.spaces.mesh
         fdim = mesh.topology.dim - 1
         self._unit = []
         for c in range(2):
@@ -201,7 +136,7 @@ class MechanicsProblem:
             self._unit.append((Vc, one, e))
         self._dirichlet = []
         for c in self.displacement_bcs:
-            facets = facet_tags.find(c.tag)
+            facets = self.facet_tags.find(c.tag)
             if isinstance(c, _bcs.DisplacementField) or c.component is None:
                 g = fem.Function(V)
                 dofs = fem.locate_dofs_topological(V, fdim, facets)
@@ -216,10 +151,12 @@ class MechanicsProblem:
             self._dirichlet.append((c, g, bc))
         self.dirichlet_bcs = [bc for _, _, bc in self._dirichlet]
 
-        # Forms
+    def _setup_forms(self, body_force) -> None:
+        """Residual (internal force, body force, tractions, pressures) and Jacobian."""
+        mesh, V = self.spaces.mesh, self.spaces.V
         v, du = ufl.TestFunction(V), ufl.TrialFunction(V)
-        dx = spaces.dx
-        ds = ufl.Measure("ds", domain=mesh, subdomain_data=facet_tags)
+        dx = self.spaces.dx
+        ds = ufl.Measure("ds", domain=mesh, subdomain_data=self.facet_tags)
         n = ufl.FacetNormal(mesh)
         F = ufl.inner(eps_mandel(v), self.sigma) * dx
         self._fint = fem.form(F)
@@ -240,16 +177,19 @@ class MechanicsProblem:
             F += pc * ufl.inner(v, n) * ds(c.tag)
         self._F = fem.form(F)
         self._J = fem.form(ufl.inner(eps_mandel(v), ufl.dot(self.D, eps_mandel(du))) * dx)
+
+    def _setup_solver(self) -> None:
+        """Vector, matrix and the direct solver (rigid body modes if nothing is fixed)."""
+        comm, V = self.spaces.mesh.comm, self.spaces.V
         self._b = fpetsc.create_vector(self._F)
         self._A = fpetsc.create_matrix(self._J)
-        self._du = fem.Function(V)
         self._D_assembled = None
         self.n_factorizations = 0
         # A body held by tractions only (no Dirichlet condition anywhere) has rigid body
         # modes: let MUMPS detect the null pivots and remove the modes from each update.
         n_dir = comm.allreduce(sum(len(bc.dof_indices()[0]) for bc in self.dirichlet_bcs))
         self.rigid_body_modes = [] if n_dir else _rigid_body_modes(V)
-        self.ksp = direct_solver(comm, "fe2dem_mech_", petsc_options)
+        self.ksp = direct_solver(comm, "fe2dem_mech_", self.options.petsc_options)
         self.ksp.setOperators(self._A)
         if self.rigid_body_modes:
             self._A.setNullSpace(PETSc.NullSpace().create(vectors=self.rigid_body_modes))
@@ -257,20 +197,12 @@ class MechanicsProblem:
             if pc.getType() == "lu" and pc.getFactorSolverType() == "mumps":
                 pc.setFactorSetUpSolverType()
                 pc.getFactorMatrix().setMumpsIcntl(24, 1)     # null pivot detection
-        self._grad_du = spaces.expression(ufl.grad(self.u - self.u_n))
-        self.last_response = resp
-        self.last_failure = None
-        self.t = float(t0)
-        self.set_loads(self.t)
-        self._loads_committed = self._load_values()
-        self._r_init = None
-        self.broken = None          # why the problem cannot go on (see solve_step)
-        # is the committed state an equilibrium? (a zero increment is then accepted)
-        self.equilibrated = bool(balance_initial_stress)
-        if balance_initial_stress:
-            r = self.assemble_residual().copy()
-            fpetsc.set_bc(r, self.dirichlet_bcs, alpha=0.0)    # free rows only
-            self._r_init = r
+
+    def solve_step(self, t_old: float, t_new: float, T_old: np.ndarray,
+                   T_new: np.ndarray) -> NewtonResult:
+        """One load step from ``t_old`` to ``t_new`` (Gauss-point temperatures ``T_old``
+        to ``T_new``): :meth:`fe2dem.newton.NewtonSolver.solve_step`."""
+        return self.newton.solve_step(t_old, t_new, T_old, T_new)
 
     # -- loads ---------------------------------------------------------------------
     def set_loads(self, t: float) -> None:
@@ -293,13 +225,11 @@ class MechanicsProblem:
             bc.value = _bcs.evaluate(f, t, "body force", (2,))
 
     # -- assembly ------------------------------------------------------------------
-    def _material_update(self, T: np.ndarray, predict: bool = False):
+    def material_update(self, T: np.ndarray, predict: bool = False):
         """Trial response for grad(u - u_n) and T (``predict``: the material's cheap
         ``predict`` instead of ``update``); raises FloatingPointError on every process if
         the material failed (ArithmeticError) or gave non-finite values on any."""
         grad_du = self._grad_du()
-        set_values(self.spaces, self.grad_du_q, grad_du)
-        set_values(self.spaces, self.temperature_q, T)
         try:
             if predict:     # through the Newton tangent of the committed state
                 D_c = self.tangent(self.material.committed(), grad_du, T)
@@ -386,75 +316,7 @@ class MechanicsProblem:
         self._D_assembled = self.D.x.array.copy()
         self.n_factorizations += 1
 
-    # -- Newton ----------------------------------------------------------------------
-    def _newton(self, t: float, T: np.ndarray, result: NewtonResult) -> bool:
-        """Newton for the loads at ``t`` and Gauss-point temperatures ``T`` from the
-        committed state; True if converged (material not yet committed)."""
-        self.set_loads(t)
-        self.u.x.array[:] = self.u_n.x.array
-        discard = getattr(self.material, "discard", None)
-        if discard is not None:          # a new attempt starts from the committed state
-            discard()
-        residuals = []
-        result.residuals = residuals
-        self.last_failure = None
-        atol, stall_floor = self.atol, 0.0
-        omega, previous = 1.0, None          # Aitken relaxation of the corrections
-        best = (np.inf, None)                # lowest residual so far and its iterate
-        predictor = self.predictor and hasattr(self.material, "predict")
-        for it in range(self.max_iter + 1):
-            predicted = predictor and it == 0
-            try:
-                self._material_update(T, predict=predicted)
-            except ArithmeticError:
-                return False
-            b = self.assemble_residual()
-            nrm = b.norm()
-            residuals.append(nrm)
-            if not np.isfinite(nrm):
-                self.last_failure = "non-finite residual"
-                return False
-            if it == 0 and (atol is None or self.stall_atol_rel is not None):
-                fint = max(self.internal_force_norm(), nrm)
-                atol = self.atol_rel * fint if atol is None else atol
-                stall_floor = (self.stall_atol_rel or 0.0) * fint
-            if predicted:
-                pass            # a prediction is never accepted: always correct it once
-            elif nrm <= atol or (it > 0 and nrm <= self.eps_f * residuals[0]):
-                return True
-            elif nrm < best[0]:
-                best = (nrm, self.u.x.array.copy())
-            if self._stalled(residuals, stall_floor):
-                if nrm > best[0]:       # go back to the best iterate (one more update)
-                    self.u.x.array[:] = best[1]
-                    self._material_update(T)
-                    residuals.append(best[0])
-                result.stalled = True
-                return True
-            if self._stagnated(residuals):
-                self.last_failure = f"no progress in {self.stagnation} iterations"
-                return False
-            if it == self.max_iter or nrm > self.divergence * max(residuals[0], atol):
-                self.last_failure = ("iteration cap" if it == self.max_iter
-                                     else "residual growth")
-                return False
-            if not self._solve(b):
-                return False
-            result.iterations += 1
-            if self.ksp.getConvergedReason() < 0:
-                self.last_failure = f"linear solve failed ({self.ksp.getConvergedReason()})"
-                return False
-            du = self._du.x.petsc_vec
-            for z in self.rigid_body_modes:
-                du.axpy(-du.dot(z), z)
-            if self.acceleration == "aitken":
-                omega, previous = self._aitken(du, previous, omega)
-                du.scale(omega)
-            self._du.x.scatter_forward()
-            self.u.x.array[:] -= self._du.x.array
-        return False
-
-    def _solve(self, b) -> bool:
+    def solve_linear(self, b) -> bool:
         """Factorise the Jacobian and solve J du = b; False (with ``last_failure``) if
         the factorisation or the solve fails, e.g. on the singular tangent of RVEs that
         lost their contacts."""
@@ -466,7 +328,7 @@ class MechanicsProblem:
                 self.last_failure = f"factorisation of the tangent failed (PC reason {reason})"
                 self._D_assembled = None
                 return False
-            self.ksp.solve(b, self._du.x.petsc_vec)
+            self.ksp.solve(b, self.correction.x.petsc_vec)
         except PETSc.Error as err:
             # a PETSc error inside KSPSolve leaves b locked: use a fresh residual vector
             self._b = self._b.duplicate()
@@ -475,98 +337,7 @@ class MechanicsProblem:
             return False
         return True
 
-    def _stalled(self, residuals, floor: float = 0.0) -> bool:
-        """The stall test of ``stall_tol`` and ``stall_atol_rel`` (``floor``: the
-        latter times the internal force norm; see the class docstring)."""
-        scale = max(self.stall_tol * residuals[0] if self.stall_tol else 0.0, floor)
-        return (scale > 0.0 and self._no_progress(residuals, self.stall_window)
-                and min(residuals[1:]) <= scale)
-
-    def _stagnated(self, residuals) -> bool:
-        """The stagnation test (see the class docstring)."""
-        return self.stagnation is not None and self._no_progress(residuals, self.stagnation)
-
-    @staticmethod
-    def _no_progress(residuals, w: int) -> bool:
-        """The last ``w`` residuals all above 90 % of the best before them (the first
-        residual, a prediction or the committed state, is not counted)."""
-        return len(residuals) >= w + 2 and min(residuals[-w:]) > 0.9 * min(residuals[1:-w])
-
-    @staticmethod
-    def _aitken(du, previous, omega):
-        """Aitken's dynamic relaxation factor for the correction ``du`` (Irons & Tuck):
-        ``omega_k = -omega_{k-1} du_{k-1}.(du_k - du_{k-1}) / |du_k - du_{k-1}|^2``.
-
-        With a tangent that is too stiff (the affine Eq. 18 stiffness of a disordered
-        packing) Newton converges linearly; this scales each correction so that the
-        dominant error mode is removed, at the cost of two dot products. The first
-        correction is taken whole (it carries the Dirichlet increments)."""
-        current = du.copy()
-        if previous is not None:
-            diff = current.copy()
-            diff.axpy(-1.0, previous)
-            den = diff.dot(diff)
-            if den > 0:
-                omega = float(np.clip(-omega * previous.dot(diff) / den, 0.05, 20.0))
-            previous.destroy()
-            diff.destroy()
-        return omega, current
-
-    def solve_step(self, t_old: float, t_new: float, T_old: np.ndarray,
-                   T_new: np.ndarray) -> NewtonResult:
-        """Advance from the committed state at ``t_old`` (Gauss temperatures ``T_old``) to
-        ``t_new`` (``T_new``), cutting the increment on divergence; commits.
-
-        All or nothing: if the step fails (:class:`ConvergenceError`, or any other
-        exception) after some of its sub-increments were committed, those commits are
-        undone — displacement, committed stress, clock and the material's state (through
-        its ``snapshot``/``restore``, or ``state``/``set_state``) are exactly those of
-        the start of the step. A material with neither cannot be rolled back: the
-        problem is then marked ``broken`` (and refuses further steps) instead of going
-        on from a state that mixes two times.
-
-        A zero increment (the same temperatures and loads as the committed state, which
-        is in equilibrium) is accepted at once, without a material update: a DEM RVE
-        re-relaxed under an unchanged load only returns its noise.
-        """
-        if self.broken:
-            raise RuntimeError(f"this problem cannot go on: {self.broken}")
-        T_old = np.broadcast_to(np.asarray(T_old, dtype=float), (self.spaces.n_points,))
-        T_new = np.broadcast_to(np.asarray(T_new, dtype=float), (self.spaces.n_points,))
-        result = NewtonResult()
-        if self._zero_increment(t_new, T_old, T_new):
-            return self._hold(t_new, result)
-        saved = None
-        try:
-            s, ds = 0.0, 1.0
-            while s < 1.0:
-                s_new = min(1.0, s + ds)
-                t = t_old + s_new * (t_new - t_old)
-                T = T_old + s_new * (T_new - T_old)
-                if self._newton(t, T, result):
-                    if s_new < 1.0 and saved is None:    # the first partial commit
-                        saved = self._save_committed()
-                    self.commit(t)
-                    s = s_new
-                    result.increments += 1
-                    continue
-                result.cuts += 1
-                self.u.x.array[:] = self.u_n.x.array
-                if result.cuts > self.max_cuts:
-                    res = ", ".join(f"{r:.3e}" for r in result.residuals)
-                    raise ConvergenceError(
-                        f"Newton did not converge from t = {t_old:g} to t = {t_new:g}: "
-                        f"{result.cuts - 1} step cuts down to a fraction {ds:g} of the "
-                        f"increment (eps_f = {self.eps_f:g}, max_iter = {self.max_iter}); "
-                        f"last failure: {self.last_failure}; last residuals: [{res}]")
-                ds *= 0.5
-        except BaseException:
-            self._undo(saved)
-            raise
-        return result
-
-    # -- zero increments and roll-back ----------------------------------------------
-    def _load_values(self) -> np.ndarray:
+    def load_values(self) -> np.ndarray:
         """Every load as now set (:meth:`set_loads`) as one array (Dirichlet values,
         tractions, pressures, body force)."""
         parts = [g.x.array for _, g, _ in self._dirichlet]
@@ -576,69 +347,14 @@ class MechanicsProblem:
             parts.append(np.asarray(self._body[1].value, dtype=float))
         return np.concatenate([np.ravel(a) for a in parts]) if parts else np.zeros(0)
 
-    def _zero_increment(self, t_new: float, T_old: np.ndarray, T_new: np.ndarray) -> bool:
-        """True (on every process) if the step changes neither temperatures nor loads
-        and the committed state is an equilibrium (a converged step, or an initial
-        state balanced by ``balance_initial_stress``)."""
-        same = self.equilibrated and bool(np.array_equal(T_old, T_new))
-        if same:
-            self.set_loads(t_new)
-            same = bool(np.array_equal(self._loads_committed, self._load_values()))
-        return bool(self.spaces.mesh.comm.allreduce(same, op=MPI.LAND))
-
-    def _hold(self, t_new: float, result: NewtonResult) -> NewtonResult:
-        """Accept the committed state at ``t_new`` (a zero increment)."""
-        self.set_loads(t_new)
-        self.u.x.array[:] = self.u_n.x.array
-        set_values(self.spaces, self.sigma, stress_to_mandel(self.committed_stress))
-        result.residuals = [self.assemble_residual().norm()]
-        result.increments = 1
-        self.t = t_new
-        return result
-
-    def _save_committed(self):
-        """What :meth:`_undo` needs to return to the committed state."""
-        m = self.material
-        if hasattr(m, "snapshot") and hasattr(m, "restore"):
-            mat = ("snapshot", m.snapshot())
-        elif hasattr(m, "state") and hasattr(m, "set_state"):
-            mat = ("state", {k: np.array(v, copy=True) for k, v in m.state().items()})
-        else:
-            mat = None
-        return (self.u_n.x.array.copy(), self.committed_stress.copy(), self.t,
-                self.last_response, self.equilibrated, self._loads_committed, mat)
-
-    def _undo(self, saved) -> None:
-        """Back to the state of the start of the step (``saved``: None if nothing was
-        committed since)."""
-        discard = getattr(self.material, "discard", None)
-        if saved is not None:
-            u_n, stress, t, response, equilibrated, loads, mat = saved
-            if mat is None:
-                self.broken = (f"a failed step left the material "
-                               f"{type(self.material).__name__} at t = {self.t:g} while the "
-                               f"scene went back to t = {t:g}; give it snapshot()/restore() "
-                               "or state()/set_state() to make failed steps undoable")
-                return
-            getattr(self.material, "restore" if mat[0] == "snapshot" else "set_state")(mat[1])
-            self.u_n.x.array[:] = u_n
-            self.committed_stress, self.t = stress, t
-            self.last_response, self.equilibrated = response, equilibrated
-            self._loads_committed = loads
-        elif discard is not None:
-            discard()
-        self.u.x.array[:] = self.u_n.x.array
-        set_values(self.spaces, self.sigma, stress_to_mandel(self.committed_stress))
-        self.set_loads(self.t)
-
-    def commit(self, t: float) -> None:
+    def commit(self) -> None:
         """Accept the current trial state (material and displacement)."""
         self.material.commit()
         self.u_n.x.array[:] = self.u.x.array
         self.committed_stress = np.array(self.last_response.stress, copy=True)
-        self.t = t
         self.equilibrated = True
-        self._loads_committed = self._load_values()      # the loads it is in balance with
+        self.loads_committed = self.load_values()      # the loads it is in balance with
+
 
 
 def _rigid_body_modes(V) -> list:

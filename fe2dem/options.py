@@ -6,7 +6,7 @@ switches and pictures, with their names, defaults and help texts in one place.
     options.add_dem(parser, warm_start=False)
     options.add_plots(parser)
     args = parser.parse_args()
-    Scene(..., **options.newton_kwargs(args), predictor=args.predictor)
+    Scene(..., newton=options.newton_options(args, predictor=args.predictor))
 """
 
 from __future__ import annotations
@@ -14,12 +14,13 @@ from __future__ import annotations
 import argparse
 
 from . import cli
+from .scene_options import NewtonOptions
 
 
 def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
                stall_atol_rel: float = 0.0, atol_rel: float = 1e-10) -> None:
     """``--eps-f``, ``--stall-tol``, ``--stall-atol-rel``, ``--atol-rel``, ``--aitken`` (see
-    :class:`fe2dem.mechanics.MechanicsProblem`); 0 switches a stall test off. All are
+    :class:`fe2dem.scene_options.NewtonOptions`); 0 switches a stall test off. All are
     relative tolerances: ``--eps-f`` in (0, 1), the others in [0, 1)."""
     parser.add_argument("--eps-f", type=cli.tolerance, default=0.01,
                         help="Newton tolerance of Eq. 22, in (0, 1)")
@@ -37,17 +38,20 @@ def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
                              "tangent; breaks the two-state cycles of frictional RVEs)")
 
 
-def newton_kwargs(args: argparse.Namespace) -> dict:
-    """The Newton options of :func:`add_newton` as keyword arguments of ``Scene``."""
-    return dict(eps_f=args.eps_f, atol_rel=args.atol_rel, stall_tol=args.stall_tol or None,
-                stall_atol_rel=args.stall_atol_rel or None,
-                acceleration="aitken" if args.aitken else None)
+def newton_options(args: argparse.Namespace, **more) -> NewtonOptions:
+    """The Newton options of :func:`add_newton` (0 switches a stall test off), with
+    ``more`` fields of :class:`~fe2dem.scene_options.NewtonOptions` on top (e.g.
+    ``tangent=``, ``predictor=args.predictor``, ``balance_initial_stress=True``)."""
+    return NewtonOptions(eps_f=args.eps_f, atol_rel=args.atol_rel,
+                         stall_tol=args.stall_tol or None,
+                         stall_atol_rel=args.stall_atol_rel or None,
+                         acceleration="aitken" if args.aitken else None).replace(**more)
 
 
 def add_dem(parser: argparse.ArgumentParser, warm_start: bool,
             warm_start_why: str = "") -> None:
     """``--warm-start``, ``--predictor``, ``--relaxation``, ``--storage`` (see
-    :class:`fe2dem.dem_material.DEMMaterial`, ``MechanicsProblem(predictor=...)`` and
+    :class:`fe2dem.dem_material.DEMMaterial`, ``NewtonOptions(predictor=...)`` and
     ``dem_kernel.DEMParams.relaxation``, ``RVEBatch(storage=...)`` with
     ``DEMMaterial(page_out_idle=True)``)."""
     parser.add_argument("--warm-start", action=argparse.BooleanOptionalAction,

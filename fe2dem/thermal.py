@@ -25,9 +25,9 @@ from petsc4py import PETSc
 
 from . import bcs as _bcs
 from ._petsc import direct_solver
+from .scene_options import DT_POLICIES as POLICIES  # noqa: F401
+from .scene_options import HeatOptions
 from .spaces import Spaces, get_values, set_values
-
-POLICIES = ("substep", "refuse", "ignore")
 
 
 class HeatProblem:
@@ -48,30 +48,29 @@ class HeatProblem:
         Initial conductivity [W/(m K)] (replace with :meth:`set_material`).
     heat_capacity : float or (n_points,) array
         Initial volumetric heat capacity rho c [J/(m^3 K)].
-    policy : {"substep", "refuse", "ignore"}
-        What :meth:`advance` does with a step above the Eq. 7 limit: split it into equal
-        sub-steps below the limit, raise ValueError, or take it anyway.
-    b : float
-        Eq. 7's adjustable factor (default 1).
-    petsc_options : dict, optional
-        Options of the linear solver (prefix ``fe2dem_heat_``).
-    max_substeps : int
-        Cap on the sub-steps of one step under ``policy="substep"`` (default 10 000): a
-        step that would need more raises ValueError naming the critical step, instead
-        of running for hours. Steps of 100 sub-steps or more print their progress
-        (rank 0, every tenth).
+    options : :class:`~fe2dem.scene_options.HeatOptions`, optional
+        ``dt_policy``: what :meth:`advance` does with a step above the Eq. 7 limit
+        (split it into equal sub-steps below the limit, raise ValueError, or take it
+        anyway); ``critical_factor``: Eq. 7's b; ``max_substeps``: cap on the sub-steps
+        of one step (a step that would need more raises ValueError naming the critical
+        step, instead of running for hours; steps of 100 sub-steps or more print their
+        progress, rank 0, every tenth); ``petsc_options``: the linear solver's (prefix
+        ``fe2dem_heat_``). ``mode`` is the Scene's business.
+
+    Attributes
+    ----------
+    t : float
+        Time the heat solver has reached (its own sub-step clock; the Scene resets it
+        to the scene's clock when a step fails).
     """
 
     def __init__(self, spaces: Spaces, facet_tags, bcs: Sequence = (), source=None,
                  T_init: float | Callable = 0.0, conductivity=1.0, heat_capacity=1.0,
-                 policy: str = "substep", b: float = 1.0, petsc_options: dict | None = None,
-                 max_substeps: int = 10_000):
-        if int(max_substeps) != max_substeps or max_substeps < 1:
-            raise ValueError(f"max_substeps must be an integer >= 1, got {max_substeps!r}")
-        self.max_substeps = int(max_substeps)
-        if policy not in POLICIES:
-            raise ValueError(f"policy must be one of {POLICIES}, got {policy!r}")
-        self.spaces, self.policy, self.b = spaces, policy, float(b)
+                 options: HeatOptions | None = None):
+        options = HeatOptions() if options is None else options
+        self.max_substeps = int(options.max_substeps)
+        self.spaces, self.policy = spaces, options.dt_policy
+        self.b = float(options.critical_factor)
         mesh, W = spaces.mesh, spaces.W
         comm = mesh.comm
         dirichlet_types = (_bcs.Temperature, _bcs.TemperatureField)
@@ -130,7 +129,7 @@ class HeatProblem:
         self._A = None
         self._key = None
         self._b = fpetsc.create_vector(self._L["steady"])
-        self.ksp = direct_solver(comm, "fe2dem_heat_", petsc_options)
+        self.ksp = direct_solver(comm, "fe2dem_heat_", options.petsc_options)
         self._T_gauss = spaces.expression(self.T)
         self.n_assemblies = 0       # matrix assemblies so far (reuse is tested)
 
@@ -184,14 +183,14 @@ class HeatProblem:
             raise ValueError(
                 f"time step {dt:g} s exceeds the critical step of Eq. 7, "
                 f"dt_m = l_e^2 rho c/(b k) = {dt_m:g} s; use a smaller step, "
-                f"policy='substep' or policy='ignore'")
+                f"HeatOptions(dt_policy='substep') or dt_policy='ignore'")
         n_sub = math.ceil(dt / (dt_m * (1 + 1e-9)))
         if n_sub > self.max_substeps:
             raise ValueError(
                 f"time step {dt:g} s would need {n_sub} sub-steps of the critical step of "
                 f"Eq. 7, dt_m = l_e^2 rho c/(b k) = {dt_m:.3g} s (cap: max_substeps = "
                 f"{self.max_substeps}); use a time step <= {self.max_substeps * dt_m:.3g} s, "
-                "a coarser mesh or policy='ignore'")
+                "a coarser mesh or HeatOptions(dt_policy='ignore')")
         return n_sub
 
     def advance(self, dt: float) -> int:

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from fe2dem import Pressure, Roller, Scene, Temperature, ThermoElastic
+from fe2dem.scene_options import NewtonOptions, TimeStepping
 from fe2dem.checkpoint import load_checkpoint, save_checkpoint
 from meshes import column
 
@@ -21,7 +22,8 @@ def build(material, n=2, **options):
     mesh, _, ft = column.build(n)
     thermal = [Temperature(column.RIGHT, wave)] + [
         Temperature(s, 0.0) for s in (column.LEFT, column.BOTTOM, column.TOP)]
-    return Scene(mesh, ft, material, dt=DT, thermal_bcs=thermal, verbose=False, **options,
+    return Scene(mesh, ft, material, stepping=TimeStepping(dt=DT, verbose=False),
+                 thermal_bcs=thermal, newton=NewtonOptions(**options),
                  mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.RIGHT, 0),
                                  Roller(column.BOTTOM, 1), Pressure(column.TOP, 2e4)])
 

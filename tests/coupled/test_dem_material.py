@@ -120,13 +120,15 @@ def test_predict_extrapolates_through_the_tangent_and_runs_no_dem(packing):
 
 def _compressed_column(packing, warm=False, **kw):
     from fe2dem import Displacement, Roller, Scene
+    from fe2dem.scene_options import NewtonOptions, TimeStepping
     from fe2dem.tangent import isotropic_mandel
     from meshes import column
     mesh, _, ft = column.build(2)
     scene = Scene(mesh, ft, lambda sp: make(packing, sp.n_points, warm_start=warm),
-                  tangent=isotropic_mandel(5e6, 2e6), stall_tol=0.03, verbose=False,
+                  newton=NewtonOptions(tangent=isotropic_mandel(5e6, 2e6), stall_tol=0.03, **kw),
+                  stepping=TimeStepping(verbose=False),
                   mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
-                                  Displacement(column.TOP, -1e-3, component=1)], **kw)
+                                  Displacement(column.TOP, -1e-3, component=1)])
     scene.step()
     return scene
 

@@ -10,6 +10,7 @@ import pytest
 
 dem_kernel = pytest.importorskip("dem_kernel")
 from fe2dem import ConvergenceError, Pressure, Roller, Scene, Temperature, ThermoElastic  # noqa: E402
+from fe2dem.scene_options import HeatOptions, NewtonOptions, TimeStepping
 from fe2dem.dem_material import DEMMaterial  # noqa: E402
 from meshes import column  # noqa: E402
 
@@ -30,8 +31,8 @@ def column_scene(material, top, **kw):
     mesh, _, ft = column.build(1)
     bcs = [Roller(column.LEFT, 0), Roller(column.BOTTOM, 1), Roller(column.RIGHT, 0),
            Pressure(column.TOP, top)]
-    return Scene(mesh, ft, material, mechanical_bcs=bcs, verbose=False,
-                 balance_initial_stress=True, tangent="material", **kw)
+    return Scene(mesh, ft, material, mechanical_bcs=bcs, stepping=TimeStepping(verbose=False),
+                 newton=NewtonOptions(balance_initial_stress=True, tangent="material", **kw))
 
 
 def committed_state(scene):
@@ -41,7 +42,7 @@ def committed_state(scene):
     batch = getattr(scene.material, "batch", None)
     if batch is not None:
         arrays += [np.asarray(a) for a in batch.committed.arrays()]
-    return [np.array(a, copy=True) for a in arrays], (scene.t, m.t, scene.step_index)
+    return [np.array(a, copy=True) for a in arrays], (scene.t, scene.heat.t, scene.step_index)
 
 
 def assert_same(a, b):
@@ -81,7 +82,7 @@ class Brittle(ThermoElastic):
 
     def update(self, grad_du, temperature, active=None):
         r = super().update(grad_du, temperature, active)
-        if np.any(self._trial[0][:, 1, 1] < -1e-3):
+        if np.any(self.trial_state_["eps"][:, 1, 1] < -1e-3):
             r.stress[:] = np.nan
         return r
 
@@ -129,9 +130,9 @@ def test_hold_step_converges_at_once(packing, tangent, balance):
     mesh, _, ft = column.build(1)
     bcs = [Roller(column.LEFT, 0), Roller(column.BOTTOM, 1), Pressure(column.RIGHT, SIGMA0),
            Pressure(column.TOP, SIGMA0)]
-    scene = Scene(mesh, ft, lambda sp: dem_material(packing, sp.n_points), verbose=False,
-                  mechanical_bcs=bcs, balance_initial_stress=balance, tangent=tan,
-                  stall_tol=0.05, stall_atol_rel=1e-2, max_iter=60)
+    scene = Scene(mesh, ft, lambda sp: dem_material(packing, sp.n_points),
+                  stepping=TimeStepping(verbose=False), mechanical_bcs=bcs,
+                  newton=NewtonOptions(balance_initial_stress=balance, tangent=tan, stall_tol=0.05, stall_atol_rel=1e-2, max_iter=60))
     if not balance:
         scene.step()                             # equilibrates the initial imbalance
     before = committed_state(scene)
@@ -147,11 +148,13 @@ def test_hold_step_converges_at_once(packing, tangent, balance):
 
 def test_a_temperature_change_is_not_a_zero_increment(packing):
     mesh, _, ft = column.build(1)
-    scene = Scene(mesh, ft, lambda sp: dem_material(packing, sp.n_points), verbose=False,
+    scene = Scene(mesh, ft, lambda sp: dem_material(packing, sp.n_points),
+                  stepping=TimeStepping(verbose=False),
                   mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
                                   Roller(column.RIGHT, 0), Pressure(column.TOP, SIGMA0)],
-                  thermal_bcs=[Temperature(column.TOP, 1.0)], balance_initial_stress=True,
-                  heat="steady", stall_tol=0.05, stall_atol_rel=1e-2)
+                  thermal_bcs=[Temperature(column.TOP, 1.0)],
+                  newton=NewtonOptions(balance_initial_stress=True, stall_tol=0.05, stall_atol_rel=1e-2),
+                  heat_options=HeatOptions(mode="steady"))
     info = scene.step()
     assert info.newton.iterations >= 1 and scene.material.total_steps > 0
 
@@ -161,11 +164,13 @@ def test_substeps_are_capped_before_any_work():
     naming the critical step and the sub-step count, not sub-stepped for hours."""
     mesh, _, ft = column.build(2)
     mat = ThermoElastic(1e7, 0.3, 1e-5, conductivity=2.4, heat_capacity=2e6)
-    probe = Scene(mesh, ft, mat, thermal_bcs=[Temperature(column.RIGHT, 1.0)], verbose=False)
+    probe = Scene(mesh, ft, mat, thermal_bcs=[Temperature(column.RIGHT, 1.0)],
+                  stepping=TimeStepping(verbose=False))
     dt_m = probe.heat.critical_time_step()
     with pytest.raises(ValueError, match=r"sub-steps.*Eq\. 7.*max_substeps"):
         Scene(mesh, ft, ThermoElastic(1e7, 0.3, 1e-5, conductivity=2.4, heat_capacity=2e6),
-              thermal_bcs=[Temperature(column.RIGHT, 1.0)], dt=1e9 * dt_m, verbose=False)
+              thermal_bcs=[Temperature(column.RIGHT, 1.0)],
+              stepping=TimeStepping(dt=1e9 * dt_m, verbose=False))
     probe.heat.max_substeps = 5
     with pytest.raises(ValueError, match="would need 7 sub-steps"):
         probe.step(6.5 * dt_m)

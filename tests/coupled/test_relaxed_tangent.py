@@ -7,6 +7,7 @@ import pytest
 
 dem_kernel = pytest.importorskip("dem_kernel")
 from fe2dem import Pressure, Roller, Scene, Temperature  # noqa: E402
+from fe2dem.scene_options import HeatOptions, NewtonOptions, TimeStepping
 from fe2dem.dem_material import DEMMaterial  # noqa: E402
 from fe2dem.material import tensor_to_mandel  # noqa: E402
 from meshes import column  # noqa: E402
@@ -55,13 +56,13 @@ def newton_iterations(packing, tangent):
     """Two steps of a 2 x 2-cell frictional column (mu = 0.5) heated on the right."""
     mesh, _, ft = column.build(2)
     scene = Scene(mesh, ft, lambda sp: make(packing, sp.n_points, tangent=tangent),
-                  verbose=False, tangent="material", heat="steady",
+                  stepping=TimeStepping(verbose=False),
+                  newton=NewtonOptions(tangent="material", balance_initial_stress=True, max_iter=60, stall_tol=0.05, stall_atol_rel=1e-2),
+                  heat_options=HeatOptions(mode="steady"),
                   mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.RIGHT, 0),
                                   Roller(column.BOTTOM, 1), Pressure(column.TOP, 2e4)],
                   thermal_bcs=[Temperature(column.RIGHT, 100.0),
-                               Temperature(column.LEFT, 0.0)],
-                  balance_initial_stress=True, max_iter=60, stall_tol=0.05,
-                  stall_atol_rel=1e-2)
+                               Temperature(column.LEFT, 0.0)])
     its = [scene.step().newton.iterations for _ in range(2)]
     assert scene.material.tangent_fallbacks == 0
     return its

@@ -6,6 +6,7 @@ import pytest
 
 dem_kernel = pytest.importorskip("dem_kernel")
 from fe2dem import ConvergenceError, Displacement, Roller, Scene, Temperature  # noqa: E402
+from fe2dem.scene_options import HeatOptions, NewtonOptions, TimeStepping
 from fe2dem.dem_material import DEMMaterial  # noqa: E402
 from meshes import column  # noqa: E402
 
@@ -55,7 +56,7 @@ def test_granular_body_pulled_apart_ends_stress_free(packing):
     contacts, the tangent vanishes, and the converged state is the correct one — zero
     stress everywhere, no NaN."""
     mesh, _, ft = column.build(2)
-    scene = Scene(mesh, ft, lambda sp: dem(packing, sp.n_points), verbose=False,
+    scene = Scene(mesh, ft, lambda sp: dem(packing, sp.n_points), stepping=TimeStepping(verbose=False),
                   mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
                                   Displacement(column.RIGHT, 0.05, component=0),
                                   Displacement(column.TOP, 0.05, component=1)])
@@ -73,8 +74,9 @@ def test_tension_a_granular_body_cannot_carry_stops_cleanly(packing, tmp_path):
     as they were)."""
     from fe2dem import Traction
     mesh, _, ft = column.build(2)
-    scene = Scene(mesh, ft, lambda sp: dem(packing, sp.n_points), verbose=False,
-                  output=str(tmp_path / "pulled"), max_cuts=2, max_iter=8,
+    scene = Scene(mesh, ft, lambda sp: dem(packing, sp.n_points), stepping=TimeStepping(verbose=False),
+                  output=str(tmp_path / "pulled"),
+                  newton=NewtonOptions(max_cuts=2, max_iter=8),
                   mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.RIGHT, 0),
                                   Roller(column.BOTTOM, 1), Traction(column.TOP, (0.0, 5e4))])
     u0, s0 = scene.u.x.array.copy(), scene.stress.copy()
@@ -100,8 +102,9 @@ def test_time_step_far_above_eq7_with_dem_conductivity(packing):
     mesh, _, ft = column.build(2)
 
     def make(policy):
-        return Scene(mesh, ft, lambda sp: dem(packing, sp.n_points, eta=eta), verbose=False,
-                     dt_policy=policy, dt=1.0,
+        return Scene(mesh, ft, lambda sp: dem(packing, sp.n_points, eta=eta),
+                     stepping=TimeStepping(verbose=False, dt=1.0),
+                     heat_options=HeatOptions(dt_policy=policy),
                      thermal_bcs=[Temperature(column.RIGHT, 1.0), Temperature(column.LEFT, 0.0)],
                      mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.RIGHT, 0),
                                      Roller(column.BOTTOM, 1), Roller(column.TOP, 1)])

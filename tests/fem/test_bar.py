@@ -10,6 +10,7 @@ import pytest
 from mpi4py import MPI
 
 from fe2dem import Pressure, Roller, Scene, Temperature, ThermoElastic
+from fe2dem.scene_options import HeatOptions, TimeStepping
 from fe2dem import analytical as an
 from meshes import bar
 
@@ -27,8 +28,9 @@ def run_bar(case, t_end, nx=10, dt=0.01, confined=True, nu=0.0, policy="substep"
         mech += [Roller(bar.TOP, 1), Roller(bar.BOTTOM, 1)]
     else:   # the paper's setting: 100 kPa on top and bottom
         mech += [Pressure(bar.TOP, SIGMA0), Pressure(bar.BOTTOM, SIGMA0), Roller(bar.BOTTOM, 1)]
-    scene = Scene(mesh, ft, mat, thermal_bcs=thermal, mechanical_bcs=mech, dt=dt,
-                  dt_policy=policy, verbose=False)
+    scene = Scene(mesh, ft, mat, thermal_bcs=thermal, mechanical_bcs=mech,
+                  stepping=TimeStepping(dt=dt, verbose=False),
+                  heat_options=HeatOptions(dt_policy=policy))
     scene.run(int(round(t_end / dt)))
     x = scene.gauss_points()[:, 0]
     gmax = lambda a: mesh.comm.allreduce(float(np.max(a)) if a.size else 0.0, op=MPI.MAX)

@@ -4,6 +4,7 @@ heating, the column's square wave."""
 import numpy as np
 
 from fe2dem import Pressure, Roller, Scene, Temperature, ThermoElastic
+from fe2dem.scene_options import HeatOptions, TimeStepping
 from meshes import column
 
 E, NU, BETA = 8.8e6, 0.372, 1e-4
@@ -15,7 +16,7 @@ class StrainConductive(ThermoElastic):
 
     def committed(self):
         r = super().committed()
-        tr = self._eps[:, 0, 0] + self._eps[:, 1, 1]
+        tr = self.committed_state["eps"][:, 0, 0] + self.committed_state["eps"][:, 1, 1]
         r.conductivity = r.conductivity * (1 - 100 * tr)[:, None, None]
         return r
 
@@ -23,10 +24,10 @@ class StrainConductive(ThermoElastic):
 def test_conductivity_follows_committed_state():
     mesh, _, ft = column.build(2)
     mat = StrainConductive(E, NU, 0.0, conductivity=1.0, heat_capacity=1e5)  # no expansion
-    scene = Scene(mesh, ft, mat, dt=100.0, thermal_bcs=[Temperature(column.RIGHT, 10.0)],
+    scene = Scene(mesh, ft, mat, stepping=TimeStepping(dt=100.0, verbose=False),
+                  thermal_bcs=[Temperature(column.RIGHT, 10.0)],
                   mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
-                                  Pressure(column.TOP, lambda t: 1e4 * (t > 150))],
-                  verbose=False)
+                                  Pressure(column.TOP, lambda t: 1e4 * (t > 150))])
     scene.run(2)                    # heat matrix: step 1 and 2 same k (nothing compacted)
     assert scene.heat.n_assemblies == 1
     scene.run(1)                    # t = 300: k from the compaction of step 2
@@ -40,10 +41,11 @@ def test_constant_volume_uniform_heating():
     mesh, _, ft = column.build(3)
     mat = ThermoElastic(E, NU, BETA, conductivity=2.4, heat_capacity=1.7e6, initial_stress=-2e4)
     dT = 40.0
-    scene = Scene(mesh, ft, mat, heat="steady", thermal_bcs=[Temperature(s, dT) for s in SIDES],
+    scene = Scene(mesh, ft, mat, heat_options=HeatOptions(mode="steady"),
+                  thermal_bcs=[Temperature(s, dT) for s in SIDES],
                   mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.RIGHT, 0),
                                   Roller(column.BOTTOM, 1), Roller(column.TOP, 1)],
-                  verbose=False)
+                  stepping=TimeStepping(verbose=False))
     scene.step()
     assert np.allclose(scene.stress, (-2e4 - 2 * mat.K * BETA * dT) * np.eye(2), rtol=1e-10)
 
@@ -58,7 +60,8 @@ def test_column_square_wave():
     mat = ThermoElastic(E, NU, 1e-5, conductivity=2.4, heat_capacity=1.7e6, initial_stress=-2e4)
     thermal = [Temperature(column.RIGHT, wave)] + [
         Temperature(s, 0.0) for s in (column.LEFT, column.BOTTOM, column.TOP)]
-    scene = Scene(mesh, ft, mat, dt=dt, thermal_bcs=thermal, dt_policy="refuse", verbose=False,
+    scene = Scene(mesh, ft, mat, stepping=TimeStepping(dt=dt, verbose=False), thermal_bcs=thermal,
+                  heat_options=HeatOptions(dt_policy="refuse"),
                   mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.RIGHT, 0),
                                   Roller(column.BOTTOM, 1), Pressure(column.TOP, 2e4)])
     assert scene.heat.critical_time_step() > dt
@@ -76,10 +79,11 @@ def test_boundary_reactions_nsr_nst():
     mesh, _, ft = column.build(3)
     mat = ThermoElastic(E, NU, BETA, initial_stress=-2e4)
     dT = 40.0
-    scene = Scene(mesh, ft, mat, heat="steady", thermal_bcs=[Temperature(s, dT) for s in SIDES],
+    scene = Scene(mesh, ft, mat, heat_options=HeatOptions(mode="steady"),
+                  thermal_bcs=[Temperature(s, dT) for s in SIDES],
                   mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.RIGHT, 0),
                                   Roller(column.BOTTOM, 1), Pressure(column.TOP, 2e4)],
-                  verbose=False)
+                  stepping=TimeStepping(verbose=False))
     scene.step()
     assert np.isclose(scene.mean_normal_stress(column.TOP), -2e4, rtol=1e-9)
     nsr = scene.mean_normal_stress(column.RIGHT)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from fe2dem import Roller, Scene, Temperature
+from fe2dem.scene_options import TimeStepping
 from fe2dem import analytical as an
 from meshes import bar
 
@@ -25,12 +26,11 @@ def test_bar_case1_with_dem_rves():
     packing = dem_kernel.Packing.load(dem_kernel.packing_path("square_400_100kPa.h5"))
     params = dem_kernel.DEMParams(mu=0.001, beta=1e-4)
     mesh, _, ft = bar.build(10, 1)
-    scene = Scene(
-        mesh, ft,
-        lambda s: UnitDiffusivity(dem_kernel.RVEBatch.from_packing(packing, s.n_points, params)),
-        dt=0.01, verbose=False,
-        thermal_bcs=[Temperature(bar.LEFT, 0.0), Temperature(bar.RIGHT, 100.0)],
-        mechanical_bcs=[Roller(bar.LEFT, 0), Roller(bar.RIGHT, 0),
+    scene = Scene(mesh, ft,
+                  lambda s: UnitDiffusivity(dem_kernel.RVEBatch.from_packing(packing, s.n_points, params)),
+                  stepping=TimeStepping(dt=0.01, verbose=False),
+                  thermal_bcs=[Temperature(bar.LEFT, 0.0), Temperature(bar.RIGHT, 100.0)],
+                  mechanical_bcs=[Roller(bar.LEFT, 0), Roller(bar.RIGHT, 0),
                         Roller(bar.TOP, 1), Roller(bar.BOTTOM, 1)])
     sigma0 = scene.stress.copy()
     assert np.allclose(sigma0, -1e5 * np.eye(2), rtol=1e-3)        # consolidated at 100 kPa

@@ -5,14 +5,17 @@ import pytest
 
 from fe2dem import HeatFlux, HeatProblem, Spaces, Temperature, TemperatureField
 from fe2dem.bcs import square_wave
+from fe2dem.scene_options import HeatOptions
 from meshes import bar, column
 
 
 def bar_problem(policy="substep", nx=10, **kw):
+    """The bar's heat problem; ``kw``: further HeatOptions."""
     mesh, _, ft = bar.build(nx, 1)
     s = Spaces(mesh)
     hp = HeatProblem(s, ft, [Temperature(bar.LEFT, 0.0), Temperature(bar.RIGHT, 100.0)],
-                     conductivity=1.0, heat_capacity=1.0, policy=policy, **kw)
+                     conductivity=1.0, heat_capacity=1.0,
+                     options=HeatOptions(dt_policy=policy, **kw))
     return s, hp
 
 
@@ -21,7 +24,7 @@ def test_critical_time_step_eq7():
     assert hp.critical_time_step() == pytest.approx(0.01, rel=1e-9)   # l_e^2 rho c / k
     hp.set_material(np.diag([2.0, 6.0]), 8.0)                          # mean k = 4
     assert hp.critical_time_step() == pytest.approx(0.01 * 8 / 4, rel=1e-9)
-    s, hp = bar_problem(b=2.0)
+    s, hp = bar_problem(critical_factor=2.0)
     assert hp.critical_time_step() == pytest.approx(0.005, rel=1e-9)
 
 
@@ -99,7 +102,7 @@ def test_time_varying_boundary_square_wave():
     mesh, _, ft = bar.build(10, 1)
     s = Spaces(mesh)
     hp = HeatProblem(s, ft, [Temperature(bar.LEFT, 0.0), Temperature(bar.RIGHT, wave)],
-                     policy="substep")
+                     options=HeatOptions(dt_policy="substep"))
     right = []
     for _ in range(40):
         hp.advance(0.01)

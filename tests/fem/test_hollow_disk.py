@@ -10,6 +10,8 @@ import ufl
 from dolfinx import fem
 
 from fe2dem import Pressure, Scene, Temperature, ThermoElastic
+from fe2dem.scene_options import HeatOptions, TimeStepping
+from fe2dem.spaces import Spaces
 from fe2dem import analytical as an
 from meshes import hollow_disk
 
@@ -21,13 +23,13 @@ def solve(n_radial, n_circ, order=2, family="S", degree=2, quadrature_degree=Non
           cell="quadrilateral"):
     mesh, _, ft = hollow_disk.build(n_radial, n_circ, order=order, cell=cell)
     mat = ThermoElastic(E, NU, BETA, conductivity=2.4, heat_capacity=2e6, initial_stress=-S0)
-    scene = Scene(mesh, ft, mat, heat="steady",
+    scene = Scene(Spaces(mesh, family=family, degree=degree, quadrature_degree=quadrature_degree), ft, mat,
+                  heat_options=HeatOptions(mode="steady"),
                   thermal_bcs=[Temperature(hollow_disk.INNER, T0),
                                Temperature(hollow_disk.OUTER, 0.0)],
                   mechanical_bcs=[Pressure(hollow_disk.INNER, S0),
                                   Pressure(hollow_disk.OUTER, S0)],
-                  family=family, degree=degree, quadrature_degree=quadrature_degree,
-                  verbose=False)
+                  stepping=TimeStepping(verbose=False))
     scene.step()
     return scene
 
@@ -74,7 +76,7 @@ def test_initial_residual_vanishes():
     mesh, _, ft = hollow_disk.build(4, 8, order=2)
     mat = ThermoElastic(E, NU, BETA, initial_stress=-S0)
     scene = Scene(mesh, ft, mat, mechanical_bcs=[Pressure(1, S0), Pressure(2, S0)],
-                  verbose=False)
+                  stepping=TimeStepping(verbose=False))
     assert scene.heat_mode == "none"
     b = scene.mechanics.assemble_residual()
     assert b.norm() < 1e-10 * scene.mechanics.internal_force_norm()

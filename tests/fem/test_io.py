@@ -10,6 +10,7 @@ import pytest
 from mpi4py import MPI
 
 from fe2dem import Roller, Scene, Temperature, ThermoElastic
+from fe2dem.scene_options import TimeStepping
 from meshes import bar
 
 
@@ -20,7 +21,7 @@ def test_output_files(tmp_path, order):
     mesh, _, ft = bar.build(5, 1, order=order)
     mat = ThermoElastic(1e7, 0.0, 1e-4, initial_stress=-1e5, conductivity=1.0,
                         heat_capacity=1.0)
-    scene = Scene(mesh, ft, mat, dt=0.02, output=path, verbose=False,
+    scene = Scene(mesh, ft, mat, stepping=TimeStepping(dt=0.02, verbose=False), output=path,
                   thermal_bcs=[Temperature(bar.LEFT, 0.0), Temperature(bar.RIGHT, 100.0)],
                   mechanical_bcs=[Roller(bar.LEFT, 0), Roller(bar.RIGHT, 0),
                                   Roller(bar.BOTTOM, 1), Roller(bar.TOP, 1)])

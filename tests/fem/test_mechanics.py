@@ -5,6 +5,8 @@ import pytest
 
 from fe2dem import (ConvergenceError, DisplacementField, Pressure, Roller, Scene,
                     Temperature, ThermoElastic, Traction)
+from fe2dem.scene_options import HeatOptions, NewtonOptions, TimeStepping
+from fe2dem.spaces import Spaces
 from meshes import column
 
 E, NU, BETA = 1e7, 0.3, 1e-4
@@ -29,8 +31,9 @@ def affine(x, t):
 def test_patch_test_displacement(family):
     mesh, ft = distorted_column()
     mat = ThermoElastic(E, NU, BETA)
-    scene = Scene(mesh, ft, mat, mechanical_bcs=[DisplacementField(t, affine) for t in ALL],
-                  family=family, verbose=False)
+    scene = Scene(Spaces(mesh, family=family), ft, mat,
+                  mechanical_bcs=[DisplacementField(t, affine) for t in ALL],
+                  stepping=TimeStepping(verbose=False))
     info = scene.step()
     assert info.newton.iterations == 1
     assert info.newton.residuals[-1] < 1e-10 * info.newton.residuals[0]
@@ -38,8 +41,9 @@ def test_patch_test_displacement(family):
     u = scene.spaces.evaluate(scene.u)
     assert np.allclose(u, X @ H.T, atol=1e-13)
     eps = 0.5 * (H + H.T)
-    sigma = mat._response(np.broadcast_to(eps, (mat.n_points, 2, 2)).copy(),
-                          np.zeros(mat.n_points)).stress
+    n = mat.n_points
+    sigma = mat.response({"eps": np.broadcast_to(eps, (n, 2, 2)).copy(), "T": np.zeros(n),
+                          "sigma_init": np.zeros((n, 2, 2))}).stress
     assert np.allclose(scene.stress, sigma, atol=1e-9 * np.abs(sigma).max())
 
 
@@ -51,7 +55,7 @@ def test_patch_test_traction():
     mat = ThermoElastic(E, NU, BETA)
     bcs = [Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
            Traction(column.RIGHT, s_diag @ [1, 0]), Traction(column.TOP, s_diag @ [0, 1])]
-    scene = Scene(mesh, ft, mat, mechanical_bcs=bcs, verbose=False)
+    scene = Scene(mesh, ft, mat, mechanical_bcs=bcs, stepping=TimeStepping(verbose=False))
     assert scene.step().newton.iterations == 1
     assert np.allclose(scene.stress, s_diag, atol=1e-9 * 3e4)
 
@@ -60,10 +64,10 @@ def test_free_thermal_expansion_is_stress_free():
     mesh, ft = distorted_column()
     dT = 30.0
     mat = ThermoElastic(E, NU, BETA, initial_stress=0.0)
-    scene = Scene(mesh, ft, mat, heat="steady",
+    scene = Scene(mesh, ft, mat, heat_options=HeatOptions(mode="steady"),
                   thermal_bcs=[Temperature(t, dT) for t in ALL],
                   mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.BOTTOM, 1)],
-                  verbose=False)
+                  stepping=TimeStepping(verbose=False))
     scene.step()
     assert np.allclose(scene.T_gauss, dT, atol=1e-10)
     assert np.abs(scene.stress).max() < 1e-7 * E * BETA * dT
@@ -87,12 +91,12 @@ class NonlinearElastic:
         return r
 
     def committed(self):
-        return self._add(self.lin.committed(), self.lin._eps)
+        return self._add(self.lin.committed(), self.lin.committed_state["eps"])
 
     def update(self, grad_du, T, active=None):
         self.calls += 1
         r = self.lin.update(grad_du, T)
-        return self._add(r, self.lin._trial[0])
+        return self._add(r, self.lin.trial_state_["eps"])
 
     def commit(self):
         self.lin.commit()
@@ -108,8 +112,8 @@ def _compress(n_steps, tangent="material", max_iter=25):
     mat = NonlinearElastic(n)
     top = lambda t: -0.02 * t
     from fe2dem import Displacement
-    scene = Scene(mesh, ft, mat, dt=1.0 / n_steps, tangent=tangent, eps_f=1e-10,
-                  max_iter=max_iter, verbose=False,
+    scene = Scene(mesh, ft, mat, stepping=TimeStepping(dt=1.0 / n_steps, verbose=False),
+                  newton=NewtonOptions(tangent=tangent, eps_f=1e-10, max_iter=max_iter),
                   mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
                                   Displacement(column.TOP, top, 1)])
     scene.run(n_steps)
@@ -168,36 +172,39 @@ def test_step_cutting():
     bcs = [Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
            DisplacementField(column.TOP, lambda x, t: np.vstack([0 * x[0], -7e-3 * t + 0 * x[0]]))]
     mat = Fragile(E, NU, BETA)
-    scene = Scene(mesh, ft, mat, mechanical_bcs=bcs, verbose=False)
+    scene = Scene(mesh, ft, mat, mechanical_bcs=bcs, stepping=TimeStepping(verbose=False))
     info = scene.step()
     assert info.newton.cuts >= 2 and info.newton.increments >= 4
-    ref = Scene(mesh, ft, ThermoElastic(E, NU, BETA), mechanical_bcs=bcs, verbose=False)
+    ref = Scene(mesh, ft, ThermoElastic(E, NU, BETA), mechanical_bcs=bcs,
+                stepping=TimeStepping(verbose=False))
     ref.step()
     assert np.allclose(scene.stress, ref.stress, rtol=1e-8, atol=1e-6)
     mat2 = Fragile(E, NU, BETA)
-    scene2 = Scene(mesh, ft, mat2, mechanical_bcs=bcs, max_cuts=1, verbose=False)
+    scene2 = Scene(mesh, ft, mat2, mechanical_bcs=bcs, newton=NewtonOptions(max_cuts=1),
+                   stepping=TimeStepping(verbose=False))
     with pytest.raises(ConvergenceError, match="did not converge.*non-finite"):
         scene2.step()
     # a material that refuses an increment (ValueError, as the DEM does for
     # det(I + grad_du) <= 0) is handled the same way
-    scene3 = Scene(mesh, ft, Refusing(E, NU, BETA), mechanical_bcs=bcs, verbose=False)
+    scene3 = Scene(mesh, ft, Refusing(E, NU, BETA), mechanical_bcs=bcs,
+                   stepping=TimeStepping(verbose=False))
     assert scene3.step().newton.cuts >= 2
     assert np.allclose(scene3.stress, ref.stress, rtol=1e-8, atol=1e-6)
-    scene4 = Scene(mesh, ft, Refusing(E, NU, BETA), mechanical_bcs=bcs, max_cuts=0,
-                   verbose=False)
+    scene4 = Scene(mesh, ft, Refusing(E, NU, BETA), mechanical_bcs=bcs, newton=NewtonOptions(max_cuts=0),
+                   stepping=TimeStepping(verbose=False))
     with pytest.raises(ConvergenceError, match="ValueError: increment too large"):
         scene4.step()
 
 
 def test_nan_load_is_refused():
     mesh, _, ft = column.build(2)
-    scene = Scene(mesh, ft, ThermoElastic(E, NU, BETA), verbose=False,
+    scene = Scene(mesh, ft, ThermoElastic(E, NU, BETA), stepping=TimeStepping(verbose=False),
                   mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
                                   Pressure(column.TOP, lambda t: np.nan if t > 0 else 0.0)])
     with pytest.raises(ValueError, match="pressure on tag 4.*not finite"):
         scene.step()
     with pytest.raises(ValueError, match="not finite"):
-        Scene(mesh, ft, ThermoElastic(E, NU, BETA), verbose=False,
+        Scene(mesh, ft, ThermoElastic(E, NU, BETA), stepping=TimeStepping(verbose=False),
               mechanical_bcs=[Roller(column.LEFT, 0), Traction(column.TOP, [0.0, np.inf])])
 
 
@@ -205,10 +212,10 @@ def test_missing_tag_is_refused():
     from meshes import hollow_disk
     mesh, _, ft = hollow_disk.build(2, 6)
     with pytest.raises(ValueError, match=r"facet tag\(s\) \[3\] not found"):
-        Scene(mesh, ft, ThermoElastic(E, NU, BETA), verbose=False,
+        Scene(mesh, ft, ThermoElastic(E, NU, BETA), stepping=TimeStepping(verbose=False),
               mechanical_bcs=[Pressure(hollow_disk.INNER, 1.0), Roller(3, 0)])
     with pytest.raises(ValueError, match="not found"):
-        Scene(mesh, ft, ThermoElastic(E, NU, BETA), verbose=False,
+        Scene(mesh, ft, ThermoElastic(E, NU, BETA), stepping=TimeStepping(verbose=False),
               thermal_bcs=[Temperature(7, 1.0)])
 
 
@@ -218,7 +225,7 @@ def test_body_force_column():
     mesh, _, ft = column.build(3)
     rho_g = 2e4
     mat = ThermoElastic(E, NU, BETA)
-    scene = Scene(mesh, ft, mat, body_force=[0.0, -rho_g], verbose=False,
+    scene = Scene(mesh, ft, mat, body_force=[0.0, -rho_g], stepping=TimeStepping(verbose=False),
                   mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.RIGHT, 0),
                                   Roller(column.BOTTOM, 1)])
     scene.step()
@@ -232,13 +239,14 @@ def test_body_force_column():
 def test_progress_line(capsys):
     mesh, _, ft = column.build(2)
     scene = Scene(mesh, ft, ThermoElastic(E, NU, BETA, conductivity=1.0, heat_capacity=1e6),
-                  dt=0.5, thermal_bcs=[Temperature(column.RIGHT, 10.0)],
+                  stepping=TimeStepping(dt=0.5), thermal_bcs=[Temperature(column.RIGHT, 10.0)],
                   mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.BOTTOM, 1)])
     scene.run(2)
     out = capsys.readouterr().out.splitlines()
     assert len(out) == 2 and out[1].startswith("step     2  t = 1")
     assert "Newton its  1" in out[0] and "|R|/|R0|" in out[0]
-    assert np.allclose(scene.mechanics.temperature_q.x.array.max(), scene.T_gauss.max())
+    # the Gauss-point temperatures reached the material
+    assert np.allclose(scene.material.outputs()["temperature"].max(), scene.T_gauss.max())
 
 
 def test_material_factory_and_failed_step_leaves_committed_state():
@@ -252,8 +260,9 @@ def test_material_factory_and_failed_step_leaves_committed_state():
 
     bcs = [Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
            DisplacementField(column.TOP, lambda x, t: np.vstack([0 * x[0], -7e-3 * t + 0 * x[0]]))]
-    scene = Scene(mesh, ft, factory, mechanical_bcs=bcs, max_cuts=0, verbose=False,
-                  thermal_bcs=[Temperature(column.RIGHT, 5.0)], dt=1.0)
+    scene = Scene(mesh, ft, factory, mechanical_bcs=bcs, newton=NewtonOptions(max_cuts=0),
+                  stepping=TimeStepping(verbose=False, dt=1.0),
+                  thermal_bcs=[Temperature(column.RIGHT, 5.0)])
     assert seen["n"] == 16 == scene.material.n_points
     T0 = scene.T.x.array.copy()
     with pytest.raises(ConvergenceError):
@@ -270,11 +279,12 @@ def test_balance_initial_stress():
            Pressure(column.RIGHT, 2e4)]
     s0 = np.array([[-1.99e4, 30.0], [30.0, -2.01e4]])
     plain = Scene(mesh, ft, ThermoElastic(E, NU, BETA, initial_stress=s0), mechanical_bcs=bcs,
-                  verbose=False)
+                  stepping=TimeStepping(verbose=False))
     plain.step()
     assert np.abs(plain.u.x.array).max() > 1e-6
     bal = Scene(mesh, ft, ThermoElastic(E, NU, BETA, initial_stress=s0), mechanical_bcs=bcs,
-                balance_initial_stress=True, verbose=False)
+                newton=NewtonOptions(balance_initial_stress=True),
+                stepping=TimeStepping(verbose=False))
     assert bal.step().newton.iterations == 0
     assert np.abs(bal.u.x.array).max() == 0.0
     # a later load acts on top of the balanced state
@@ -305,8 +315,9 @@ def test_aitken_accelerates_a_too_stiff_tangent():
     out = {}
     for acc in (None, "aitken"):
         mat = ThermoElastic(E, nu, 1e-4, initial_stress=-20e3)
-        scene = Scene(mesh, ft, mat, heat="steady", tangent=stiff, eps_f=1e-6, max_iter=80,
-                      acceleration=acc, verbose=False,
+        scene = Scene(mesh, ft, mat, heat_options=HeatOptions(mode="steady"),
+                      newton=NewtonOptions(tangent=stiff, eps_f=1e-6, max_iter=80, acceleration=acc),
+                      stepping=TimeStepping(verbose=False),
                       thermal_bcs=[Temperature(1, 50.0), Temperature(2, 0.0)],
                       mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)])
         info = scene.step()
@@ -316,7 +327,8 @@ def test_aitken_accelerates_a_too_stiff_tangent():
     assert n_aitken < 0.4 * n_plain, (n_plain, n_aitken)
     assert np.abs(u_aitken - u_plain).max() < 1e-5 * np.abs(u_plain).max()
     with pytest.raises(ValueError, match="acceleration"):
-        Scene(mesh, ft, ThermoElastic(E, nu, 1e-4), acceleration="magic", verbose=False)
+        Scene(mesh, ft, ThermoElastic(E, nu, 1e-4), newton=NewtonOptions(acceleration="magic"),
+              stepping=TimeStepping(verbose=False))
 
 
 class NoisyElastic:
@@ -351,10 +363,12 @@ def test_stall_test_accepts_the_best_iterate_at_a_noise_floor():
     def scene(noise, **kw):
         mat = ThermoElastic(8.8e6, 0.372, 1e-4, initial_stress=-20e3)
         mat.allocate(n_points)
-        return Scene(mesh, ft, NoisyElastic(mat, noise) if noise else mat, heat="steady",
-                     eps_f=1e-4, max_iter=12, max_cuts=0, verbose=False,
+        return Scene(mesh, ft, NoisyElastic(mat, noise) if noise else mat,
+                     heat_options=HeatOptions(mode="steady"),
+                     newton=NewtonOptions(eps_f=1e-4, max_iter=12, max_cuts=0, **kw),
+                     stepping=TimeStepping(verbose=False),
                      thermal_bcs=[Temperature(1, 50.0), Temperature(2, 0.0)],
-                     mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)], **kw)
+                     mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)])
     exact = scene(0.0)
     exact.step()
     with pytest.raises(ConvergenceError):
@@ -388,11 +402,13 @@ def test_stall_force_scale_ends_noisy_hold_steps_but_not_improving_newton():
         mat = ThermoElastic(E, nu, 1e-4, initial_stress=-20e3)
         mat.allocate(n_points)
         kw = dict(dict(eps_f=1e-4, max_iter=12), **kw)
-        return Scene(mesh, ft, NoisyElastic(mat, noise) if noise else mat, heat="steady",
-                     max_cuts=0, verbose=False,
+        return Scene(mesh, ft, NoisyElastic(mat, noise) if noise else mat,
+                     heat_options=HeatOptions(mode="steady"),
+                     newton=NewtonOptions(max_cuts=0, **kw),
+                     stepping=TimeStepping(verbose=False),
                      thermal_bcs=[Temperature(1, lambda t: 50.0 if t <= 1.0 else 50.5),
                                   Temperature(2, 0.0)],
-                     mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)], **kw)
+                     mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)])
     exact = scene(0.0)
     exact.step()
     exact.step()
@@ -439,9 +455,11 @@ def test_stagnating_newton_ends_early_with_a_clear_failure():
         calls = []
         update = noisy.update
         noisy.update = lambda *a, **k: calls.append(1) or update(*a, **k)
-        sc = Scene(mesh, ft, noisy, heat="steady", eps_f=1e-4, max_iter=20, max_cuts=0,
-                   verbose=False, thermal_bcs=[Temperature(1, 50.0), Temperature(2, 0.0)],
-                   mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)], **kw)
+        sc = Scene(mesh, ft, noisy, heat_options=HeatOptions(mode="steady"),
+                   newton=NewtonOptions(eps_f=1e-4, max_iter=20, max_cuts=0, **kw),
+                   stepping=TimeStepping(verbose=False),
+                   thermal_bcs=[Temperature(1, 50.0), Temperature(2, 0.0)],
+                   mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)])
         with pytest.raises(ConvergenceError) as err:
             sc.step()
         return len(calls), str(err.value)
@@ -450,7 +468,8 @@ def test_stagnating_newton_ends_early_with_a_clear_failure():
     assert "no progress in 4 iterations" in msg_early and "iteration cap" in msg_cap
     assert n_early < 10 and n_cap >= 20, (n_early, n_cap)
     with pytest.raises(ValueError, match="stagnation"):
-        Scene(mesh, ft, ThermoElastic(8.8e6, 0.372, 1e-4), verbose=False, stagnation=1)
+        Scene(mesh, ft, ThermoElastic(8.8e6, 0.372, 1e-4), stepping=TimeStepping(verbose=False),
+              newton=NewtonOptions(stagnation=1))
 
 
 class PredictingNonlinear(NonlinearElastic):
@@ -484,7 +503,8 @@ def test_predictor_replaces_the_first_update_and_is_never_accepted():
     out = []
     for predictor in (False, True):
         mat = PredictingNonlinear(n)
-        scene = Scene(mesh, ft, mat, dt=0.5, eps_f=1e-10, verbose=False, predictor=predictor,
+        scene = Scene(mesh, ft, mat, stepping=TimeStepping(dt=0.5, verbose=False),
+                      newton=NewtonOptions(eps_f=1e-10, predictor=predictor),
                       mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
                                       Displacement(column.TOP, lambda t: -0.02 * min(t, 0.5), 1)])
         scene.run(2)                        # the second step changes no load

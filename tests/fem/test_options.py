@@ -2,7 +2,10 @@
 
 import argparse
 
+import pytest
+
 from fe2dem import options
+from fe2dem.scene_options import NewtonOptions
 
 
 def test_newton_options_map_to_scene_arguments():
@@ -11,13 +14,21 @@ def test_newton_options_map_to_scene_arguments():
     options.add_dem(p, warm_start=False)
     options.add_plots(p)
     a = p.parse_args([])
-    assert options.newton_kwargs(a) == dict(eps_f=0.01, atol_rel=1e-10, stall_tol=0.03,
-                                            stall_atol_rel=1e-2, acceleration=None)
+    assert options.newton_options(a) == NewtonOptions(eps_f=0.01, atol_rel=1e-10,
+                                                      stall_tol=0.03, stall_atol_rel=1e-2,
+                                                      acceleration=None)
     assert (a.warm_start, a.predictor, a.relaxation, a.plots, a.storage) == (
         False, True, "fire", False, None)
     a = p.parse_args(["--stall-tol", "0", "--stall-atol-rel", "0", "--warm-start",
                       "--no-predictor", "--plots", "--storage", "/scratch", "--aitken"])
-    kw = options.newton_kwargs(a)
-    assert kw["stall_tol"] is None and kw["stall_atol_rel"] is None     # 0: off
-    assert kw["acceleration"] == "aitken"
+    o = options.newton_options(a, predictor=a.predictor, tangent="initial")
+    assert o.stall_tol is None and o.stall_atol_rel is None     # 0: off
+    assert o.acceleration == "aitken" and o.predictor is False and o.tangent == "initial"
     assert a.warm_start and not a.predictor and a.plots and a.storage == "/scratch"
+
+
+def test_newton_options_refuse_an_unknown_field():
+    p = argparse.ArgumentParser()
+    options.add_newton(p)
+    with pytest.raises(ValueError, match="no option 'eps'"):
+        options.newton_options(p.parse_args([]), eps=0.1)

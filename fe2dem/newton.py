@@ -1,0 +1,287 @@
+"""Newton's method for one load step of a :class:`fe2dem.mechanics.MechanicsProblem`:
+iterations, stopping tests, step cutting and roll-back.
+
+Trial/commit (docs/physics.md §2): every iteration hands the material the whole step
+increment ``grad(u_k - u_n)`` from the last converged state; the material is committed
+only when the (sub-)increment converged. Convergence (Eq. 22): ``||R_k|| <= eps_f
+||R_0||`` or ``||R_k|| <= atol``; ``R_0`` is the residual at the start of the step with
+the Dirichlet increment lifted into it (so a displacement-driven step has a non-zero
+reference). Besides Eq. 22 an attempt may end on the stall test (a DEM noise floor,
+accepted) or the stagnation test (failed). A step that fails (non-finite values,
+``max_iter`` reached, no progress, growth by ``divergence`` times ``R_0``) is retried
+with half the increment (loads at the intermediate time, Gauss-point temperatures
+interpolated linearly), up to ``max_cuts`` times; then :class:`ConvergenceError` is
+raised and the committed sub-increments are undone. The options are a
+:class:`fe2dem.scene_options.NewtonOptions`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from mpi4py import MPI
+
+from .material import optional_method, stress_to_mandel
+from .scene_options import NewtonOptions
+from .spaces import set_values
+
+
+class ConvergenceError(RuntimeError):
+    """Newton did not converge even after the allowed step cuts."""
+
+
+@dataclass
+class NewtonResult:
+    """Outcome of one (possibly cut) load step."""
+    iterations: int = 0                    # linear solves, all sub-increments together
+    residuals: list = field(default_factory=list)   # ||R|| of the last sub-increment
+    cuts: int = 0                          # how many times the increment was halved
+    increments: int = 0                    # committed sub-increments
+    stalled: bool = False                  # accepted by the stall test, not by Eq. 22
+
+    @property
+    def relative_residual(self) -> float:
+        r = self.residuals
+        return r[-1] / r[0] if r and r[0] > 0 else 0.0
+
+
+class NewtonSolver:
+    """Newton iterations and step cutting on ``problem`` (a MechanicsProblem), with
+    ``options`` (:class:`~fe2dem.scene_options.NewtonOptions`)."""
+
+    def __init__(self, problem, options: NewtonOptions):
+        self.problem, self.options = problem, options
+
+    # -- one load step -----------------------------------------------------------------
+    def solve_step(self, t_old: float, t_new: float, T_old: np.ndarray,
+                   T_new: np.ndarray) -> NewtonResult:
+        """Advance from the committed state at ``t_old`` (Gauss temperatures ``T_old``) to
+        ``t_new`` (``T_new``), cutting the increment on divergence; commits.
+
+        All or nothing: if the step fails (:class:`ConvergenceError`, or any other
+        exception) after some of its sub-increments were committed, those commits are
+        undone — displacement, committed stress, clock and the material's state (through
+        its ``snapshot``/``restore``, or ``state``/``set_state``) are exactly those of
+        the start of the step. A material with neither cannot be rolled back: the
+        problem is then marked ``broken`` (and refuses further steps) instead of going
+        on from a state that mixes two times.
+
+        A zero increment (the same temperatures and loads as the committed state, which
+        is in equilibrium) is accepted at once, without a material update: a DEM RVE
+        re-relaxed under an unchanged load only returns its noise.
+        """
+        p = self.problem
+        if p.broken:
+            raise RuntimeError(f"this problem cannot go on: {p.broken}")
+        T_old = np.broadcast_to(np.asarray(T_old, dtype=float), (p.spaces.n_points,))
+        T_new = np.broadcast_to(np.asarray(T_new, dtype=float), (p.spaces.n_points,))
+        result = NewtonResult()
+        if self._zero_increment(t_new, T_old, T_new):
+            return self._hold(t_new, result)
+        saved, t_done = None, t_old
+        try:
+            s, ds = 0.0, 1.0
+            while s < 1.0:
+                s_new = min(1.0, s + ds)
+                t = t_old + s_new * (t_new - t_old)
+                T = T_old + s_new * (T_new - T_old)
+                if self.attempt(t, T, result):
+                    if s_new < 1.0 and saved is None:    # the first partial commit
+                        saved = self._save_committed()
+                    p.commit()
+                    s, t_done = s_new, t
+                    result.increments += 1
+                    continue
+                result.cuts += 1
+                p.u.x.array[:] = p.u_n.x.array
+                if result.cuts > self.options.max_cuts:
+                    raise self._give_up(t_old, t_new, ds, result)
+                ds *= 0.5
+        except BaseException:
+            self._undo(saved, t_old, t_done)
+            raise
+        return result
+
+    def _give_up(self, t_old, t_new, ds, result) -> ConvergenceError:
+        o = self.options
+        res = ", ".join(f"{r:.3e}" for r in result.residuals)
+        return ConvergenceError(
+            f"Newton did not converge from t = {t_old:g} to t = {t_new:g}: "
+            f"{result.cuts - 1} step cuts down to a fraction {ds:g} of the "
+            f"increment (eps_f = {o.eps_f:g}, max_iter = {o.max_iter}); "
+            f"last failure: {self.problem.last_failure}; last residuals: [{res}]")
+
+    # -- one attempt -------------------------------------------------------------------
+    def attempt(self, t: float, T: np.ndarray, result: NewtonResult) -> bool:
+        """Newton for the loads at ``t`` and Gauss-point temperatures ``T`` from the
+        committed state; True if converged (material not yet committed)."""
+        p, o = self.problem, self.options
+        p.set_loads(t)
+        p.u.x.array[:] = p.u_n.x.array
+        discard = optional_method(p.material, "discard")
+        if discard is not None:          # a new attempt starts from the committed state
+            discard()
+        residuals = []
+        result.residuals = residuals
+        p.last_failure = None
+        atol, stall_floor = o.atol, 0.0
+        omega, previous = 1.0, None          # Aitken relaxation of the corrections
+        best = (np.inf, None)                # lowest residual so far and its iterate
+        predictor = o.predictor and optional_method(p.material, "predict") is not None
+        for it in range(o.max_iter + 1):
+            predicted = predictor and it == 0
+            try:
+                p.material_update(T, predict=predicted)
+            except ArithmeticError:
+                return False
+            b = p.assemble_residual()
+            nrm = b.norm()
+            residuals.append(nrm)
+            if not np.isfinite(nrm):
+                p.last_failure = "non-finite residual"
+                return False
+            if it == 0 and (atol is None or o.stall_atol_rel is not None):
+                fint = max(p.internal_force_norm(), nrm)
+                atol = o.atol_rel * fint if atol is None else atol
+                stall_floor = (o.stall_atol_rel or 0.0) * fint
+            if predicted:
+                pass            # a prediction is never accepted: always correct it once
+            elif nrm <= atol or (it > 0 and nrm <= o.eps_f * residuals[0]):
+                return True
+            elif nrm < best[0]:
+                best = (nrm, p.u.x.array.copy())
+            if self._stalled(residuals, stall_floor):
+                if nrm > best[0]:       # go back to the best iterate (one more update)
+                    p.u.x.array[:] = best[1]
+                    p.material_update(T)
+                    residuals.append(best[0])
+                result.stalled = True
+                return True
+            if self._stagnated(residuals):
+                p.last_failure = f"no progress in {o.stagnation} iterations"
+                return False
+            if it == o.max_iter or nrm > o.divergence * max(residuals[0], atol):
+                p.last_failure = "iteration cap" if it == o.max_iter else "residual growth"
+                return False
+            if not p.solve_linear(b):
+                return False
+            result.iterations += 1
+            if p.ksp.getConvergedReason() < 0:
+                p.last_failure = f"linear solve failed ({p.ksp.getConvergedReason()})"
+                return False
+            omega, previous = self._correct(omega, previous)
+        return False
+
+    def _correct(self, omega, previous):
+        """u -= the last linear solve's correction (rigid body modes removed, scaled by
+        Aitken's factor if asked); returns the Aitken state."""
+        p = self.problem
+        du = p.correction.x.petsc_vec
+        for z in p.rigid_body_modes:
+            du.axpy(-du.dot(z), z)
+        if self.options.acceleration == "aitken":
+            omega, previous = self._aitken(du, previous, omega)
+            du.scale(omega)
+        p.correction.x.scatter_forward()
+        p.u.x.array[:] -= p.correction.x.array
+        return omega, previous
+
+    # -- stopping tests ----------------------------------------------------------------
+    def _stalled(self, residuals, floor: float = 0.0) -> bool:
+        """The stall test of ``stall_tol`` and ``stall_atol_rel`` (``floor``: the
+        latter times the internal force norm; see NewtonOptions)."""
+        o = self.options
+        scale = max(o.stall_tol * residuals[0] if o.stall_tol else 0.0, floor)
+        return (scale > 0.0 and self._no_progress(residuals, o.stall_window)
+                and min(residuals[1:]) <= scale)
+
+    def _stagnated(self, residuals) -> bool:
+        """The stagnation test (see NewtonOptions)."""
+        w = self.options.stagnation
+        return w is not None and self._no_progress(residuals, w)
+
+    @staticmethod
+    def _no_progress(residuals, w: int) -> bool:
+        """The last ``w`` residuals all above 90 % of the best before them (the first
+        residual, a prediction or the committed state, is not counted)."""
+        return len(residuals) >= w + 2 and min(residuals[-w:]) > 0.9 * min(residuals[1:-w])
+
+    @staticmethod
+    def _aitken(du, previous, omega):
+        """Aitken's dynamic relaxation factor for the correction ``du`` (Irons & Tuck):
+        ``omega_k = -omega_{k-1} du_{k-1}.(du_k - du_{k-1}) / |du_k - du_{k-1}|^2``.
+
+        With a tangent that is too stiff (the affine Eq. 18 stiffness of a disordered
+        packing) Newton converges linearly; this scales each correction so that the
+        dominant error mode is removed, at the cost of two dot products. The first
+        correction is taken whole (it carries the Dirichlet increments)."""
+        current = du.copy()
+        if previous is not None:
+            diff = current.copy()
+            diff.axpy(-1.0, previous)
+            den = diff.dot(diff)
+            if den > 0:
+                omega = float(np.clip(-omega * previous.dot(diff) / den, 0.05, 20.0))
+            previous.destroy()
+            diff.destroy()
+        return omega, current
+
+    # -- zero increments and roll-back -------------------------------------------------
+    def _zero_increment(self, t_new: float, T_old: np.ndarray, T_new: np.ndarray) -> bool:
+        """True (on every process) if the step changes neither temperatures nor loads
+        and the committed state is an equilibrium (a converged step, or an initial
+        state balanced by ``balance_initial_stress``)."""
+        p = self.problem
+        same = p.equilibrated and bool(np.array_equal(T_old, T_new))
+        if same:
+            p.set_loads(t_new)
+            same = bool(np.array_equal(p.loads_committed, p.load_values()))
+        return bool(p.spaces.mesh.comm.allreduce(same, op=MPI.LAND))
+
+    def _hold(self, t_new: float, result: NewtonResult) -> NewtonResult:
+        """Accept the committed state at ``t_new`` (a zero increment)."""
+        p = self.problem
+        p.set_loads(t_new)
+        p.u.x.array[:] = p.u_n.x.array
+        set_values(p.spaces, p.sigma, stress_to_mandel(p.committed_stress))
+        result.residuals = [p.assemble_residual().norm()]
+        result.increments = 1
+        return result
+
+    def _save_committed(self):
+        """What :meth:`_undo` needs to return to the committed state."""
+        p = self.problem
+        m = p.material
+        if optional_method(m, "snapshot") and optional_method(m, "restore"):
+            mat = ("snapshot", m.snapshot())
+        elif optional_method(m, "state") and optional_method(m, "set_state"):
+            mat = ("state", {k: np.array(v, copy=True) for k, v in m.state().items()})
+        else:
+            mat = None
+        return (p.u_n.x.array.copy(), p.committed_stress.copy(),
+                p.last_response, p.equilibrated, p.loads_committed, mat)
+
+    def _undo(self, saved, t_old: float, t_done: float) -> None:
+        """Back to the state of the start of the step at ``t_old`` (``saved``: None if
+        nothing was committed since; ``t_done``: the time of the last commit)."""
+        p = self.problem
+        discard = optional_method(p.material, "discard")
+        if saved is not None:
+            u_n, stress, response, equilibrated, loads, mat = saved
+            if mat is None:
+                p.broken = (f"a failed step left the material "
+                            f"{type(p.material).__name__} at t = {t_done:g} while the "
+                            f"scene went back to t = {t_old:g}; give it snapshot()/restore() "
+                            "or state()/set_state() to make failed steps undoable")
+                return
+            getattr(p.material, "restore" if mat[0] == "snapshot" else "set_state")(mat[1])
+            p.u_n.x.array[:] = u_n
+            p.committed_stress = stress
+            p.last_response, p.equilibrated = response, equilibrated
+            p.loads_committed = loads
+        elif discard is not None:
+            discard()
+        p.u.x.array[:] = p.u_n.x.array
+        set_values(p.spaces, p.sigma, stress_to_mandel(p.committed_stress))
+        p.set_loads(t_old)

@@ -103,7 +103,7 @@ class Scene:
         self.heat_mode = heat_options.mode or ("transient" if thermal_loading else "none")
         resp = self.material.committed()
         _check_thermal(resp, self.heat_mode, self.material)
-        k, rc = (resp.conductivity, resp.heat_capacity) if resp.thermal else (1.0, 1.0)
+        k, rc = (resp.conductivity, resp.heat_capacity) if _thermal(resp) else (1.0, 1.0)
         self.heat = HeatProblem(self.spaces, facet_tags, thermal_bcs, source=heat_source,
                                 T_init=T_init, conductivity=k, heat_capacity=rc,
                                 options=heat_options)
@@ -272,9 +272,15 @@ def _make_material(material, spaces: Spaces):
     return material
 
 
+def _thermal(resp) -> bool:
+    """The response has conductivity and heat capacity."""
+    return (getattr(resp, "conductivity", None) is not None
+            and getattr(resp, "heat_capacity", None) is not None)
+
+
 def _check_thermal(resp, heat_mode: str, material) -> None:
     """A mechanical-only material (no conductivity or heat capacity) cannot carry heat."""
-    if heat_mode != "none" and not resp.thermal:
+    if heat_mode != "none" and not _thermal(resp):
         raise UserError(f"material {type(material).__name__} is mechanical only (no "
                         "conductivity or heat capacity): a scene with it takes no thermal "
                         f"loading (heat mode {heat_mode!r}); drop the thermal boundary "

@@ -253,12 +253,14 @@ class NewtonSolver:
         """What :meth:`_undo` needs to return to the committed state."""
         p = self.problem
         m = p.material
-        if optional_method(m, "snapshot") and optional_method(m, "restore"):
-            mat = ("snapshot", m.snapshot())
-        elif optional_method(m, "state") and optional_method(m, "set_state"):
-            mat = ("state", {k: np.array(v, copy=True) for k, v in m.state().items()})
+        snapshot, restore = optional_method(m, "snapshot"), optional_method(m, "restore")
+        state, set_state = optional_method(m, "state"), optional_method(m, "set_state")
+        if snapshot and restore:
+            mat = (restore, snapshot())
+        elif state and set_state:
+            mat = (set_state, {k: np.array(v, copy=True) for k, v in state().items()})
         else:
-            mat = None
+            mat = None              # (how to go back, to what)
         return (p.u_n.x.array.copy(), p.committed_stress.copy(),
                 p.last_response, p.equilibrated, p.loads_committed, mat)
 
@@ -275,7 +277,7 @@ class NewtonSolver:
                             f"scene went back to t = {t_old:g}; give it snapshot()/restore() "
                             "or state()/set_state() to make failed steps undoable")
                 return
-            getattr(p.material, "restore" if mat[0] == "snapshot" else "set_state")(mat[1])
+            mat[0](mat[1])
             p.u_n.x.array[:] = u_n
             p.committed_stress = stress
             p.last_response, p.equilibrated = response, equilibrated

@@ -26,7 +26,7 @@ from .errors import UserError
 from .material import optional_method
 from .mechanics import MechanicsProblem
 from .newton import NewtonResult
-from .scene_options import HEAT_MODES, HeatOptions, NewtonOptions, TimeStepping  # noqa: F401
+from .scene_options import HeatOptions, NewtonOptions, TimeStepping
 from .spaces import Spaces
 from .thermal import HeatProblem
 

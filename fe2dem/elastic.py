@@ -65,6 +65,10 @@ def check_constants(E, nu, beta, T_ref, conductivity, heat_capacity, plane) -> N
 class ThermoElastic(TrialCommitMaterial):
     """Linear isotropic thermo-elastic Gauss-point material (tension positive).
 
+    Trial/commit from :class:`fe2dem.material.TrialCommitMaterial`; the state is
+    ``{"eps": (n, 2, 2), "T": (n,), "sigma_init": (n, 2, 2)}`` (the committed strain,
+    temperature and initial stress; also what a checkpoint stores).
+
     Parameters
     ----------
     E, nu : float

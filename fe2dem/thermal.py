@@ -25,7 +25,6 @@ from petsc4py import PETSc
 
 from . import bcs as _bcs
 from ._petsc import direct_solver
-from .scene_options import DT_POLICIES as POLICIES  # noqa: F401
 from .scene_options import HeatOptions
 from .spaces import Spaces, get_values, set_values
 

@@ -24,13 +24,14 @@ import json
 import numpy as np
 import fe2dem, dem_kernel, meshes
 from fe2dem import Scene, ThermoElastic, Temperature, Pressure, analytical
+from fe2dem import HeatOptions, TimeStepping
 from meshes import hollow_disk
 from dem_kernel import Packing, packing_path
 
 mesh, _, facets = hollow_disk.build(4, 16, order=2)
 T0, p, E, nu, beta = 50.0, 2e4, 8.8e6, 0.372, 1e-4
-scene = Scene(mesh, facets, ThermoElastic(E, nu, beta, initial_stress=-p), heat="steady",
-              verbose=False,
+scene = Scene(mesh, facets, ThermoElastic(E, nu, beta, initial_stress=-p),
+              heat_options=HeatOptions(mode="steady"), stepping=TimeStepping(verbose=False),
               thermal_bcs=[Temperature(hollow_disk.INNER, T0), Temperature(hollow_disk.OUTER, 0.0)],
               mechanical_bcs=[Pressure(hollow_disk.INNER, p), Pressure(hollow_disk.OUTER, p)])
 scene.step()

@@ -52,6 +52,7 @@ import numpy as np
 from fe2dem import (Pressure, Roller, Scene, Temperature, ThermoElastic, cli, demo, options,
                     square_wave)
 from fe2dem.demo import comm, gather, rank0, say
+from fe2dem.scene_options import TimeStepping
 from fe2dem.progress import Progress
 from fe2dem.resume import run_steps
 from fe2dem.runs import RunFolder
@@ -216,9 +217,10 @@ def run_case(case: str, beta: float) -> dict:
         return done
     thermal, mech = boundary_conditions(case)
     material, tangent = make_material(beta)
-    scene = Scene(mesh, facet_tags, material, dt=dt, thermal_bcs=thermal, mechanical_bcs=mech,
-                  tangent=tangent, **options.newton_kwargs(args), predictor=args.predictor,
-                  balance_initial_stress=True, verbose=rank0 and args.verbose)
+    scene = Scene(mesh, facet_tags, material, thermal_bcs=thermal, mechanical_bcs=mech,
+                  stepping=TimeStepping(dt=dt, verbose=rank0 and args.verbose),
+                  newton=options.newton_options(args, tangent=tangent, predictor=args.predictor,
+                                                balance_initial_stress=True))
     X = gather(scene.gauss_points())
     void0 = gather(scene.material.outputs().get("void_ratio", np.zeros(scene.spaces.n_points)))
     hist = {**demo.boundary_history(scene, MEASURED, corner),

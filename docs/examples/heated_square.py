@@ -11,8 +11,8 @@ import numpy as np
 import ufl
 from mpi4py import MPI
 
-from fe2dem import (BOTTOM, LEFT, RIGHT, TOP, Roller, Scene, Temperature, ThermoElastic,
-                    rectangle)
+from fe2dem import (BOTTOM, LEFT, RIGHT, TOP, HeatOptions, Roller, Scene, Temperature,
+                    ThermoElastic, TimeStepping, rectangle)
 
 E, nu, beta, dT = 10e6, 0.25, 1e-4, 50.0          # Pa, -, 1/K, K
 mesh, cell_tags, facet_tags = rectangle.build(4, 4, 1.0, 1.0, comm=MPI.COMM_WORLD)
@@ -23,8 +23,9 @@ def heated_square(rollers):
     """Strain (n, 2, 2) and stress (n, 2, 2) at the Gauss points after one steady step;
     ``rollers``: (side, fixed component) pairs."""
     material = ThermoElastic(E, nu, beta, conductivity=2.4, heat_capacity=2e6)
-    scene = Scene(mesh, facet_tags, material, heat="steady", thermal_bcs=heated,
-                  mechanical_bcs=[Roller(side, c) for side, c in rollers], verbose=False)
+    scene = Scene(mesh, facet_tags, material, heat_options=HeatOptions(mode="steady"),
+                  thermal_bcs=heated, stepping=TimeStepping(verbose=False),
+                  mechanical_bcs=[Roller(side, c) for side, c in rollers])
     scene.step()
     return scene.spaces.evaluate(ufl.sym(ufl.grad(scene.u))), scene.stress
 

@@ -15,7 +15,7 @@ import numpy as np
 from mpi4py import MPI
 
 from fe2dem import (BOTTOM, LEFT, RIGHT, TOP, Displacement, MaterialResponse, Roller, Scene,
-                    isotropic_mandel, rectangle)
+                    TimeStepping, isotropic_mandel, rectangle)
 
 I2 = np.eye(2)
 
@@ -65,7 +65,8 @@ stress_alone = alone.update(np.array([[[strain, 0.0], [0.0, 0.0]]]), np.zeros(1)
 mesh, cell_tags, facet_tags = rectangle.build(2, 2, 1.0, 1.0, comm=MPI.COMM_WORLD)
 scene = Scene(mesh, facet_tags, lambda spaces: ShearSoftening(spaces.n_points),
               mechanical_bcs=[Roller(LEFT, 0), Roller(BOTTOM, 1), Roller(TOP, 1),
-                              Displacement(RIGHT, strain * 1.0, 0)], verbose=False)
+                              Displacement(RIGHT, strain * 1.0, 0)],
+              stepping=TimeStepping(verbose=False))
 info = scene.step()
 if MPI.COMM_WORLD.rank == 0:
     print(f"alone: σ_xx = {stress_alone[0, 0]:.1f} Pa, σ_yy = {stress_alone[1, 1]:.1f} Pa; "

@@ -58,6 +58,8 @@ def save_checkpoint(scene, prefix) -> None:
         f.attrs["t"] = scene.t
         f.attrs["step_index"] = scene.step_index
         f.attrs["n_points"] = scene.spaces.n_points
+        f.attrs["accepted_residual"] = scene.mechanics.newton.accepted_residual
+        f.attrs["equilibrated"] = bool(scene.mechanics.equilibrated)
         for name, fn in _fields(scene).items():
             f["fields/" + name] = fn.x.array
         f["T_gauss"] = np.asarray(scene.T_gauss)
@@ -93,6 +95,8 @@ def load_checkpoint(scene, prefix) -> None:
         T_gauss = f["T_gauss"][()]
         stress = f["committed_stress"][()]
         t, step = f.attrs["t"], int(f.attrs["step_index"])
+        accepted = float(f.attrs.get("accepted_residual", 0.0))
+        equilibrated = bool(f.attrs.get("equilibrated", step > 0))
     material = scene.material
     load = optional_method(material, "load")
     if load is not None:
@@ -104,3 +108,7 @@ def load_checkpoint(scene, prefix) -> None:
     scene.mechanics.committed_stress = stress
     scene.t = scene.heat.t = float(t)
     scene.step_index = step
+    mech = scene.mechanics          # what the Newton solver knows of the committed state
+    mech.newton.accepted_residual, mech.equilibrated = accepted, equilibrated
+    mech.set_loads(scene.t)
+    mech.loads_committed = mech.load_values()

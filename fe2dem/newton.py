@@ -52,6 +52,8 @@ class NewtonSolver:
 
     def __init__(self, problem, options: NewtonOptions):
         self.problem, self.options = problem, options
+        #: ||R|| at which the committed state was accepted (0: the initial state)
+        self.accepted_residual = 0.0
 
     # -- one load step -----------------------------------------------------------------
     def solve_step(self, t_old: float, t_new: float, T_old: np.ndarray,
@@ -90,6 +92,7 @@ class NewtonSolver:
                     if s_new < 1.0 and saved is None:    # the first partial commit
                         saved = self._save_committed()
                     p.commit()
+                    self.accepted_residual = float(result.residuals[-1])
                     s, t_done = s_new, t
                     result.increments += 1
                     continue
@@ -145,6 +148,8 @@ class NewtonSolver:
                 fint = max(p.internal_force_norm(), nrm)
                 atol = o.atol_rel * fint if atol is None else atol
                 stall_floor = (o.stall_atol_rel or 0.0) * fint
+            if it == 0 and o.stall_committed:
+                stall_floor = max(stall_floor, self.accepted_residual)
             if predicted:
                 pass            # a prediction is never accepted: always correct it once
             elif nrm <= atol or (it > 0 and nrm <= o.eps_f * residuals[0]):
@@ -262,7 +267,8 @@ class NewtonSolver:
         else:
             mat = None              # (how to go back, to what)
         return (p.u_n.x.array.copy(), p.committed_stress.copy(),
-                p.last_response, p.equilibrated, p.loads_committed, mat)
+                p.last_response, p.equilibrated, p.loads_committed, self.accepted_residual,
+                mat)
 
     def _undo(self, saved, t_old: float, t_done: float) -> None:
         """Back to the state of the start of the step at ``t_old`` (``saved``: None if
@@ -270,7 +276,7 @@ class NewtonSolver:
         p = self.problem
         discard = optional_method(p.material, "discard")
         if saved is not None:
-            u_n, stress, response, equilibrated, loads, mat = saved
+            u_n, stress, response, equilibrated, loads, accepted, mat = saved
             if mat is None:
                 p.broken = (f"a failed step left the material "
                             f"{type(p.material).__name__} at t = {t_done:g} while the "
@@ -282,6 +288,7 @@ class NewtonSolver:
             p.committed_stress = stress
             p.last_response, p.equilibrated = response, equilibrated
             p.loads_committed = loads
+            self.accepted_residual = accepted
         elif discard is not None:
             discard()
         p.u.x.array[:] = p.u_n.x.array

@@ -33,6 +33,11 @@ def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
     parser.add_argument("--atol-rel", type=cli.tolerance_or_off, default=atol_rel,
                         help="absolute Newton floor relative to the internal force norm: "
                              "any iterate below it is accepted, improving or not")
+    parser.add_argument("--stall-committed", action=argparse.BooleanOptionalAction,
+                        default=False,
+                        help="the stall test also accepts Newton's best iterate once it is "
+                             "no worse than the committed state's own residual (the DEM "
+                             "noise floor of the last step; default off)")
     parser.add_argument("--aitken", action="store_true",
                         help="Aitken relaxation of the Newton corrections (a too-stiff "
                              "tangent; breaks the two-state cycles of frictional RVEs)")
@@ -45,6 +50,7 @@ def newton_options(args: argparse.Namespace, **more) -> NewtonOptions:
     return NewtonOptions(eps_f=args.eps_f, atol_rel=args.atol_rel,
                          stall_tol=args.stall_tol or None,
                          stall_atol_rel=args.stall_atol_rel or None,
+                         stall_committed=bool(getattr(args, "stall_committed", False)),
                          acceleration="aitken" if args.aitken else None).replace(**more)
 
 

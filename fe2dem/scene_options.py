@@ -120,6 +120,12 @@ class NewtonOptions(_Record):
         pass. Unlike an absolute floor (``atol_rel``), it accepts only once Newton has
         stopped making progress (docs/cases.md, granular column: an absolute floor of
         1e-2 left the corner displacement 0.17 mm off the converged one).
+    stall_committed : bool
+        Also let the stall test pass once the best ||R|| is no worse than the residual
+        at which the committed state itself was accepted (the DEM noise floor measured
+        by the last step). For runs whose steps' R0 falls below the DEM noise (the hold
+        phases of many thermal cycles): a step that cannot improve on the committed
+        state's equilibrium would otherwise be cut until it fails. Default False.
     stagnation : int >= 2, optional
         End an attempt as failed (and cut the step) once this many iterations in a row
         brought ||R|| no lower than 90 % of its best before them, instead of running on
@@ -151,6 +157,7 @@ class NewtonOptions(_Record):
     stall_tol: float | None = None
     stall_window: int = 2
     stall_atol_rel: float | None = None
+    stall_committed: bool = False
     stagnation: int | None = 8
     predictor: bool = True
     acceleration: str | None = None
@@ -170,6 +177,7 @@ class NewtonOptions(_Record):
         _optional(_number, o, "stall_tol", self.stall_tol, 0.0, 1.0)
         _integer(o, "stall_window", self.stall_window, 1)
         _optional(_number, o, "stall_atol_rel", self.stall_atol_rel, 0.0, 1.0)
+        _flag(o, "stall_committed", self.stall_committed)
         _optional(_integer, o, "stagnation", self.stagnation, 2)
         _flag(o, "predictor", self.predictor)
         _choice(o, "acceleration", self.acceleration, ACCELERATIONS)

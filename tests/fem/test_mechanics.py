@@ -437,6 +437,48 @@ def test_stall_force_scale_ends_noisy_hold_steps_but_not_improving_newton():
         scene(0.0, stall_atol_rel=0.0)
 
 
+def test_stall_committed_ends_a_step_below_the_noise_of_the_committed_state():
+    """stall_committed: after a heating step accepted at the noise floor, a step whose
+    R0 is far below that noise (inner temperature +0.1 %) cannot pass Eq. 22 nor the
+    relative stall test and fails; with the committed state's own residual as the
+    floor it ends at its best iterate, close to the noise-free answer, in a few
+    iterations."""
+    from fe2dem import Pressure, Scene, Temperature, ThermoElastic
+    from meshes import hollow_disk
+
+    from fe2dem.spaces import Spaces
+    mesh, _, ft = hollow_disk.build(3, 12, order=2)
+    n_points = Spaces(mesh).n_points
+
+    def scene(noise, **kw):
+        mat = ThermoElastic(8.8e6, 0.372, 1e-4, initial_stress=-20e3)
+        mat.allocate(n_points)
+        return Scene(mesh, ft, NoisyElastic(mat, noise) if noise else mat,
+                     heat_options=HeatOptions(mode="steady"),
+                     newton=NewtonOptions(max_cuts=0, eps_f=1e-4, max_iter=12,
+                                          stall_tol=0.05, **kw),
+                     stepping=TimeStepping(verbose=False),
+                     thermal_bcs=[Temperature(1, lambda t: 50.0 if t <= 1.0 else 50.05),
+                                  Temperature(2, 0.0)],
+                     mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)])
+    exact = scene(0.0)
+    exact.step()
+    exact.step()
+    plain = scene(300.0)
+    assert plain.step().newton.stalled
+    with pytest.raises(ConvergenceError):
+        plain.step()
+    floor = scene(300.0, stall_committed=True)
+    first = floor.step()
+    assert first.newton.stalled
+    assert floor.mechanics.newton.accepted_residual == first.newton.residuals[-1] > 0
+    info = floor.step()
+    assert info.newton.stalled and info.newton.iterations < 12
+    assert info.newton.residuals[-1] <= first.newton.residuals[-1]
+    du = np.abs(floor.u.x.array - exact.u.x.array).max()
+    assert du < 0.05 * np.abs(exact.u.x.array).max()
+
+
 def test_stagnating_newton_ends_early_with_a_clear_failure():
     """A residual held up by stress noise (no stall test) makes no progress: the attempt
     ends after ``stagnation`` iterations instead of at the cap, with a failure that says

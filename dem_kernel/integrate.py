@@ -23,7 +23,7 @@ from .cell import inv2_into, min_image, polar2_into, ramp_F
 from .contacts import (STATUS_NOT_CONVERGED, STATUS_OK, STATUS_PAIR_OVERFLOW,
                        STATUS_UNSTABLE, rebuild_pairs)
 from .superellipse import contact_superellipse
-from .warm_contact import contact_warm
+from .warm_contact import contact_warm_cs
 
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 KIND_DISK = 0
@@ -80,9 +80,35 @@ def pair_geometry(kind, k, pi, pj, s, th, rx, ry, ep, h, a):
     return i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy
 
 
+@njit(cache=True, error_model="numpy")
+def orientations(th, cs):
+    """cos and sin of every grain's orientation into ``cs`` (n, 2) (once per DEM step)."""
+    for p in range(th.shape[0]):
+        cs[p, 0] = math.cos(th[p])
+        cs[p, 1] = math.sin(th[p])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def warm_geometry(k, pi, pj, s, h, cs, rx, ry, ep, reach, a, psi):
+    """Branch vector and warm-started superellipse geometry of pair k (updates psi[k]).
+
+    Pairs outside the bounding circles ``reach`` (current lengths) are rejected first
+    (their cache is cleared)."""
+    i, j, lx, ly = branch(k, pi, pj, s, h)
+    rs = reach[i] + reach[j]
+    if lx * lx + ly * ly >= rs * rs:
+        psi[k] = math.nan
+        return i, j, lx, ly, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    delta, nx, ny, rix, riy, rjx, rjy, cache = contact_warm_cs(
+        lx, ly, cs[i, 0], cs[i, 1], a * rx[i], a * ry[i], ep[i],
+        cs[j, 0], cs[j, 1], a * rx[j], a * ry[j], ep[j], psi[k])
+    psi[k] = cache
+    return i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy
+
+
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft, npair, h, dU, a,
-                   kn, kt, mu, dt, f, tq, psi):
+                   kn, kt, mu, dt, f, tq, psi, reach, cs):
     """Contact forces of one RVE into ``f`` (n, 2) and ``tq`` (n,) (zeroed here).
 
     Normal: ``fn = kn * overlap``, the overlap of the shapes scaled by ``a`` (Eq. 16): the
@@ -93,8 +119,10 @@ def compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft, npair, h, dU, a,
     ``(U_step - I) l`` (the rigid spin of the step produces no slip) plus the fluctuating
     translations and spins times ``dt``.
 
-    ``psi`` (npair,) caches the contact-normal / separating-axis angles of superellipse
-    pairs between steps (NaN: unknown); unused for disks.
+    ``psi`` (npair,) caches the contact normals / separating axes of superellipse pairs
+    between steps (NaN: unknown; ``warm_contact``); ``reach`` (n,) current bounding
+    radii; ``cs`` (n, 2) scratch for the cos/sin of the orientations. The three are
+    unused for disks.
 
     Returns
     -------
@@ -110,16 +138,15 @@ def compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft, npair, h, dU, a,
     sum_fc = 0.0
     n_c = 0
     max_pen = 0.0
+    if kind != KIND_DISK:
+        orientations(th, cs)
     for k in range(npair):
         if kind == KIND_DISK:
             i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy = pair_geometry(
                 kind, k, pi, pj, s, th, rx, ry, ep, h, a)
         else:                       # warm-started common normal (warm_contact.py)
-            i, j, lx, ly = branch(k, pi, pj, s, h)
-            delta, nx, ny, rix, riy, rjx, rjy, cache = contact_warm(
-                lx, ly, th[i], a * rx[i], a * ry[i], ep[i], th[j], a * rx[j], a * ry[j],
-                ep[j], psi[k])
-            psi[k] = cache
+            i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy = warm_geometry(
+                k, pi, pj, s, h, cs, rx, ry, ep, reach, a, psi)
         if delta <= 0.0:
             ft[k] = 0.0
             continue
@@ -274,7 +301,8 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
     n_ramp        number of ramp steps.
     f, tq, disp, reach, tmp_*, head, nxt, mats, psi : scratch of the calling worker
         (``mats`` (10, 2, 2): the 2x2 work matrices; ``psi``: superellipse normal
-        cache, cleared at every pair-list rebuild; nothing is allocated here).
+        cache, cleared at every pair-list rebuild; only the (n, 2) cos/sin of the
+        superellipse orientations is allocated here).
 
     Returns
     -------
@@ -294,6 +322,8 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
     dU[:, :] = 0.0
     h[:, :] = h0
     inv2_into(h, hinv)
+    # cos/sin of the orientations (superellipses; 16 B per grain, the only allocation)
+    cs = np.empty((n if kind != KIND_DISK else 1, 2))
     a = a0
     set_reach(reach, reach_ref, a)
     for p in range(n):
@@ -370,7 +400,7 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
             a_rb = a
         sum_fc, n_c, max_pen = compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft,
                                               npair, h, dU, a, kn, kt, mu, dt_prev, f, tq,
-                                              psi)
+                                              psi, reach, cs)
         if scheme == 0 or step < n_ramp:
             sum_f, dmax = leapfrog(s, v, th, om, invm, invI, f, tq, hinv, damp, dt, disp)
             dt_prev = dt

@@ -116,34 +116,60 @@ def surface_point_world(t, x, y, th, rx, ry, eps):
     return (x + c * lx - s * ly, y + s * lx + c * ly, c * mx - s * my, s * mx + c * my)
 
 
-@njit(cache=True)
-def _support_local(nx, ny, rx, ry, eps):
-    """Support of the centred shape for a *unit* local normal: ``(h, sx, sy, rho)``."""
-    if eps == 1.0:
-        a = rx * nx
-        b = ry * ny
-        h = math.sqrt(a * a + b * b)
-        return h, rx * a / h, ry * b / h, (rx * ry) ** 2 / (h * h * h)
+@njit(cache=True, inline="always", error_model="numpy")
+def _support_ellipse(nx, ny, rx, ry):
+    """``_support_local`` for eps = 1 (q = 2): one square root and one division."""
+    a = rx * nx
+    b = ry * ny
+    h = math.sqrt(a * a + b * b)
+    w = 1.0 / h
+    rr = rx * ry * w
+    return h, rx * a * w, ry * b * w, rr * rr * w
+
+
+@njit(cache=True, error_model="numpy")
+def _support_general(nx, ny, rx, ry, eps):
+    """``_support_local`` for any eps in (0, 2): two logarithms and two exponentials.
+
+    With ``M = max(a, b)``, ``m = min(a, b)`` (``a = rx|nx|``, ``b = ry|ny|``),
+    ``r = (m/M)^q`` and ``E = (1 + r)^(-(q-1)/q) = (M/h)^(q-1)``:
+    ``h = M (1 + r) E``, the support components are ``r_M E`` and ``r_m (r M/m) E``,
+    and ``rho = (q-1) (rx ry)^2 r h / ((1 + r)^2 (a b)^2)``.
+    """
     q = 2.0 / (2.0 - eps)
     a = rx * abs(nx)
     b = ry * abs(ny)
-    aq = a ** q
-    bq = b ** q
-    S = aq + bq
-    h = S ** (1.0 / q)
-    # (a/h)^(q-1) = aq h / (S a); exactly 0 for a = 0 since q > 1
-    sx = math.copysign(rx * aq * h / (S * a), nx) if a > 0.0 else 0.0
-    sy = math.copysign(ry * bq * h / (S * b), ny) if b > 0.0 else 0.0
-    ab = a * b
-    if ab > 0.0:
-        rho = (q - 1.0) * (rx * ry) ** 2 * (aq * bq / (ab * ab)) * h / (S * S)
+    big_a = a >= b
+    big = a if big_a else b
+    small = b if big_a else a
+    if small > 0.0:
+        ratio = small / big
+        r = math.exp(q * math.log(ratio))
+        opr = 1.0 + r
+        E = math.exp(-math.log1p(r) * ((q - 1.0) / q))
+        h = big * opr * E
+        s_big = E
+        s_small = r / ratio * E
+        ab = a * b
+        rho = (q - 1.0) * (rx * ry) ** 2 * r * h / (opr * opr * ab * ab)
         if rho > _RHO_BIG:
             rho = _RHO_BIG
-    elif q < 2.0:
-        rho = _RHO_BIG
-    else:  # eps > 1: corners, zero radius of curvature
-        rho = 0.0
-    return h, sx, sy, rho
+    else:
+        h = big
+        s_big = 1.0
+        s_small = 0.0
+        rho = _RHO_BIG if q < 2.0 else 0.0   # eps > 1: corners, zero radius of curvature
+    ux = s_big if big_a else s_small
+    uy = s_small if big_a else s_big
+    return h, math.copysign(rx * ux, nx), math.copysign(ry * uy, ny), rho
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _support_local(nx, ny, rx, ry, eps):
+    """Support of the centred shape for a *unit* local normal: ``(h, sx, sy, rho)``."""
+    if eps == 1.0:
+        return _support_ellipse(nx, ny, rx, ry)
+    return _support_general(nx, ny, rx, ry, eps)
 
 
 @njit(cache=True)

@@ -13,7 +13,9 @@ packing and thread count:
 * Verlet-pair evaluations per second per core (the force loop's iterations: geometry and
   contact law of every pair within the skin, touching or not) / wall time / threads;
 * touching contacts per second per core (contacts at the end of the run x steps);
-* particle-steps per second.
+* particle-steps per second;
+* pair evaluations per CPU second of the process (``time.process_time``), a rate less
+  sensitive than the wall time to other work on shared cores.
 
 Packings: the shipped ``ellipses_random_400_20kPa.h5`` (aspect 1.5, eps = 1) and
 ``ellipses_horizontal_400_20kPa.h5``, and a superellipse packing made with the same
@@ -73,17 +75,20 @@ def measure(dk, packing, n_rve, steps, threads, repeats):
     T = np.zeros(n_rve)
     batch.apply(g, T)                      # warm-up: compilation, worker scratch
     batch.params.max_steps = steps
-    wall = math.inf
+    wall = cpu = math.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
+        c0 = time.process_time()
         r = batch.apply(g, T)
         wall = min(wall, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
     sizes = np.diff(batch.poff)
     pair_evals = float((batch.trial.npair * r.steps).sum())
     touching = float((batch._out_t["coordination"] * sizes / 2.0 * r.steps).sum())
     return dict(threads=threads, n_rve=n_rve, steps=int(r.steps.max()), wall_s=wall,
                 pair_evals_per_s_per_core=pair_evals / wall / threads,
                 touching_per_s_per_core=touching / wall / threads,
+                pair_evals_per_cpu_s=pair_evals / cpu,
                 particle_steps_per_s=float((sizes * r.steps).sum()) / wall,
                 pairs_per_particle=float(batch.trial.npair.sum() / batch.n_particles),
                 touching_fraction=touching / pair_evals,
@@ -128,7 +133,8 @@ def main(argv=None):
             print(f"{name} threads={threads}: {row['pair_evals_per_s_per_core']:.3e} pair "
                   f"evals/s/core, {row['touching_per_s_per_core']:.3e} touching/s/core, "
                   f"{row['particle_steps_per_s']:.3e} particle-steps/s, wall "
-                  f"{row['wall_s']:.2f} s, {row['pairs_per_particle']:.2f} pairs/particle, "
+                  f"{row['wall_s']:.2f} s ({row['pair_evals_per_cpu_s']:.3e} pair evals per CPU "
+                  f"second), {row['pairs_per_particle']:.2f} pairs/particle, "
                   f"mean sigma_xx {row['stress_check']:.6e} Pa",
                   flush=True)
     os.makedirs(RESULTS, exist_ok=True)

@@ -326,7 +326,7 @@ class RVEBatch:
             tj=np.zeros((nw, cmax), np.int32), tft=np.zeros((nw, cmax)),
             head=np.zeros((nw, _MAX_BINS_SIDE ** 2), np.int32),
             nxt=np.zeros((nw, nmax), np.int32), mats=np.zeros((nw, 10, 2, 2)),
-            psi=np.zeros((nw, cmax if self.kind != KIND_DISK else 1)))
+            psi=np.zeros((nw, cmax if self.kind != KIND_DISK else 1, 2)))
 
     def _alloc_load(self):
         """Per-RVE load and result buffers of ``apply`` (allocated once)."""

@@ -97,12 +97,13 @@ def warm_geometry(k, pi, pj, s, h, cs, rx, ry, ep, reach, a, psi):
     i, j, lx, ly = branch(k, pi, pj, s, h)
     rs = reach[i] + reach[j]
     if lx * lx + ly * ly >= rs * rs:
-        psi[k] = math.nan
+        psi[k, 0] = math.nan
         return i, j, lx, ly, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    delta, nx, ny, rix, riy, rjx, rjy, cache = contact_warm_cs(
+    delta, nx, ny, rix, riy, rjx, rjy, cx, cy = contact_warm_cs(
         lx, ly, cs[i, 0], cs[i, 1], a * rx[i], a * ry[i], ep[i],
-        cs[j, 0], cs[j, 1], a * rx[j], a * ry[j], ep[j], psi[k])
-    psi[k] = cache
+        cs[j, 0], cs[j, 1], a * rx[j], a * ry[j], ep[j], psi[k, 0], psi[k, 1])
+    psi[k, 0] = cx
+    psi[k, 1] = cy
     return i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy
 
 
@@ -119,10 +120,10 @@ def compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft, npair, h, dU, a,
     ``(U_step - I) l`` (the rigid spin of the step produces no slip) plus the fluctuating
     translations and spins times ``dt``.
 
-    ``psi`` (npair,) caches the contact normals / separating axes of superellipse pairs
-    between steps (NaN: unknown; ``warm_contact``); ``reach`` (n,) current bounding
-    radii; ``cs`` (n, 2) scratch for the cos/sin of the orientations. The three are
-    unused for disks.
+    ``psi`` (npair, 2) caches the contact normals / separating axes of superellipse
+    pairs between steps (``psi[k, 0]`` NaN: unknown; ``warm_contact``); ``reach`` (n,)
+    current bounding radii; ``cs`` (n, 2) scratch for the cos/sin of the orientations.
+    The three are unused for disks.
 
     Returns
     -------
@@ -275,6 +276,30 @@ def fire_update(s, v, th, om, invm, invI, f, tq, hinv, dt, alpha, mix, disp):
 
 
 @njit(cache=True, error_model="numpy")
+def rebuild_warm(s, reach, h, skin, pi, pj, ft, npair, tmp_i, tmp_j, tmp_ft, head, nxt,
+                 psi, keep_i, keep_j, keep_psi):
+    """``rebuild_pairs`` that also carries the warm-start cache ``psi`` of every pair
+    found again (the lists are sorted by (i, j): a merge); new pairs get NaN.
+    ``keep_*`` (cap,), ``keep_psi`` (cap, 2) scratch."""
+    for k in range(npair):
+        keep_i[k] = pi[k]
+        keep_j[k] = pj[k]
+        keep_psi[k, 0] = psi[k, 0]
+        keep_psi[k, 1] = psi[k, 1]
+    nnew = rebuild_pairs(s, reach, h, skin, pi, pj, ft, npair, tmp_i, tmp_j, tmp_ft,
+                         head, nxt)
+    a = 0
+    for k in range(nnew):
+        psi[k, 0] = math.nan
+        while a < npair and (keep_i[a] < pi[k] or (keep_i[a] == pi[k] and keep_j[a] < pj[k])):
+            a += 1
+        if a < npair and keep_i[a] == pi[k] and keep_j[a] == pj[k]:
+            psi[k, 0] = keep_psi[a, 0]
+            psi[k, 1] = keep_psi[a, 1]
+    return nnew
+
+
+@njit(cache=True, error_model="numpy")
 def set_reach(reach, reach_ref, a):
     for p in range(reach.shape[0]):
         reach[p] = a * reach_ref[p]
@@ -300,9 +325,10 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
     a0, a1        grain length factors (Eq. 16) at the start and the end of the ramp.
     n_ramp        number of ramp steps.
     f, tq, disp, reach, tmp_*, head, nxt, mats, psi : scratch of the calling worker
-        (``mats`` (10, 2, 2): the 2x2 work matrices; ``psi``: superellipse normal
-        cache, cleared at every pair-list rebuild; only the (n, 2) cos/sin of the
-        superellipse orientations is allocated here).
+        (``mats`` (10, 2, 2): the 2x2 work matrices; ``psi`` (cap, 2): superellipse
+        normal cache, cleared here, carried over pair-list rebuilds). Superellipses
+        allocate two small scratch arrays here (cos/sin of the orientations, (n, 2);
+        the old pair list and cache of a rebuild, (cap,) x 2 and (cap, 2)).
 
     Returns
     -------
@@ -324,6 +350,10 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
     inv2_into(h, hinv)
     # cos/sin of the orientations (superellipses; 16 B per grain, the only allocation)
     cs = np.empty((n if kind != KIND_DISK else 1, 2))
+    ncap = pi.shape[0] if kind != KIND_DISK else 1
+    keep_i = np.empty(ncap, pi.dtype)
+    keep_j = np.empty(ncap, pi.dtype)
+    keep_psi = np.empty((ncap, 2))
     a = a0
     set_reach(reach, reach_ref, a)
     for p in range(n):
@@ -333,7 +363,7 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
         return npair, 0, 0, 0.0
     if kind != KIND_DISK:
         for k in range(npair):
-            psi[k] = math.nan
+            psi[k, 0] = math.nan
     h_rb[:, :] = h
     inv2_into(h_rb, h_rb_inv)
     a_rb = a
@@ -385,13 +415,14 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
         defo = math.sqrt((M[0, 0] - 1.0) ** 2 + M[0, 1] ** 2 + M[1, 0] ** 2 + (M[1, 1] - 1.0) ** 2)
         cut = 2.0 * a * rmax_ref + skin
         if 2.0 * dmax + defo * (cut + skin) + 2.0 * abs(a - a_rb) * rmax_ref > skin:
-            npair = rebuild_pairs(s, reach, h, skin, pi, pj, ft, npair,
-                                  tmp_i, tmp_j, tmp_ft, head, nxt)
+            if kind == KIND_DISK:
+                npair = rebuild_pairs(s, reach, h, skin, pi, pj, ft, npair,
+                                      tmp_i, tmp_j, tmp_ft, head, nxt)
+            else:
+                npair = rebuild_warm(s, reach, h, skin, pi, pj, ft, npair, tmp_i, tmp_j,
+                                     tmp_ft, head, nxt, psi, keep_i, keep_j, keep_psi)
             if npair < 0:
                 return npair, steps, 0, ratio
-            if kind != KIND_DISK:
-                for k in range(npair):
-                    psi[k] = math.nan
             for p in range(n):
                 disp[p] = 0.0
             dmax = 0.0

@@ -326,14 +326,18 @@ def _contact_rel(dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
 
 
 @njit(cache=True)
-def _contact_general(dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
-    """``_contact_rel`` without the reject and disk shortcuts (the common-normal search)."""
+def _search(dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
+    """The common-normal search (steps 2-4 of the module doc): ``(delta, phi)``.
+
+    ``delta > 0``: the penetration depth and its normal angle; ``delta < 0``: ``phi`` is
+    a separating axis (the first one met); ``delta == 0``: touching.
+    """
     d2 = dx * dx + dy * dy
     phid = math.atan2(dy, dx) if d2 > 0.0 else 0.0
     # separating axis along the centre line
     best, g0, gp0 = _eval(phid, dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb)
     if best < 0.0:
-        return -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        return best, phid
     bphi = phid
     rbest = 1e300
     rphi = phid
@@ -342,7 +346,7 @@ def _contact_general(dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
     phi0 = phid - 0.5 * math.pi - step
     fprev, gprev, gpp = _eval(phi0, dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb)
     if fprev < 0.0:
-        return -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        return fprev, phi0
     if fprev < best:
         best = fprev
         bphi = phi0
@@ -351,7 +355,7 @@ def _contact_general(dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
         phi = phi0 + i * step
         f, g, gp = _eval(phi, dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb)
         if f < 0.0:
-            return -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+            return f, phi
         if f < best:
             best = f
             bphi = phi
@@ -368,10 +372,14 @@ def _contact_general(dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
     if rbest <= best + tie:
         best = rbest
         bphi = rphi
-    if not best > 0.0:      # touching (or a separating axis between samples)
-        return -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    nx = math.cos(bphi)
-    ny = math.sin(bphi)
+    return best, bphi
+
+
+@njit(cache=True)
+def _contact_at(phi, delta, dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
+    """Outputs ``(delta, nx, ny, dax, day, dbx, dby)`` of a contact of normal angle phi."""
+    nx = math.cos(phi)
+    ny = math.sin(phi)
     ha, sxa, sya, rhoa = _support_local(ca * nx + sa * ny, -sa * nx + ca * ny, rxa, rya, epsa)
     hb, sxb, syb, rhob = _support_local(cb * nx + sb * ny, -sb * nx + cb * ny, rxb, ryb, epsb)
     # deepest points relative to c_a: p_a = s_a(n), p_b = d - s_b(n)
@@ -381,7 +389,16 @@ def _contact_general(dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
     pby = dy - (sb * sxb + cb * syb)
     dax = 0.5 * (pax + pbx)
     day = 0.5 * (pay + pby)
-    return best, nx, ny, dax, day, dax - dx, day - dy
+    return delta, nx, ny, dax, day, dax - dx, day - dy
+
+
+@njit(cache=True)
+def _contact_general(dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
+    """``_contact_rel`` without the reject and disk shortcuts (the common-normal search)."""
+    best, bphi = _search(dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb)
+    if not best > 0.0:      # touching (or a separating axis between samples)
+        return -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    return _contact_at(bphi, best, dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb)
 
 
 @njit(cache=True)

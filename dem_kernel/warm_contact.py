@@ -3,28 +3,29 @@
 Between two DEM steps a contact normal turns by a tiny angle, so the common-normal
 search of ``superellipse.contact_superellipse`` (sampling the half circle, then
 refining) is mostly wasted work. Here each pair keeps one cached unit vector per
-relaxation:
+relaxation, two floats ``(cx, cy)``:
 
-* a contact caches its unit normal n: the next step runs Newton on
+* a contact caches its unit normal n (``|cx| <= 1``): the next step runs Newton on
   delta'(phi) = 0 from there (delta'' = rho_i + rho_j - delta in closed form), turning n
   by the Newton step dphi (a rotation of the unit vector: no angle, no cos/sin); once
   ``|dphi| < LIN_TOL`` the last step is applied to first order without a new evaluation
   (overlap ``delta + g dphi / 2``, deepest points moved by ``rho dphi`` along the
-  tangent): the error left is that of one more Newton step, O(dphi^2) ~ 1e-14 rad;
-* a separated pair caches a separating axis (encoded + SEP_OFFSET): while delta < 0
-  along it, one evaluation proves the pair is still apart;
-* anything else (no cache, Newton not converging in ``NEWTON_MAX`` steps, a step above
-  ``STEP_MAX``, non-convex local model) falls back to the full search.
+  tangent): what is left is the error of one more Newton step, O(dphi^2) < 1e-13 rad;
+* a separated pair caches a separating axis a (``cx = a_x + SEP_SHIFT``): while
+  delta < 0 along it (delta is homogeneous in n: the rounding of the shift does not
+  matter), one evaluation proves the pair is still apart;
+* ``cx`` NaN: unknown; anything else (Newton not converging in ``NEWTON_MAX`` steps, a
+  step above ``STEP_MAX``, non-convex local model) falls back to the full search, which
+  caches the contact normal or the separating axis it finds (a pair within the bounding
+  circles but apart does not search again at the next step).
 
-A unit vector (c, s) is stored as one float, its half-angle tangent
-``s / (1 + c)`` in [-1, 1] for ``c >= 0``, and ``4 + t`` with t that of ``-n`` for
-``c < 0`` (``encode_normal`` / ``decode_normal``: rational, exact to round-off, no
-drift of |n| from step to step). Orientations enter as cos/sin of each grain's angle,
-computed once per DEM step and grain by the caller (``contact_warm_cs``).
+Orientations enter as cos/sin of each grain's angle, computed once per DEM step and
+grain by the caller (``contact_warm_cs``). For two ellipses (eps = 1) an evaluation is
+two square roots and one division (``eval_normal``).
 
-The cache lives in the worker's scratch and is cleared at each pair-list rebuild and at
-the start of every ``apply``, so a tracked local minimum cannot drift away from the
-global one for long; the homogenisation always uses the full search.
+The cache lives in the relaxation's scratch: cleared at the start of every ``apply``,
+carried over pair-list rebuilds for the pairs found again (``integrate.rebuild_warm``);
+the homogenisation always uses the full search.
 """
 from __future__ import annotations
 
@@ -32,38 +33,16 @@ import math
 
 from numba import njit
 
-from .superellipse import _contact_rel, _support_local
+from .superellipse import _contact_at, _search, _support_local
 
-SEP_OFFSET = 100.0
+#: the cached x component of a separating axis is stored shifted by this
+SEP_SHIFT = 4.0
 NEWTON_MAX = 8
 #: Newton steps (rad) below this are applied to first order, without a new evaluation
 LIN_TOL = 1e-7
 #: a larger Newton step leaves the warm start to the full search
 STEP_MAX = 0.2
 _NONE = (-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def encode_normal(nx, ny):
-    """One float for the unit vector ``(nx, ny)`` (half-angle tangent, see module doc)."""
-    if nx >= 0.0:
-        return ny / (1.0 + nx)
-    return 4.0 + ny / (nx - 1.0)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def decode_normal(t):
-    """Unit vector ``(nx, ny)`` of ``encode_normal``'s float ``t``."""
-    neg = t > 2.0
-    if neg:
-        t -= 4.0
-    t2 = t * t
-    w = 1.0 / (1.0 + t2)
-    c = (1.0 - t2) * w
-    s = 2.0 * t * w
-    if neg:
-        return -c, -s
-    return c, s
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -80,6 +59,24 @@ def rotate(nx, ny, x):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _ellipse_pair(lax, lay, rxa, rya, lbx, lby, rxb, ryb):
+    """``_support_ellipse`` of two ellipses with one division, ``1 / (h_a h_b)``."""
+    a1 = rxa * lax
+    b1 = rya * lay
+    a2 = rxb * lbx
+    b2 = ryb * lby
+    ha = math.sqrt(a1 * a1 + b1 * b1)
+    hb = math.sqrt(a2 * a2 + b2 * b2)
+    w = 1.0 / (ha * hb)
+    wa = hb * w
+    wb = ha * w
+    ra = rxa * rya * wa
+    rb = rxb * ryb * wb
+    return (ha, rxa * a1 * wa, rya * b1 * wa, ra * ra * wa,
+            hb, rxb * a2 * wb, ryb * b2 * wb, rb * rb * wb)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def eval_normal(nx, ny, lx, ly, ca, sa, rxa, rya, ea, cb, sb, rxb, ryb, eb):
     """delta, delta', delta'' at the unit world normal n, and the local support data.
 
@@ -90,8 +87,12 @@ def eval_normal(nx, ny, lx, ly, ca, sa, rxa, rya, ea, cb, sb, rxb, ryb, eb):
     lay = -sa * nx + ca * ny
     lbx = cb * nx + sb * ny
     lby = -sb * nx + cb * ny
-    ha, sxa, sya, rhoa = _support_local(lax, lay, rxa, rya, ea)
-    hb, sxb, syb, rhob = _support_local(lbx, lby, rxb, ryb, eb)
+    if ea == 1.0 and eb == 1.0:
+        ha, sxa, sya, rhoa, hb, sxb, syb, rhob = _ellipse_pair(lax, lay, rxa, rya,
+                                                               lbx, lby, rxb, ryb)
+    else:
+        ha, sxa, sya, rhoa = _support_local(lax, lay, rxa, rya, ea)
+        hb, sxb, syb, rhob = _support_local(lbx, lby, rxb, ryb, eb)
     delta = ha + hb - (nx * lx + ny * ly)
     g = (-lay * sxa + lax * sya) + (-lby * sxb + lbx * syb) - (-ny * lx + nx * ly)
     return delta, g, rhoa + rhob - delta, sxa, sya, rhoa, sxb, syb, rhob
@@ -113,20 +114,20 @@ def finish(nx, ny, x, delta, g, lx, ly, ca, sa, sxa, sya, rhoa, cb, sb, sxb, syb
     pby = ly - (sb * sxb + cb * syb) - rhob * ty
     cx = 0.5 * (pax + pbx)
     cy = 0.5 * (pay + pby)
-    mx, my = rotate(nx, ny, x)
-    return delta + 0.5 * g * x, mx, my, cx, cy, cx - lx, cy - ly
+    c = 1.0 - 0.5 * x * x                          # |x| < LIN_TOL: cos x, sin x to 1e-22
+    return delta + 0.5 * g * x, c * nx - x * ny, x * nx + c * ny, cx, cy, cx - lx, cy - ly
 
 
 @njit(cache=True, error_model="numpy")
 def _newton(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, ny):
-    """Newton from the unit normal n. Returns ``(code, outputs..., cache)``:
-    code 1 contact / separated (outputs final), 0 failed (full search needed)."""
+    """Newton from the unit normal n. Returns ``(code, outputs..., cx, cy)``:
+    code 1 contact / separated (outputs and cache final), 0 failed (full search)."""
     size = rxi + ryi + rxj + ryj
     for it in range(NEWTON_MAX):
         d, g, gp, sxa, sya, rhoa, sxb, syb, rhob = eval_normal(
             nx, ny, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
         if d < 0.0:                                   # a separating axis: apart
-            return (1,) + _NONE + (encode_normal(nx, ny) + SEP_OFFSET,)
+            return (1,) + _NONE + (nx + SEP_SHIFT, ny)
         if not gp > 0.0:
             break
         x = -g / gp
@@ -135,58 +136,69 @@ def _newton(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, ny):
             r = finish(nx, ny, x, d, g, lx, ly, ca, sa, sxa, sya, rhoa, cb, sb, sxb, syb,
                        rhob)
             if r[0] > 0.0:
-                return (1,) + r + (encode_normal(r[1], r[2]),)
-            return (1,) + _NONE + (encode_normal(r[1], r[2]) + SEP_OFFSET,)
+                return (1,) + r + (r[1], r[2])
+            return (1,) + _NONE + (r[1] + SEP_SHIFT, r[2])
         if ax > STEP_MAX:
             break
         nx, ny = rotate(nx, ny, x)
-    return (0,) + _NONE + (math.nan,)
+    return (0,) + _NONE + (math.nan, 0.0)
 
 
 @njit(cache=True, error_model="numpy")
-def contact_warm_cs(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, cache):
+def _full(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej):
+    """The full search, with the cache it leaves (normal, separating axis or NaN)."""
+    best, phi = _search(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
+    if best > 0.0:
+        r = _contact_at(phi, best, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
+        return r + (r[1], r[2])
+    if best < 0.0:          # the search's separating axis
+        return _NONE + (math.cos(phi) + SEP_SHIFT, math.sin(phi))
+    return _NONE + (math.nan, 0.0)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def contact_warm_cs(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, cx, cy):
     """Contact of superellipses i, j (l = c_j - c_i), orientations as cos/sin, using and
-    updating the cached unit vector ``cache`` (NaN: unknown; see the module doc).
+    updating the cached unit vector ``(cx, cy)`` (see the module doc; cx NaN: unknown).
 
     No bounding-circle test here (the caller has one). Returns ``(overlap, nx, ny,
-    r_ic_x, r_ic_y, r_jc_x, r_jc_y, new_cache)`` with the conventions of
-    ``contact_superellipse``.
+    r_ic_x, r_ic_y, r_jc_x, r_jc_y, new_cx, new_cy)`` with the conventions of
+    ``contact_superellipse``. The common case (one evaluation: a separating axis that
+    still separates, or a Newton step below ``LIN_TOL``) is straight-line code; the
+    rest goes to ``_newton`` and ``_full``.
     """
-    if cache == cache:                                # not NaN
-        if cache > 0.5 * SEP_OFFSET:
-            nx, ny = decode_normal(cache - SEP_OFFSET)
-            d, g, gp, sxa, sya, rhoa, sxb, syb, rhob = eval_normal(
-                nx, ny, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
-            if d < 0.0:
-                return _NONE + (cache,)
-        else:
-            nx, ny = decode_normal(cache)
-            r = _newton(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, ny)
+    if cx == cx:                                      # not NaN
+        sep = cx > 2.0
+        nx = cx - SEP_SHIFT if sep else cx
+        d, g, gp, sxa, sya, rhoa, sxb, syb, rhob = eval_normal(
+            nx, cy, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
+        if d < 0.0:
+            return _NONE + (nx + SEP_SHIFT, cy)
+        if not sep:
+            x = -g / gp
+            ax = abs(x)
+            if (gp > 0.0 and ax < LIN_TOL
+                    and (rhoa + rhob) * ax < LIN_TOL * (rxi + ryi + rxj + ryj)):
+                r = finish(nx, cy, x, d, g, lx, ly, ca, sa, sxa, sya, rhoa, cb, sb, sxb,
+                           syb, rhob)
+                if r[0] > 0.0:
+                    return r + (r[1], r[2])
+                return _NONE + (r[1] + SEP_SHIFT, r[2])
+            r = _newton(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, cy)
             if r[0] == 1:
                 return r[1:]
-    d, nx, ny, rix, riy, rjx, rjy = _contact_rel(lx, ly, ca, sa, rxi, ryi, ei,
-                                                 cb, sb, rxj, ryj, ej)
-    if d > 0.0:
-        return d, nx, ny, rix, riy, rjx, rjy, encode_normal(nx, ny)
-    dist = math.sqrt(lx * lx + ly * ly)
-    if dist > 0.0:
-        ux = lx / dist
-        uy = ly / dist
-        f = eval_normal(ux, uy, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)[0]
-        if f < 0.0:
-            return _NONE + (encode_normal(ux, uy) + SEP_OFFSET,)
-    return _NONE + (math.nan,)
+    return _full(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
 
 
 @njit(cache=True, error_model="numpy")
-def contact_warm(lx, ly, thi, rxi, ryi, ei, thj, rxj, ryj, ej, cache):
+def contact_warm(lx, ly, thi, rxi, ryi, ei, thj, rxj, ryj, ej, cx, cy):
     """``contact_warm_cs`` from orientation angles, behind the bounding-box reject.
 
-    Returns ``(overlap, nx, ny, r_ic_x, r_ic_y, r_jc_x, r_jc_y, new_cache)``; ``cache``
-    is NaN when unknown.
+    Returns ``(overlap, nx, ny, r_ic_x, r_ic_y, r_jc_x, r_jc_y, new_cx, new_cy)``;
+    ``cx`` NaN: no cache.
     """
     rab = math.sqrt(rxi * rxi + ryi * ryi) + math.sqrt(rxj * rxj + ryj * ryj)
     if lx * lx + ly * ly >= rab * rab:
-        return _NONE + (math.nan,)
+        return _NONE + (math.nan, 0.0)
     return contact_warm_cs(lx, ly, math.cos(thi), math.sin(thi), rxi, ryi, ei,
-                           math.cos(thj), math.sin(thj), rxj, ryj, ej, cache)
+                           math.cos(thj), math.sin(thj), rxj, ryj, ej, cx, cy)

@@ -127,9 +127,9 @@ def _support_ellipse(nx, ny, rx, ry):
     return h, rx * a * w, ry * b * w, rr * rr * w
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def _support_general(nx, ny, rx, ry, eps):
-    """``_support_local`` for any eps in (0, 2): two logarithms and two exponentials.
+    """``_support_local`` for any eps in (0, 2): two powers (the direct formulas take three).
 
     With ``M = max(a, b)``, ``m = min(a, b)`` (``a = rx|nx|``, ``b = ry|ny|``),
     ``r = (m/M)^q`` and ``E = (1 + r)^(-(q-1)/q) = (M/h)^(q-1)``:
@@ -144,9 +144,9 @@ def _support_general(nx, ny, rx, ry, eps):
     small = b if big_a else a
     if small > 0.0:
         ratio = small / big
-        r = math.exp(q * math.log(ratio))
+        r = ratio ** q
         opr = 1.0 + r
-        E = math.exp(-math.log1p(r) * ((q - 1.0) / q))
+        E = opr ** ((1.0 - q) / q)
         h = big * opr * E
         s_big = E
         s_small = r / ratio * E

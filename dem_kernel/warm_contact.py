@@ -127,7 +127,8 @@ def _newton(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, ny):
         d, g, gp, sxa, sya, rhoa, sxb, syb, rhob = eval_normal(
             nx, ny, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
         if d < 0.0:                                   # a separating axis: apart
-            return (1,) + _NONE + (nx + SEP_SHIFT, ny)
+            return (1,) + _NONE + _polish(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj,
+                                          ej, nx, ny)
         if not gp > 0.0:
             break
         x = -g / gp
@@ -145,14 +146,37 @@ def _newton(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, ny):
 
 
 @njit(cache=True, error_model="numpy")
+def _polish(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, ny):
+    """A separating axis n moved by Newton towards the deepest one (the minimum of delta,
+    minus the gap), so that it stays separating while the pair stays apart and, when the
+    pair comes into contact, Newton from it finds the new contact normal. Every iterate
+    kept has delta < 0."""
+    for it in range(NEWTON_MAX):
+        d, g, gp, sxa, sya, rhoa, sxb, syb, rhob = eval_normal(
+            nx, ny, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
+        if not gp > 0.0:
+            break
+        x = -g / gp
+        if abs(x) < LIN_TOL or abs(x) > STEP_MAX:
+            break
+        mx, my = rotate(nx, ny, x)
+        if not eval_normal(mx, my, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)[0] < d:
+            break
+        nx = mx
+        ny = my
+    return nx + SEP_SHIFT, ny
+
+
+@njit(cache=True, error_model="numpy")
 def _full(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej):
     """The full search, with the cache it leaves (normal, separating axis or NaN)."""
     best, phi = _search(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
     if best > 0.0:
         r = _contact_at(phi, best, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
         return r + (r[1], r[2])
-    if best < 0.0:          # the search's separating axis
-        return _NONE + (math.cos(phi) + SEP_SHIFT, math.sin(phi))
+    if best < 0.0:          # the search's separating axis, polished
+        return _NONE + _polish(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej,
+                               math.cos(phi), math.sin(phi))
     return _NONE + (math.nan, 0.0)
 
 
@@ -174,7 +198,11 @@ def contact_warm_cs(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, cx, cy):
             nx, cy, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
         if d < 0.0:
             return _NONE + (nx + SEP_SHIFT, cy)
-        if not sep:
+        if sep:                 # the axis no longer separates: Newton from it
+            r = _newton(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, cy)
+            if r[0] == 1:
+                return r[1:]
+        else:
             x = -g / gp
             ax = abs(x)
             if (gp > 0.0 and ax < LIN_TOL

@@ -23,7 +23,7 @@ from .cell import inv2_into, min_image, polar2_into, ramp_F
 from .contacts import (STATUS_NOT_CONVERGED, STATUS_OK, STATUS_PAIR_OVERFLOW,
                        STATUS_UNSTABLE, rebuild_pairs)
 from .superellipse import contact_superellipse
-from .warm_contact import contact_warm_cs
+from .warm_contact import contact_warm_cs, rotate
 
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 KIND_DISK = 0
@@ -80,12 +80,34 @@ def pair_geometry(kind, k, pi, pj, s, th, rx, ry, ep, h, a):
     return i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy
 
 
+#: exact cos/sin of an orientation at least every this many incremental updates
+RESYNC = 64
+
+
 @njit(cache=True, error_model="numpy")
 def orientations(th, cs):
-    """cos and sin of every grain's orientation into ``cs`` (n, 2) (once per DEM step)."""
+    """cos and sin of every grain's orientation in ``cs[:, :2]`` (once per DEM step).
+
+    ``cs`` (n, 4) also holds the angle they belong to and a count: a grain that turned by
+    less than 1e-3 rad since is updated by a rotation (Taylor to 1e-20, no cos/sin), and
+    recomputed exactly every ``RESYNC`` updates (the rotations' rounding stays ~1e-15);
+    ``cs[:, 2]`` NaN forces the exact values.
+    """
     for p in range(th.shape[0]):
-        cs[p, 0] = math.cos(th[p])
-        cs[p, 1] = math.sin(th[p])
+        t = th[p]
+        d = t - cs[p, 2]
+        if d == 0.0:
+            continue
+        if abs(d) < 1e-3 and cs[p, 3] < RESYNC:
+            c, sn = rotate(cs[p, 0], cs[p, 1], d)
+            cs[p, 3] += 1.0
+        else:
+            c = math.cos(t)
+            sn = math.sin(t)
+            cs[p, 3] = 0.0
+        cs[p, 0] = c
+        cs[p, 1] = sn
+        cs[p, 2] = t
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -122,7 +144,7 @@ def compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft, npair, h, dU, a,
 
     ``psi`` (npair, 2) caches the contact normals / separating axes of superellipse
     pairs between steps (``psi[k, 0]`` NaN: unknown; ``warm_contact``); ``reach`` (n,)
-    current bounding radii; ``cs`` (n, 2) scratch for the cos/sin of the orientations.
+    current bounding radii; ``cs`` (n, 4) cos/sin of the orientations (``orientations``).
     The three are unused for disks.
 
     Returns
@@ -174,9 +196,9 @@ def compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft, npair, h, dU, a,
         tq[i] -= rix * Fy - riy * Fx
         sum_fc += math.sqrt(fn * fn + fs * fs)
         n_c += 1
-        pen2 = delta * delta / (lx * lx + ly * ly)
-        if pen2 > max_pen:
-            max_pen = pen2
+        l2 = lx * lx + ly * ly
+        if delta * delta > max_pen * l2:      # a division only for a new maximum
+            max_pen = delta * delta / l2
     return sum_fc, n_c, math.sqrt(max_pen)
 
 
@@ -327,7 +349,7 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
     f, tq, disp, reach, tmp_*, head, nxt, mats, psi : scratch of the calling worker
         (``mats`` (10, 2, 2): the 2x2 work matrices; ``psi`` (cap, 2): superellipse
         normal cache, cleared here, carried over pair-list rebuilds). Superellipses
-        allocate two small scratch arrays here (cos/sin of the orientations, (n, 2);
+        allocate two small scratch arrays here (cos/sin of the orientations, (n, 4);
         the old pair list and cache of a rebuild, (cap,) x 2 and (cap, 2)).
 
     Returns
@@ -349,7 +371,7 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
     h[:, :] = h0
     inv2_into(h, hinv)
     # cos/sin of the orientations (superellipses; 16 B per grain, the only allocation)
-    cs = np.empty((n if kind != KIND_DISK else 1, 2))
+    cs = np.full((n if kind != KIND_DISK else 1, 4), np.nan)
     ncap = pi.shape[0] if kind != KIND_DISK else 1
     keep_i = np.empty(ncap, pi.dtype)
     keep_j = np.empty(ncap, pi.dtype)

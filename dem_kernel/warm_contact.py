@@ -7,23 +7,26 @@ relaxation, two floats ``(cx, cy)``:
 
 * a contact caches its unit normal n (``|cx| <= 1``): the next step runs Newton on
   delta'(phi) = 0 from there (delta'' = rho_i + rho_j - delta in closed form), turning n
-  by the Newton step dphi (a rotation of the unit vector: no angle, no cos/sin); once
-  ``|dphi| < LIN_TOL`` the last step is applied to first order without a new evaluation
-  (overlap ``delta + g dphi / 2``, deepest points moved by ``rho dphi`` along the
-  tangent): what is left is the error of one more Newton step, O(dphi^2) < 1e-13 rad;
-* a separated pair caches a separating axis a (``cx = a_x + SEP_SHIFT``): while
-  delta < 0 along it (delta is homogeneous in n: the rounding of the shift does not
-  matter), one evaluation proves the pair is still apart;
+  by the Newton step (a rotation of the unit vector: no angle, no cos/sin); once a step
+  x0 is below ``LIN_TOL`` (``LIN_TOL_ELLIPSE`` for two ellipses) it is applied by
+  ``finish`` from the Taylor expansion at n, without a new evaluation: second order for
+  ellipses (``d rho / d phi`` in closed form; error O(x0^3) < 1e-14 rad), first order
+  otherwise (error O(x0^2) ~ 1e-14 rad);
+* a separated pair caches a separating axis a (``cx = a_x + SEP_SHIFT``), moved towards
+  the deepest one when it is found (``_polish``): while delta < 0 along it (delta is
+  homogeneous in n: the rounding of the shift does not matter), one evaluation proves
+  the pair is still apart; when it stops separating, Newton starts from it (on the
+  separating arc delta has a single minimum, so the axis is next to the new contact
+  normal);
 * ``cx`` NaN: unknown; anything else (Newton not converging in ``NEWTON_MAX`` steps, a
   step above ``STEP_MAX``, non-convex local model) falls back to the full search, which
-  caches the contact normal or the separating axis it finds (a pair within the bounding
-  circles but apart does not search again at the next step).
+  caches the contact normal or the separating axis it finds.
 
-Orientations enter as cos/sin of each grain's angle, computed once per DEM step and
-grain by the caller (``contact_warm_cs``). For two ellipses (eps = 1) an evaluation is
-two square roots and one division (``eval_normal``).
+Orientations enter as cos/sin of each grain's angle, kept once per DEM step and grain
+by the caller (``contact_warm_cs``). For two ellipses (eps = 1) an evaluation is two
+square roots and one division (``eval_normal``).
 
-The cache lives in the relaxation's scratch: cleared at the start of every ``apply``,
+The cache lives in the worker's scratch: cleared at the start of every ``apply``,
 carried over pair-list rebuilds for the pairs found again (``integrate.rebuild_warm``);
 the homogenisation always uses the full search.
 """
@@ -38,8 +41,10 @@ from .superellipse import _contact_at, _search, _support_local
 #: the cached x component of a separating axis is stored shifted by this
 SEP_SHIFT = 4.0
 NEWTON_MAX = 8
-#: Newton steps (rad) below this are applied to first order, without a new evaluation
+#: last Newton steps (rad) below these are applied by ``finish`` (no new evaluation):
+#: superellipses (first order, error ~ x0^2), two ellipses (second order, ~ x0^3)
 LIN_TOL = 1e-7
+LIN_TOL_ELLIPSE = 1e-5
 #: a larger Newton step leaves the warm start to the full search
 STEP_MAX = 0.2
 _NONE = (-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -60,7 +65,9 @@ def rotate(nx, ny, x):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _ellipse_pair(lax, lay, rxa, rya, lbx, lby, rxb, ryb):
-    """``_support_ellipse`` of two ellipses with one division, ``1 / (h_a h_b)``."""
+    """``_support_ellipse`` of two ellipses with one division, ``1 / (h_a h_b)``, and
+    the reciprocals ``1/h_a, 1/h_b``: ``(ha, sxa, sya, rhoa, wa, hb, sxb, syb, rhob, wb)``.
+    """
     a1 = rxa * lax
     b1 = rya * lay
     a2 = rxb * lbx
@@ -72,77 +79,73 @@ def _ellipse_pair(lax, lay, rxa, rya, lbx, lby, rxb, ryb):
     wb = ha * w
     ra = rxa * rya * wa
     rb = rxb * ryb * wb
-    return (ha, rxa * a1 * wa, rya * b1 * wa, ra * ra * wa,
-            hb, rxb * a2 * wb, ryb * b2 * wb, rb * rb * wb)
+    return (ha, rxa * a1 * wa, rya * b1 * wa, ra * ra * wa, wa,
+            hb, rxb * a2 * wb, ryb * b2 * wb, rb * rb * wb, wb)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def eval_normal(nx, ny, lx, ly, ca, sa, rxa, rya, ea, cb, sb, rxb, ryb, eb):
     """delta, delta', delta'' at the unit world normal n, and the local support data.
 
-    Returns ``(delta, g, gp, sxa, sya, rhoa, sxb, syb, rhob)`` (``s`` in the grains' own
-    frames; l = c_b - c_a; orientations as cos/sin).
+    Returns ``(delta, g, gp, sxa, sya, rhoa, sxb, syb, rhob, rpa, rpb)`` (``s`` in the
+    grains' own frames; l = c_b - c_a; orientations as cos/sin); ``rp = d rho / d phi``
+    for two ellipses (``-3 rho h' / h``, ``h' = t . s``), 0 (not computed) otherwise.
     """
     lax = ca * nx + sa * ny
     lay = -sa * nx + ca * ny
     lbx = cb * nx + sb * ny
     lby = -sb * nx + cb * ny
     if ea == 1.0 and eb == 1.0:
-        ha, sxa, sya, rhoa, hb, sxb, syb, rhob = _ellipse_pair(lax, lay, rxa, rya,
-                                                               lbx, lby, rxb, ryb)
+        ha, sxa, sya, rhoa, wa, hb, sxb, syb, rhob, wb = _ellipse_pair(
+            lax, lay, rxa, rya, lbx, lby, rxb, ryb)
     else:
         ha, sxa, sya, rhoa = _support_local(lax, lay, rxa, rya, ea)
         hb, sxb, syb, rhob = _support_local(lbx, lby, rxb, ryb, eb)
+        wa = 0.0
+        wb = 0.0
+    ga = -lay * sxa + lax * sya
+    gb = -lby * sxb + lbx * syb
     delta = ha + hb - (nx * lx + ny * ly)
-    g = (-lay * sxa + lax * sya) + (-lby * sxb + lbx * syb) - (-ny * lx + nx * ly)
-    return delta, g, rhoa + rhob - delta, sxa, sya, rhoa, sxb, syb, rhob
+    g = ga + gb - (-ny * lx + nx * ly)
+    return (delta, g, rhoa + rhob - delta, sxa, sya, rhoa, sxb, syb, rhob,
+            -3.0 * rhoa * ga * wa, -3.0 * rhob * gb * wb)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def finish(nx, ny, x, delta, g, lx, ly, ca, sa, sxa, sya, rhoa, cb, sb, sxb, syb, rhob):
-    """Outputs after the last Newton step x from n, to first order in x.
+def finish(nx, ny, x0, delta, g, gp, lx, ly, ca, sa, sxa, sya, rhoa, rpa,
+           cb, sb, sxb, syb, rhob, rpb):
+    """Outputs after the last Newton step from n (``x0 = -g/gp``), from the expansion
+    at n, to second order.
 
-    ``delta(phi + x) = delta + g x + gp x^2 / 2 = delta + g x / 2`` (x = -g/gp); each
-    deepest point moves along the tangent t by ``rho x``. Returns
+    With ``g3 = rpa + rpb - g`` (the third derivative of delta) the root of delta' is
+    ``x = x0 - g3 x0^2 / (2 gp)``; delta(phi + x) is its Taylor polynomial to x^3; each
+    deepest point moves by ``(rho x + rho' x^2/2) t - rho x^2/2 n``. The error left is
+    O(x0^3) (``rp = 0``, not computed: O(x0^2)). Returns
     ``(delta, nx, ny, r_ic_x, r_ic_y, r_jc_x, r_jc_y)`` (contact_superellipse's order).
     """
-    tx = -ny * x
-    ty = nx * x
-    pax = ca * sxa - sa * sya + rhoa * tx          # deepest point of a (from c_a)
-    pay = sa * sxa + ca * sya + rhoa * ty
-    pbx = lx - (cb * sxb - sb * syb) - rhob * tx   # deepest point of b (from c_a)
-    pby = ly - (sb * sxb + cb * syb) - rhob * ty
+    g3 = rpa + rpb - g
+    x = x0 - 0.5 * g3 * x0 * x0 / gp
+    x2 = x * x
+    d = delta + x * (g + x * (0.5 * gp + x * (g3 * (1.0 / 6.0))))
+    ta = rhoa * x + 0.5 * rpa * x2                 # along t = (-ny, nx)
+    tb = rhob * x + 0.5 * rpb * x2
+    na = 0.5 * rhoa * x2                           # along -n
+    nb = 0.5 * rhob * x2
+    pax = ca * sxa - sa * sya - ta * ny - na * nx  # deepest point of a (from c_a)
+    pay = sa * sxa + ca * sya + ta * nx - na * ny
+    pbx = lx - (cb * sxb - sb * syb) + tb * ny + nb * nx   # deepest point of b
+    pby = ly - (sb * sxb + cb * syb) - tb * nx + nb * ny
     cx = 0.5 * (pax + pbx)
     cy = 0.5 * (pay + pby)
-    c = 1.0 - 0.5 * x * x                          # |x| < LIN_TOL: cos x, sin x to 1e-22
-    return delta + 0.5 * g * x, c * nx - x * ny, x * nx + c * ny, cx, cy, cx - lx, cy - ly
+    c = 1.0 - 0.5 * x2                             # |x| < 1e-5: cos x, sin x to 1e-21
+    sn = x * (1.0 - x2 * (1.0 / 6.0))
+    return d, c * nx - sn * ny, sn * nx + c * ny, cx, cy, cx - lx, cy - ly
 
 
-@njit(cache=True, error_model="numpy")
-def _newton(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, ny):
-    """Newton from the unit normal n. Returns ``(code, outputs..., cx, cy)``:
-    code 1 contact / separated (outputs and cache final), 0 failed (full search)."""
-    size = rxi + ryi + rxj + ryj
-    for it in range(NEWTON_MAX):
-        d, g, gp, sxa, sya, rhoa, sxb, syb, rhob = eval_normal(
-            nx, ny, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
-        if d < 0.0:                                   # a separating axis: apart
-            return (1,) + _NONE + _polish(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj,
-                                          ej, nx, ny)
-        if not gp > 0.0:
-            break
-        x = -g / gp
-        ax = abs(x)
-        if ax < LIN_TOL and (rhoa + rhob) * ax < LIN_TOL * size:
-            r = finish(nx, ny, x, d, g, lx, ly, ca, sa, sxa, sya, rhoa, cb, sb, sxb, syb,
-                       rhob)
-            if r[0] > 0.0:
-                return (1,) + r + (r[1], r[2])
-            return (1,) + _NONE + (r[1] + SEP_SHIFT, r[2])
-        if ax > STEP_MAX:
-            break
-        nx, ny = rotate(nx, ny, x)
-    return (0,) + _NONE + (math.nan, 0.0)
+@njit(cache=True, inline="always", error_model="numpy")
+def _lin_tol(ei, ej):
+    """The largest last step ``finish`` applies: two ellipses (rho' known) or not."""
+    return LIN_TOL_ELLIPSE if (ei == 1.0 and ej == 1.0) else LIN_TOL
 
 
 @njit(cache=True, error_model="numpy")
@@ -150,13 +153,14 @@ def _polish(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, ny):
     """A separating axis n moved by Newton towards the deepest one (the minimum of delta,
     minus the gap), so that it stays separating while the pair stays apart and, when the
     pair comes into contact, Newton from it finds the new contact normal. Every iterate
-    kept has delta < 0."""
+    kept has delta < 0. Returns the cache ``(nx + SEP_SHIFT, ny)``."""
     for it in range(NEWTON_MAX):
-        d, g, gp, sxa, sya, rhoa, sxb, syb, rhob = eval_normal(
-            nx, ny, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
+        r = eval_normal(nx, ny, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
+        d = r[0]
+        gp = r[2]
         if not gp > 0.0:
             break
-        x = -g / gp
+        x = -r[1] / gp
         if abs(x) < LIN_TOL or abs(x) > STEP_MAX:
             break
         mx, my = rotate(nx, ny, x)
@@ -165,6 +169,40 @@ def _polish(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, ny):
         nx = mx
         ny = my
     return nx + SEP_SHIFT, ny
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _finish_or_apart(nx, ny, x, e, lx, ly, ca, sa, cb, sb):
+    """``finish`` of the evaluation ``e`` (an ``eval_normal`` tuple) with the new cache:
+    the normal for a contact, the (deepest) axis for a pair just apart."""
+    r = finish(nx, ny, x, e[0], e[1], e[2], lx, ly, ca, sa, e[3], e[4], e[5], e[9],
+               cb, sb, e[6], e[7], e[8], e[10])
+    if r[0] > 0.0:
+        return r + (r[1], r[2])
+    return _NONE + (r[1] + SEP_SHIFT, r[2])
+
+
+@njit(cache=True, error_model="numpy")
+def _newton(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, ny):
+    """Newton from the unit normal n. Returns ``(code, outputs..., cx, cy)``:
+    code 1 contact / separated (outputs and cache final), 0 failed (full search)."""
+    tol = _lin_tol(ei, ej)
+    size = tol * (rxi + ryi + rxj + ryj)
+    for it in range(NEWTON_MAX):
+        e = eval_normal(nx, ny, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
+        if e[0] < 0.0:                                # a separating axis: apart
+            return (1,) + _NONE + _polish(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj,
+                                          ej, nx, ny)
+        if not e[2] > 0.0:
+            break
+        x = -e[1] / e[2]
+        ax = abs(x)
+        if ax < tol and (e[5] + e[8]) * ax < size:
+            return (1,) + _finish_or_apart(nx, ny, x, e, lx, ly, ca, sa, cb, sb)
+        if ax > STEP_MAX:
+            break
+        nx, ny = rotate(nx, ny, x)
+    return (0,) + _NONE + (math.nan, 0.0)
 
 
 @njit(cache=True, error_model="numpy")
@@ -187,34 +225,37 @@ def contact_warm_cs(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, cx, cy):
 
     No bounding-circle test here (the caller has one). Returns ``(overlap, nx, ny,
     r_ic_x, r_ic_y, r_jc_x, r_jc_y, new_cx, new_cy)`` with the conventions of
-    ``contact_superellipse``. The common case (one evaluation: a separating axis that
-    still separates, or a Newton step below ``LIN_TOL``) is straight-line code; the
-    rest goes to ``_newton`` and ``_full``.
+    ``contact_superellipse``. The common cases (a separating axis that still separates:
+    one evaluation; a contact: one or two Newton steps, the last one applied by
+    ``finish``) are in line; the rest goes to ``_newton`` and ``_full``.
     """
     if cx == cx:                                      # not NaN
         sep = cx > 2.0
         nx = cx - SEP_SHIFT if sep else cx
-        d, g, gp, sxa, sya, rhoa, sxb, syb, rhob = eval_normal(
-            nx, cy, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
-        if d < 0.0:
-            return _NONE + (nx + SEP_SHIFT, cy)
-        if sep:                 # the axis no longer separates: Newton from it
-            r = _newton(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, cy)
-            if r[0] == 1:
-                return r[1:]
-        else:
-            x = -g / gp
-            ax = abs(x)
-            if (gp > 0.0 and ax < LIN_TOL
-                    and (rhoa + rhob) * ax < LIN_TOL * (rxi + ryi + rxj + ryj)):
-                r = finish(nx, cy, x, d, g, lx, ly, ca, sa, sxa, sya, rhoa, cb, sb, sxb,
-                           syb, rhob)
-                if r[0] > 0.0:
-                    return r + (r[1], r[2])
-                return _NONE + (r[1] + SEP_SHIFT, r[2])
-            r = _newton(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, cy)
-            if r[0] == 1:
-                return r[1:]
+        ny = cy
+        e = eval_normal(nx, ny, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
+        if e[0] < 0.0:
+            return _NONE + (nx + SEP_SHIFT, ny)
+        if not sep:
+            tol = _lin_tol(ei, ej)
+            size = tol * (rxi + ryi + rxj + ryj)
+            for it in range(2):                       # two Newton steps in line
+                if not e[2] > 0.0:
+                    break
+                x = -e[1] / e[2]
+                ax = abs(x)
+                if ax < tol and (e[5] + e[8]) * ax < size:
+                    return _finish_or_apart(nx, ny, x, e, lx, ly, ca, sa, cb, sb)
+                if it == 1 or ax > STEP_MAX:
+                    break
+                nx, ny = rotate(nx, ny, x)
+                e = eval_normal(nx, ny, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
+                if e[0] < 0.0:                        # apart: polish the axis
+                    return _NONE + _polish(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj,
+                                           ryj, ej, nx, ny)
+        r = _newton(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, ny)
+        if r[0] == 1:
+            return r[1:]
     return _full(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
 
 

@@ -76,6 +76,8 @@ PHI_TOL = 1e-12
 MAX_ITER = 64
 #: stand-in for an infinite radius of curvature (flat point of a squarish shape)
 _RHO_BIG = 1e30
+_COS_STEP = math.cos(math.pi / N_SAMPLE)
+_SIN_STEP = math.sin(math.pi / N_SAMPLE)
 
 
 # --------------------------------------------------------------------------- surface
@@ -243,8 +245,13 @@ def bounding_radii(rx, ry, eps):
 @njit(cache=True)
 def _eval(phi, dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
     """delta(phi), delta'(phi), delta''(phi) of the pair (d = c_b - c_a)."""
-    nx = math.cos(phi)
-    ny = math.sin(phi)
+    return _eval_unit(math.cos(phi), math.sin(phi), dx, dy, ca, sa, rxa, rya, epsa,
+                      cb, sb, rxb, ryb, epsb)
+
+
+@njit(cache=True, inline="always")
+def _eval_unit(nx, ny, dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
+    """``_eval`` at the unit normal ``(nx, ny)``."""
     # local normals (R^T n); local tangent of (lx, ly) is (-ly, lx)
     lax = ca * nx + sa * ny
     lay = -sa * nx + ca * ny
@@ -344,7 +351,10 @@ def _search(dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
     tie = 1e-13 * (rxa + rya + rxb + ryb)
     step = math.pi / N_SAMPLE
     phi0 = phid - 0.5 * math.pi - step
-    fprev, gprev, gpp = _eval(phi0, dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb)
+    ux = math.cos(phi0)
+    uy = math.sin(phi0)
+    fprev, gprev, gpp = _eval_unit(ux, uy, dx, dy, ca, sa, rxa, rya, epsa,
+                                   cb, sb, rxb, ryb, epsb)
     if fprev < 0.0:
         return fprev, phi0
     if fprev < best:
@@ -353,7 +363,12 @@ def _search(dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
     pprev = phi0
     for i in range(1, N_SAMPLE + 3):
         phi = phi0 + i * step
-        f, g, gp = _eval(phi, dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb)
+        # the samples' normals by rotation (rounding ~1e-15: they only bracket minima)
+        t = _COS_STEP * ux - _SIN_STEP * uy
+        uy = _SIN_STEP * ux + _COS_STEP * uy
+        ux = t
+        f, g, gp = _eval_unit(ux, uy, dx, dy, ca, sa, rxa, rya, epsa,
+                              cb, sb, rxb, ryb, epsb)
         if f < 0.0:
             return f, phi
         if f < best:

@@ -112,10 +112,10 @@ def eval_normal(nx, ny, lx, ly, ca, sa, rxa, rya, ea, cb, sb, rxb, ryb, eb):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def finish(nx, ny, x0, delta, g, gp, lx, ly, ca, sa, sxa, sya, rhoa, rpa,
+def finish(nx, ny, x0, w, delta, g, gp, lx, ly, ca, sa, sxa, sya, rhoa, rpa,
            cb, sb, sxb, syb, rhob, rpb):
     """Outputs after the last Newton step from n (``x0 = -g/gp``), from the expansion
-    at n, to second order.
+    at n, to second order (``w = 1 / gp``).
 
     With ``g3 = rpa + rpb - g`` (the third derivative of delta) the root of delta' is
     ``x = x0 - g3 x0^2 / (2 gp)``; delta(phi + x) is its Taylor polynomial to x^3; each
@@ -124,7 +124,7 @@ def finish(nx, ny, x0, delta, g, gp, lx, ly, ca, sa, sxa, sya, rhoa, rpa,
     ``(delta, nx, ny, r_ic_x, r_ic_y, r_jc_x, r_jc_y)`` (contact_superellipse's order).
     """
     g3 = rpa + rpb - g
-    x = x0 - 0.5 * g3 * x0 * x0 / gp
+    x = x0 - 0.5 * g3 * x0 * x0 * w
     x2 = x * x
     d = delta + x * (g + x * (0.5 * gp + x * (g3 * (1.0 / 6.0))))
     ta = rhoa * x + 0.5 * rpa * x2                 # along t = (-ny, nx)
@@ -140,6 +140,22 @@ def finish(nx, ny, x0, delta, g, gp, lx, ly, ca, sa, sxa, sya, rhoa, rpa,
     c = 1.0 - 0.5 * x2                             # |x| < 1e-5: cos x, sin x to 1e-21
     sn = x * (1.0 - x2 * (1.0 / 6.0))
     return d, c * nx - sn * ny, sn * nx + c * ny, cx, cy, cx - lx, cy - ly
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def finish1(nx, ny, x, delta, g, lx, ly, ca, sa, sxa, sya, rhoa, cb, sb, sxb, syb, rhob):
+    """``finish`` to first order (``|x| < LIN_TOL``: error O(x^2) < 1e-14 rad), cheaper:
+    ``delta + g x / 2``, deepest points moved by ``rho x`` along the tangent."""
+    tx = -ny * x
+    ty = nx * x
+    pax = ca * sxa - sa * sya + rhoa * tx          # deepest point of a (from c_a)
+    pay = sa * sxa + ca * sya + rhoa * ty
+    pbx = lx - (cb * sxb - sb * syb) - rhob * tx   # deepest point of b (from c_a)
+    pby = ly - (sb * sxb + cb * syb) - rhob * ty
+    cx = 0.5 * (pax + pbx)
+    cy = 0.5 * (pay + pby)
+    c = 1.0 - 0.5 * x * x                          # cos x, sin x to 1e-22
+    return delta + 0.5 * g * x, c * nx - x * ny, x * nx + c * ny, cx, cy, cx - lx, cy - ly
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -172,11 +188,16 @@ def _polish(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, ny):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _finish_or_apart(nx, ny, x, e, lx, ly, ca, sa, cb, sb):
-    """``finish`` of the evaluation ``e`` (an ``eval_normal`` tuple) with the new cache:
-    the normal for a contact, the (deepest) axis for a pair just apart."""
-    r = finish(nx, ny, x, e[0], e[1], e[2], lx, ly, ca, sa, e[3], e[4], e[5], e[9],
-               cb, sb, e[6], e[7], e[8], e[10])
+def _finish_or_apart(nx, ny, x, w, e, lx, ly, ca, sa, cb, sb):
+    """``finish`` (``finish1`` for ``|x| < LIN_TOL``) of the evaluation ``e`` (an
+    ``eval_normal`` tuple) with the new cache: the normal for a contact, the (deepest)
+    axis for a pair just apart."""
+    if abs(x) < LIN_TOL:
+        r = finish1(nx, ny, x, e[0], e[1], lx, ly, ca, sa, e[3], e[4], e[5],
+                    cb, sb, e[6], e[7], e[8])
+    else:
+        r = finish(nx, ny, x, w, e[0], e[1], e[2], lx, ly, ca, sa, e[3], e[4], e[5], e[9],
+                   cb, sb, e[6], e[7], e[8], e[10])
     if r[0] > 0.0:
         return r + (r[1], r[2])
     return _NONE + (r[1] + SEP_SHIFT, r[2])
@@ -195,10 +216,11 @@ def _newton(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, ny):
                                           ej, nx, ny)
         if not e[2] > 0.0:
             break
-        x = -e[1] / e[2]
+        w = 1.0 / e[2]
+        x = -e[1] * w
         ax = abs(x)
         if ax < tol and (e[5] + e[8]) * ax < size:
-            return (1,) + _finish_or_apart(nx, ny, x, e, lx, ly, ca, sa, cb, sb)
+            return (1,) + _finish_or_apart(nx, ny, x, w, e, lx, ly, ca, sa, cb, sb)
         if ax > STEP_MAX:
             break
         nx, ny = rotate(nx, ny, x)
@@ -225,9 +247,9 @@ def contact_warm_cs(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, cx, cy):
 
     No bounding-circle test here (the caller has one). Returns ``(overlap, nx, ny,
     r_ic_x, r_ic_y, r_jc_x, r_jc_y, new_cx, new_cy)`` with the conventions of
-    ``contact_superellipse``. The common cases (a separating axis that still separates:
-    one evaluation; a contact: one or two Newton steps, the last one applied by
-    ``finish``) are in line; the rest goes to ``_newton`` and ``_full``.
+    ``contact_superellipse``. The common cases (a separating axis that still separates,
+    a contact whose first Newton step is applied by ``finish``: one evaluation) are in
+    line; the rest goes to ``_newton`` (from the turned normal) and ``_full``.
     """
     if cx == cx:                                      # not NaN
         sep = cx > 2.0
@@ -236,23 +258,15 @@ def contact_warm_cs(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, cx, cy):
         e = eval_normal(nx, ny, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
         if e[0] < 0.0:
             return _NONE + (nx + SEP_SHIFT, ny)
-        if not sep:
+        if not sep and e[2] > 0.0:
             tol = _lin_tol(ei, ej)
-            size = tol * (rxi + ryi + rxj + ryj)
-            for it in range(2):                       # two Newton steps in line
-                if not e[2] > 0.0:
-                    break
-                x = -e[1] / e[2]
-                ax = abs(x)
-                if ax < tol and (e[5] + e[8]) * ax < size:
-                    return _finish_or_apart(nx, ny, x, e, lx, ly, ca, sa, cb, sb)
-                if it == 1 or ax > STEP_MAX:
-                    break
+            w = 1.0 / e[2]
+            x = -e[1] * w
+            ax = abs(x)
+            if ax < tol and (e[5] + e[8]) * ax < tol * (rxi + ryi + rxj + ryj):
+                return _finish_or_apart(nx, ny, x, w, e, lx, ly, ca, sa, cb, sb)
+            if ax < STEP_MAX:                         # Newton goes on from n turned by x
                 nx, ny = rotate(nx, ny, x)
-                e = eval_normal(nx, ny, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
-                if e[0] < 0.0:                        # apart: polish the axis
-                    return _NONE + _polish(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj,
-                                           ryj, ej, nx, ny)
         r = _newton(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, ny)
         if r[0] == 1:
             return r[1:]

@@ -23,7 +23,7 @@ from .cell import inv2_into, min_image, polar2_into, ramp_F
 from .contacts import (STATUS_NOT_CONVERGED, STATUS_OK, STATUS_PAIR_OVERFLOW,
                        STATUS_UNSTABLE, rebuild_pairs)
 from .superellipse import contact_superellipse
-from .warm_contact import contact_warm_cs, rotate
+from .warm_contact import EP_ROWS, contact_warm_cs, ellipse_pass, rotate
 
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 KIND_DISK = 0
@@ -110,17 +110,57 @@ def orientations(th, cs):
         cs[p, 2] = t
 
 
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def warm_prepare(s, h, th, rx, ry, ep, a, pi, pj, npair, psi, cs, w):
+    """Per DEM step, before the force loop of superellipses: orientations, branch
+    vectors (rows 0-1 of ``w``) and, when every grain is an ellipse, the gathered inputs
+    and results of ``ellipse_pass`` (otherwise ``done`` = 0 for every pair)."""
+    orientations(th, cs)
+    all_ellipses = True
+    for p in range(ep.shape[0]):
+        if ep[p] != 1.0:
+            all_ellipses = False
+    for k in range(npair):
+        i, j, lx, ly = branch(k, pi, pj, s, h)
+        w[0, k] = lx
+        w[1, k] = ly
+        w[19, k] = 0.0
+        if all_ellipses:
+            w[2, k] = psi[k, 0]
+            w[3, k] = psi[k, 1]
+            w[4, k] = cs[i, 0]
+            w[5, k] = cs[i, 1]
+            w[6, k] = cs[j, 0]
+            w[7, k] = cs[j, 1]
+            w[8, k] = a * rx[i]
+            w[9, k] = a * ry[i]
+            w[10, k] = a * rx[j]
+            w[11, k] = a * ry[j]
+    if all_ellipses:
+        ellipse_pass(w, npair)
+
+
 @njit(cache=True, inline="always", error_model="numpy")
-def warm_geometry(k, pi, pj, s, h, cs, rx, ry, ep, reach, a, psi):
-    """Branch vector and warm-started superellipse geometry of pair k (updates psi[k]).
+def warm_geometry(k, pi, pj, cs, rx, ry, ep, reach, a, psi, w):
+    """Branch vector and warm-started superellipse geometry of pair k (updates psi[k]):
+    the result of ``ellipse_pass`` where it is final, else ``contact_warm_cs``.
 
     Pairs outside the bounding circles ``reach`` (current lengths) are rejected first
     (their cache is cleared)."""
-    i, j, lx, ly = branch(k, pi, pj, s, h)
+    i = pi[k]
+    j = pj[k]
+    lx = w[0, k]
+    ly = w[1, k]
     rs = reach[i] + reach[j]
     if lx * lx + ly * ly >= rs * rs:
         psi[k, 0] = math.nan
         return i, j, lx, ly, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    if w[19, k] == 1.0:
+        psi[k, 0] = w[17, k]
+        psi[k, 1] = w[18, k]
+        rix = w[15, k]
+        riy = w[16, k]
+        return i, j, lx, ly, w[12, k], w[13, k], w[14, k], rix, riy, rix - lx, riy - ly
     delta, nx, ny, rix, riy, rjx, rjy, cx, cy = contact_warm_cs(
         lx, ly, cs[i, 0], cs[i, 1], a * rx[i], a * ry[i], ep[i],
         cs[j, 0], cs[j, 1], a * rx[j], a * ry[j], ep[j], psi[k, 0], psi[k, 1])
@@ -131,7 +171,7 @@ def warm_geometry(k, pi, pj, s, h, cs, rx, ry, ep, reach, a, psi):
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft, npair, h, dU, a,
-                   kn, kt, mu, dt, f, tq, psi, reach, cs):
+                   kn, kt, mu, dt, f, tq, psi, reach, cs, w):
     """Contact forces of one RVE into ``f`` (n, 2) and ``tq`` (n,) (zeroed here).
 
     Normal: ``fn = kn * overlap``, the overlap of the shapes scaled by ``a`` (Eq. 16): the
@@ -144,8 +184,8 @@ def compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft, npair, h, dU, a,
 
     ``psi`` (npair, 2) caches the contact normals / separating axes of superellipse
     pairs between steps (``psi[k, 0]`` NaN: unknown; ``warm_contact``); ``reach`` (n,)
-    current bounding radii; ``cs`` (n, 4) cos/sin of the orientations (``orientations``).
-    The three are unused for disks.
+    current bounding radii; ``cs`` (n, 4) cos/sin of the orientations (``orientations``);
+    ``w`` (EP_ROWS, >= npair) per-pair scratch (``warm_prepare``). Unused for disks.
 
     Returns
     -------
@@ -162,14 +202,14 @@ def compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft, npair, h, dU, a,
     n_c = 0
     max_pen = 0.0
     if kind != KIND_DISK:
-        orientations(th, cs)
+        warm_prepare(s, h, th, rx, ry, ep, a, pi, pj, npair, psi, cs, w)
     for k in range(npair):
         if kind == KIND_DISK:
             i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy = pair_geometry(
                 kind, k, pi, pj, s, th, rx, ry, ep, h, a)
         else:                       # warm-started common normal (warm_contact.py)
             i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy = warm_geometry(
-                k, pi, pj, s, h, cs, rx, ry, ep, reach, a, psi)
+                k, pi, pj, cs, rx, ry, ep, reach, a, psi, w)
         if delta <= 0.0:
             ft[k] = 0.0
             continue
@@ -349,8 +389,9 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
     f, tq, disp, reach, tmp_*, head, nxt, mats, psi : scratch of the calling worker
         (``mats`` (10, 2, 2): the 2x2 work matrices; ``psi`` (cap, 2): superellipse
         normal cache, cleared here, carried over pair-list rebuilds). Superellipses
-        allocate two small scratch arrays here (cos/sin of the orientations, (n, 4);
-        the old pair list and cache of a rebuild, (cap,) x 2 and (cap, 2)).
+        allocate small scratch arrays here (cos/sin of the orientations, (n, 4); the
+        old pair list and cache of a rebuild, (cap,) x 2 and (cap, 2); the per-pair
+        rows of ``ellipse_pass``, (EP_ROWS, cap)).
 
     Returns
     -------
@@ -376,6 +417,7 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
     keep_i = np.empty(ncap, pi.dtype)
     keep_j = np.empty(ncap, pi.dtype)
     keep_psi = np.empty((ncap, 2))
+    wp = np.empty((EP_ROWS, ncap))
     a = a0
     set_reach(reach, reach_ref, a)
     for p in range(n):
@@ -453,7 +495,7 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
             a_rb = a
         sum_fc, n_c, max_pen = compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft,
                                               npair, h, dU, a, kn, kt, mu, dt_prev, f, tq,
-                                              psi, reach, cs)
+                                              psi, reach, cs, wp)
         if scheme == 0 or step < n_ramp:
             sum_f, dmax = leapfrog(s, v, th, om, invm, invI, f, tq, hinv, damp, dt, disp)
             dt_prev = dt

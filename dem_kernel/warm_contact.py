@@ -285,3 +285,52 @@ def contact_warm(lx, ly, thi, rxi, ryi, ei, thj, rxj, ryj, ej, cx, cy):
         return _NONE + (math.nan, 0.0)
     return contact_warm_cs(lx, ly, math.cos(thi), math.sin(thi), rxi, ryi, ei,
                            math.cos(thj), math.sin(thj), rxj, ryj, ej, cx, cy)
+
+
+#: rows of the per-pair scratch of ``ellipse_pass`` (gathered inputs, then outputs)
+EP_ROWS = 20
+
+
+@njit(cache=True, error_model="numpy", fastmath={"nsz", "arcp", "contract", "afn", "reassoc"})
+def ellipse_pass(w, m):
+    """The common cases of ``contact_warm_cs`` for the first m pairs at once, two
+    ellipses each, in a loop without branches (the compiler vectorises it).
+
+    ``w`` (EP_ROWS, >= m): rows 0-11 hold per pair ``lx, ly, cx, cy, ca, sa, cb, sb,
+    rxa, rya, rxb, ryb`` (gathered by the caller); rows 12-19 receive ``overlap, nx, ny,
+    r_ic_x, r_ic_y, new_cx, new_cy, done``. ``done`` is 1 where the result is final (an
+    evaluation at the cached vector shows the pair apart; or a contact whose first
+    Newton step is below ``LIN_TOL``, applied by ``finish1``) and 0 where
+    ``contact_warm_cs`` must run (no cache, larger steps, ...); the final results are
+    those of ``contact_warm_cs`` (same formulas).
+    """
+    for k in range(m):
+        lx = w[0, k]
+        ly = w[1, k]
+        cx = w[2, k]
+        sep = cx > 2.0
+        nx = cx - SEP_SHIFT if sep else cx
+        ny = w[3, k]
+        ca = w[4, k]
+        sa = w[5, k]
+        cb = w[6, k]
+        sb = w[7, k]
+        e = eval_normal(nx, ny, lx, ly, ca, sa, w[8, k], w[9, k], 1.0,
+                        cb, sb, w[10, k], w[11, k], 1.0)
+        x = -e[1] / e[2]
+        ax = abs(x)
+        size = LIN_TOL * (w[8, k] + w[9, k] + w[10, k] + w[11, k])
+        ok = e[2] > 0.0 and ax < LIN_TOL and (e[5] + e[8]) * ax < size
+        r = finish1(nx, ny, x, e[0], e[1], lx, ly, ca, sa, e[3], e[4], e[5],
+                    cb, sb, e[6], e[7], e[8])
+        apart = e[0] < 0.0
+        contact = ok and not (sep or apart)
+        hit = contact and r[0] > 0.0
+        w[12, k] = r[0] if hit else -1.0
+        w[13, k] = r[1]
+        w[14, k] = r[2]
+        w[15, k] = r[3]
+        w[16, k] = r[4]
+        w[17, k] = nx + SEP_SHIFT if apart else (r[1] if hit else r[1] + SEP_SHIFT)
+        w[18, k] = ny if apart else r[2]
+        w[19, k] = 1.0 if (apart or contact) else 0.0

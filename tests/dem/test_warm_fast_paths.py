@@ -6,6 +6,7 @@
 * the unit-vector warm start (Newton from a cached normal, last step to first order)
   against the cold common-normal search;
 * separating axes: polished towards the deepest one, and Newton from a failing axis;
+* the vectorised pass over ellipse pairs against the scalar warm contact;
 * the force loop with the cache carried between steps and over pair-list rebuilds
   against the same loop with a cold search for every pair.
 """
@@ -17,8 +18,8 @@ import pytest
 from dem_kernel import DEMParams, Packing, RVEBatch, packing_path
 from dem_kernel.integrate import KIND_SUPERELLIPSE, compute_forces, rebuild_warm
 from dem_kernel.superellipse import (_support_ellipse, _support_general, contact_superellipse)
-from dem_kernel.warm_contact import (LIN_TOL, SEP_SHIFT, _ellipse_pair, contact_warm_cs,
-                                     eval_normal, rotate)
+from dem_kernel.warm_contact import (EP_ROWS, SEP_SHIFT, _ellipse_pair, contact_warm_cs,
+                                     ellipse_pass, eval_normal, rotate)
 
 from test_ellipse_contact_brute import _brute_overlap
 
@@ -180,7 +181,7 @@ def test_force_loop_warm_equals_cold(eps):
         f, tq, cs = np.zeros((n, 2)), np.zeros(n), np.full((n, 4), np.nan)
         out = compute_forces(KIND_SUPERELLIPSE, s, v, th, om, b.rx, b.ry, b.ep, pi, pj,
                              ft.copy(), npair, h, dU, 1.0, 1e6, 1e6, 0.5, 1e-5, f, tq,
-                             psi_, reach, cs)
+                             psi_, reach, cs, np.zeros((EP_ROWS, cap)))
         return f, tq, out
 
     forces(psi)
@@ -203,3 +204,29 @@ def test_force_loop_warm_equals_cold(eps):
         assert np.allclose(fw, fc, rtol=0, atol=1e-9 * scale)
         assert np.allclose(tw, tc, rtol=0, atol=1e-9 * scale * 5e-3)
     assert warm_sum > 0.8 * 20 * npair
+
+
+def test_ellipse_pass_equals_scalar_warm_contact():
+    """The vectorised pass gives ``contact_warm_cs``'s results wherever it is final."""
+    rng = np.random.default_rng(13)
+    rows, ref = [], []
+    while len(rows) < 200:
+        l, thi, ai, bi, ei, thj, aj, bj, ej = pair = _random_pair(rng, 1.0)
+        cold = contact_superellipse(l[0], l[1], thi, ai, bi, ei, thj, aj, bj, ej)
+        ph = (math.atan2(cold[2], cold[1]) if cold[0] > 0 else rng.uniform(0, 2 * np.pi))
+        ph += rng.choice([1e-9, 1e-6, 0.0])
+        cache = (math.cos(ph) + (SEP_SHIFT if cold[0] <= 0 else 0.0), math.sin(ph))
+        args = _cs(*pair)
+        rows.append([l[0], l[1], *cache, *args[2:4], ai, bi, *args[7:9], aj, bj])
+        ref.append(contact_warm_cs(*args, *cache))
+    w = np.zeros((EP_ROWS, len(rows)))
+    w[:12] = np.array(rows).T[[0, 1, 2, 3, 4, 5, 8, 9, 6, 7, 10, 11]]
+    ellipse_pass(w, len(rows))
+    done = w[19] == 1.0
+    assert 0.3 < done.mean() < 1.0
+    for k in np.flatnonzero(done):
+        r = ref[k]
+        assert (w[12, k] > 0) == (r[0] > 0)
+        assert np.allclose(w[17:19, k], r[7:], rtol=0, atol=1e-15)
+        if r[0] > 0:
+            assert np.allclose(w[12:17, k], r[:5], rtol=1e-12, atol=1e-18)

@@ -23,7 +23,7 @@ from .cell import inv2_into, min_image, polar2_into, ramp_F
 from .contacts import (STATUS_NOT_CONVERGED, STATUS_OK, STATUS_PAIR_OVERFLOW,
                        STATUS_UNSTABLE, rebuild_pairs)
 from .superellipse import contact_superellipse
-from .warm_contact import contact_warm
+from .warm_contact import EP_ROWS, contact_warm_cs, ellipse_pass, rotate
 
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 KIND_DISK = 0
@@ -80,9 +80,98 @@ def pair_geometry(kind, k, pi, pj, s, th, rx, ry, ep, h, a):
     return i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy
 
 
+#: exact cos/sin of an orientation at least every this many incremental updates
+RESYNC = 64
+
+
+@njit(cache=True, error_model="numpy")
+def orientations(th, cs):
+    """cos and sin of every grain's orientation in ``cs[:, :2]`` (once per DEM step).
+
+    ``cs`` (n, 4) also holds the angle they belong to and a count: a grain that turned by
+    less than 1e-3 rad since is updated by a rotation (Taylor to 1e-20, no cos/sin), and
+    recomputed exactly every ``RESYNC`` updates (the rotations' rounding stays ~1e-15);
+    ``cs[:, 2]`` NaN forces the exact values.
+    """
+    for p in range(th.shape[0]):
+        t = th[p]
+        d = t - cs[p, 2]
+        if d == 0.0:
+            continue
+        if abs(d) < 1e-3 and cs[p, 3] < RESYNC:
+            c, sn = rotate(cs[p, 0], cs[p, 1], d)
+            cs[p, 3] += 1.0
+        else:
+            c = math.cos(t)
+            sn = math.sin(t)
+            cs[p, 3] = 0.0
+        cs[p, 0] = c
+        cs[p, 1] = sn
+        cs[p, 2] = t
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def warm_prepare(s, h, th, rx, ry, ep, a, pi, pj, npair, psi, cs, w):
+    """Per DEM step, before the force loop of superellipses: orientations, branch
+    vectors (rows 0-1 of ``w``) and, when every grain is an ellipse, the gathered inputs
+    and results of ``ellipse_pass`` (otherwise ``done`` = 0 for every pair)."""
+    orientations(th, cs)
+    all_ellipses = True
+    for p in range(ep.shape[0]):
+        if ep[p] != 1.0:
+            all_ellipses = False
+    for k in range(npair):
+        i, j, lx, ly = branch(k, pi, pj, s, h)
+        w[0, k] = lx
+        w[1, k] = ly
+        w[19, k] = 0.0
+        if all_ellipses:
+            w[2, k] = psi[k, 0]
+            w[3, k] = psi[k, 1]
+            w[4, k] = cs[i, 0]
+            w[5, k] = cs[i, 1]
+            w[6, k] = cs[j, 0]
+            w[7, k] = cs[j, 1]
+            w[8, k] = a * rx[i]
+            w[9, k] = a * ry[i]
+            w[10, k] = a * rx[j]
+            w[11, k] = a * ry[j]
+    if all_ellipses:
+        ellipse_pass(w, npair)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def warm_geometry(k, pi, pj, cs, rx, ry, ep, reach, a, psi, w):
+    """Branch vector and warm-started superellipse geometry of pair k (updates psi[k]):
+    the result of ``ellipse_pass`` where it is final, else ``contact_warm_cs``.
+
+    Pairs outside the bounding circles ``reach`` (current lengths) are rejected first
+    (their cache is cleared)."""
+    i = pi[k]
+    j = pj[k]
+    lx = w[0, k]
+    ly = w[1, k]
+    rs = reach[i] + reach[j]
+    if lx * lx + ly * ly >= rs * rs:
+        psi[k, 0] = math.nan
+        return i, j, lx, ly, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    if w[19, k] == 1.0:
+        psi[k, 0] = w[17, k]
+        psi[k, 1] = w[18, k]
+        rix = w[15, k]
+        riy = w[16, k]
+        return i, j, lx, ly, w[12, k], w[13, k], w[14, k], rix, riy, rix - lx, riy - ly
+    delta, nx, ny, rix, riy, rjx, rjy, cx, cy = contact_warm_cs(
+        lx, ly, cs[i, 0], cs[i, 1], a * rx[i], a * ry[i], ep[i],
+        cs[j, 0], cs[j, 1], a * rx[j], a * ry[j], ep[j], psi[k, 0], psi[k, 1])
+    psi[k, 0] = cx
+    psi[k, 1] = cy
+    return i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy
+
+
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft, npair, h, dU, a,
-                   kn, kt, mu, dt, f, tq, psi):
+                   kn, kt, mu, dt, f, tq, psi, reach, cs, w):
     """Contact forces of one RVE into ``f`` (n, 2) and ``tq`` (n,) (zeroed here).
 
     Normal: ``fn = kn * overlap``, the overlap of the shapes scaled by ``a`` (Eq. 16): the
@@ -93,8 +182,10 @@ def compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft, npair, h, dU, a,
     ``(U_step - I) l`` (the rigid spin of the step produces no slip) plus the fluctuating
     translations and spins times ``dt``.
 
-    ``psi`` (npair,) caches the contact-normal / separating-axis angles of superellipse
-    pairs between steps (NaN: unknown); unused for disks.
+    ``psi`` (npair, 2) caches the contact normals / separating axes of superellipse
+    pairs between steps (``psi[k, 0]`` NaN: unknown; ``warm_contact``); ``reach`` (n,)
+    current bounding radii; ``cs`` (n, 4) cos/sin of the orientations (``orientations``);
+    ``w`` (EP_ROWS, >= npair) per-pair scratch (``warm_prepare``). Unused for disks.
 
     Returns
     -------
@@ -110,16 +201,15 @@ def compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft, npair, h, dU, a,
     sum_fc = 0.0
     n_c = 0
     max_pen = 0.0
+    if kind != KIND_DISK:
+        warm_prepare(s, h, th, rx, ry, ep, a, pi, pj, npair, psi, cs, w)
     for k in range(npair):
         if kind == KIND_DISK:
             i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy = pair_geometry(
                 kind, k, pi, pj, s, th, rx, ry, ep, h, a)
         else:                       # warm-started common normal (warm_contact.py)
-            i, j, lx, ly = branch(k, pi, pj, s, h)
-            delta, nx, ny, rix, riy, rjx, rjy, cache = contact_warm(
-                lx, ly, th[i], a * rx[i], a * ry[i], ep[i], th[j], a * rx[j], a * ry[j],
-                ep[j], psi[k])
-            psi[k] = cache
+            i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy = warm_geometry(
+                k, pi, pj, cs, rx, ry, ep, reach, a, psi, w)
         if delta <= 0.0:
             ft[k] = 0.0
             continue
@@ -146,9 +236,9 @@ def compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft, npair, h, dU, a,
         tq[i] -= rix * Fy - riy * Fx
         sum_fc += math.sqrt(fn * fn + fs * fs)
         n_c += 1
-        pen2 = delta * delta / (lx * lx + ly * ly)
-        if pen2 > max_pen:
-            max_pen = pen2
+        l2 = lx * lx + ly * ly
+        if delta * delta > max_pen * l2:      # a division only for a new maximum
+            max_pen = delta * delta / l2
     return sum_fc, n_c, math.sqrt(max_pen)
 
 
@@ -248,6 +338,30 @@ def fire_update(s, v, th, om, invm, invI, f, tq, hinv, dt, alpha, mix, disp):
 
 
 @njit(cache=True, error_model="numpy")
+def rebuild_warm(s, reach, h, skin, pi, pj, ft, npair, tmp_i, tmp_j, tmp_ft, head, nxt,
+                 psi, keep_i, keep_j, keep_psi):
+    """``rebuild_pairs`` that also carries the warm-start cache ``psi`` of every pair
+    found again (the lists are sorted by (i, j): a merge); new pairs get NaN.
+    ``keep_*`` (cap,), ``keep_psi`` (cap, 2) scratch."""
+    for k in range(npair):
+        keep_i[k] = pi[k]
+        keep_j[k] = pj[k]
+        keep_psi[k, 0] = psi[k, 0]
+        keep_psi[k, 1] = psi[k, 1]
+    nnew = rebuild_pairs(s, reach, h, skin, pi, pj, ft, npair, tmp_i, tmp_j, tmp_ft,
+                         head, nxt)
+    a = 0
+    for k in range(nnew):
+        psi[k, 0] = math.nan
+        while a < npair and (keep_i[a] < pi[k] or (keep_i[a] == pi[k] and keep_j[a] < pj[k])):
+            a += 1
+        if a < npair and keep_i[a] == pi[k] and keep_j[a] == pj[k]:
+            psi[k, 0] = keep_psi[a, 0]
+            psi[k, 1] = keep_psi[a, 1]
+    return nnew
+
+
+@njit(cache=True, error_model="numpy")
 def set_reach(reach, reach_ref, a):
     for p in range(reach.shape[0]):
         reach[p] = a * reach_ref[p]
@@ -273,8 +387,11 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
     a0, a1        grain length factors (Eq. 16) at the start and the end of the ramp.
     n_ramp        number of ramp steps.
     f, tq, disp, reach, tmp_*, head, nxt, mats, psi : scratch of the calling worker
-        (``mats`` (10, 2, 2): the 2x2 work matrices; ``psi``: superellipse normal
-        cache, cleared at every pair-list rebuild; nothing is allocated here).
+        (``mats`` (10, 2, 2): the 2x2 work matrices; ``psi`` (cap, 2): superellipse
+        normal cache, cleared here, carried over pair-list rebuilds). Superellipses
+        allocate small scratch arrays here (cos/sin of the orientations, (n, 4); the
+        old pair list and cache of a rebuild, (cap,) x 2 and (cap, 2); the per-pair
+        rows of ``ellipse_pass``, (EP_ROWS, cap)).
 
     Returns
     -------
@@ -294,6 +411,13 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
     dU[:, :] = 0.0
     h[:, :] = h0
     inv2_into(h, hinv)
+    # cos/sin of the orientations (superellipses; 16 B per grain, the only allocation)
+    cs = np.full((n if kind != KIND_DISK else 1, 4), np.nan)
+    ncap = pi.shape[0] if kind != KIND_DISK else 1
+    keep_i = np.empty(ncap, pi.dtype)
+    keep_j = np.empty(ncap, pi.dtype)
+    keep_psi = np.empty((ncap, 2))
+    wp = np.empty((EP_ROWS, ncap))
     a = a0
     set_reach(reach, reach_ref, a)
     for p in range(n):
@@ -303,7 +427,7 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
         return npair, 0, 0, 0.0
     if kind != KIND_DISK:
         for k in range(npair):
-            psi[k] = math.nan
+            psi[k, 0] = math.nan
     h_rb[:, :] = h
     inv2_into(h_rb, h_rb_inv)
     a_rb = a
@@ -355,13 +479,14 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
         defo = math.sqrt((M[0, 0] - 1.0) ** 2 + M[0, 1] ** 2 + M[1, 0] ** 2 + (M[1, 1] - 1.0) ** 2)
         cut = 2.0 * a * rmax_ref + skin
         if 2.0 * dmax + defo * (cut + skin) + 2.0 * abs(a - a_rb) * rmax_ref > skin:
-            npair = rebuild_pairs(s, reach, h, skin, pi, pj, ft, npair,
-                                  tmp_i, tmp_j, tmp_ft, head, nxt)
+            if kind == KIND_DISK:
+                npair = rebuild_pairs(s, reach, h, skin, pi, pj, ft, npair,
+                                      tmp_i, tmp_j, tmp_ft, head, nxt)
+            else:
+                npair = rebuild_warm(s, reach, h, skin, pi, pj, ft, npair, tmp_i, tmp_j,
+                                     tmp_ft, head, nxt, psi, keep_i, keep_j, keep_psi)
             if npair < 0:
                 return npair, steps, 0, ratio
-            if kind != KIND_DISK:
-                for k in range(npair):
-                    psi[k] = math.nan
             for p in range(n):
                 disp[p] = 0.0
             dmax = 0.0
@@ -370,7 +495,7 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
             a_rb = a
         sum_fc, n_c, max_pen = compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft,
                                               npair, h, dU, a, kn, kt, mu, dt_prev, f, tq,
-                                              psi)
+                                              psi, reach, cs, wp)
         if scheme == 0 or step < n_ramp:
             sum_f, dmax = leapfrog(s, v, th, om, invm, invI, f, tq, hinv, damp, dt, disp)
             dt_prev = dt

@@ -76,6 +76,8 @@ PHI_TOL = 1e-12
 MAX_ITER = 64
 #: stand-in for an infinite radius of curvature (flat point of a squarish shape)
 _RHO_BIG = 1e30
+_COS_STEP = math.cos(math.pi / N_SAMPLE)
+_SIN_STEP = math.sin(math.pi / N_SAMPLE)
 
 
 # --------------------------------------------------------------------------- surface
@@ -116,34 +118,60 @@ def surface_point_world(t, x, y, th, rx, ry, eps):
     return (x + c * lx - s * ly, y + s * lx + c * ly, c * mx - s * my, s * mx + c * my)
 
 
-@njit(cache=True)
-def _support_local(nx, ny, rx, ry, eps):
-    """Support of the centred shape for a *unit* local normal: ``(h, sx, sy, rho)``."""
-    if eps == 1.0:
-        a = rx * nx
-        b = ry * ny
-        h = math.sqrt(a * a + b * b)
-        return h, rx * a / h, ry * b / h, (rx * ry) ** 2 / (h * h * h)
+@njit(cache=True, inline="always", error_model="numpy")
+def _support_ellipse(nx, ny, rx, ry):
+    """``_support_local`` for eps = 1 (q = 2): one square root and one division."""
+    a = rx * nx
+    b = ry * ny
+    h = math.sqrt(a * a + b * b)
+    w = 1.0 / h
+    rr = rx * ry * w
+    return h, rx * a * w, ry * b * w, rr * rr * w
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _support_general(nx, ny, rx, ry, eps):
+    """``_support_local`` for any eps in (0, 2): two powers (the direct formulas take three).
+
+    With ``M = max(a, b)``, ``m = min(a, b)`` (``a = rx|nx|``, ``b = ry|ny|``),
+    ``r = (m/M)^q`` and ``E = (1 + r)^(-(q-1)/q) = (M/h)^(q-1)``:
+    ``h = M (1 + r) E``, the support components are ``r_M E`` and ``r_m (r M/m) E``,
+    and ``rho = (q-1) (rx ry)^2 r h / ((1 + r)^2 (a b)^2)``.
+    """
     q = 2.0 / (2.0 - eps)
     a = rx * abs(nx)
     b = ry * abs(ny)
-    aq = a ** q
-    bq = b ** q
-    S = aq + bq
-    h = S ** (1.0 / q)
-    # (a/h)^(q-1) = aq h / (S a); exactly 0 for a = 0 since q > 1
-    sx = math.copysign(rx * aq * h / (S * a), nx) if a > 0.0 else 0.0
-    sy = math.copysign(ry * bq * h / (S * b), ny) if b > 0.0 else 0.0
-    ab = a * b
-    if ab > 0.0:
-        rho = (q - 1.0) * (rx * ry) ** 2 * (aq * bq / (ab * ab)) * h / (S * S)
+    big_a = a >= b
+    big = a if big_a else b
+    small = b if big_a else a
+    if small > 0.0:
+        ratio = small / big
+        r = ratio ** q
+        opr = 1.0 + r
+        E = opr ** ((1.0 - q) / q)
+        h = big * opr * E
+        s_big = E
+        s_small = r / ratio * E
+        ab = a * b
+        rho = (q - 1.0) * (rx * ry) ** 2 * r * h / (opr * opr * ab * ab)
         if rho > _RHO_BIG:
             rho = _RHO_BIG
-    elif q < 2.0:
-        rho = _RHO_BIG
-    else:  # eps > 1: corners, zero radius of curvature
-        rho = 0.0
-    return h, sx, sy, rho
+    else:
+        h = big
+        s_big = 1.0
+        s_small = 0.0
+        rho = _RHO_BIG if q < 2.0 else 0.0   # eps > 1: corners, zero radius of curvature
+    ux = s_big if big_a else s_small
+    uy = s_small if big_a else s_big
+    return h, math.copysign(rx * ux, nx), math.copysign(ry * uy, ny), rho
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _support_local(nx, ny, rx, ry, eps):
+    """Support of the centred shape for a *unit* local normal: ``(h, sx, sy, rho)``."""
+    if eps == 1.0:
+        return _support_ellipse(nx, ny, rx, ry)
+    return _support_general(nx, ny, rx, ry, eps)
 
 
 @njit(cache=True)
@@ -217,8 +245,13 @@ def bounding_radii(rx, ry, eps):
 @njit(cache=True)
 def _eval(phi, dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
     """delta(phi), delta'(phi), delta''(phi) of the pair (d = c_b - c_a)."""
-    nx = math.cos(phi)
-    ny = math.sin(phi)
+    return _eval_unit(math.cos(phi), math.sin(phi), dx, dy, ca, sa, rxa, rya, epsa,
+                      cb, sb, rxb, ryb, epsb)
+
+
+@njit(cache=True, inline="always")
+def _eval_unit(nx, ny, dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
+    """``_eval`` at the unit normal ``(nx, ny)``."""
     # local normals (R^T n); local tangent of (lx, ly) is (-ly, lx)
     lax = ca * nx + sa * ny
     lay = -sa * nx + ca * ny
@@ -300,32 +333,44 @@ def _contact_rel(dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
 
 
 @njit(cache=True)
-def _contact_general(dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
-    """``_contact_rel`` without the reject and disk shortcuts (the common-normal search)."""
+def _search(dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
+    """The common-normal search (steps 2-4 of the module doc): ``(delta, phi)``.
+
+    ``delta > 0``: the penetration depth and its normal angle; ``delta < 0``: ``phi`` is
+    a separating axis (the first one met); ``delta == 0``: touching.
+    """
     d2 = dx * dx + dy * dy
     phid = math.atan2(dy, dx) if d2 > 0.0 else 0.0
     # separating axis along the centre line
     best, g0, gp0 = _eval(phid, dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb)
     if best < 0.0:
-        return -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        return best, phid
     bphi = phid
     rbest = 1e300
     rphi = phid
     tie = 1e-13 * (rxa + rya + rxb + ryb)
     step = math.pi / N_SAMPLE
     phi0 = phid - 0.5 * math.pi - step
-    fprev, gprev, gpp = _eval(phi0, dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb)
+    ux = math.cos(phi0)
+    uy = math.sin(phi0)
+    fprev, gprev, gpp = _eval_unit(ux, uy, dx, dy, ca, sa, rxa, rya, epsa,
+                                   cb, sb, rxb, ryb, epsb)
     if fprev < 0.0:
-        return -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        return fprev, phi0
     if fprev < best:
         best = fprev
         bphi = phi0
     pprev = phi0
     for i in range(1, N_SAMPLE + 3):
         phi = phi0 + i * step
-        f, g, gp = _eval(phi, dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb)
+        # the samples' normals by rotation (rounding ~1e-15: they only bracket minima)
+        t = _COS_STEP * ux - _SIN_STEP * uy
+        uy = _SIN_STEP * ux + _COS_STEP * uy
+        ux = t
+        f, g, gp = _eval_unit(ux, uy, dx, dy, ca, sa, rxa, rya, epsa,
+                              cb, sb, rxb, ryb, epsb)
         if f < 0.0:
-            return -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+            return f, phi
         if f < best:
             best = f
             bphi = phi
@@ -342,10 +387,14 @@ def _contact_general(dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
     if rbest <= best + tie:
         best = rbest
         bphi = rphi
-    if not best > 0.0:      # touching (or a separating axis between samples)
-        return -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    nx = math.cos(bphi)
-    ny = math.sin(bphi)
+    return best, bphi
+
+
+@njit(cache=True)
+def _contact_at(phi, delta, dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
+    """Outputs ``(delta, nx, ny, dax, day, dbx, dby)`` of a contact of normal angle phi."""
+    nx = math.cos(phi)
+    ny = math.sin(phi)
     ha, sxa, sya, rhoa = _support_local(ca * nx + sa * ny, -sa * nx + ca * ny, rxa, rya, epsa)
     hb, sxb, syb, rhob = _support_local(cb * nx + sb * ny, -sb * nx + cb * ny, rxb, ryb, epsb)
     # deepest points relative to c_a: p_a = s_a(n), p_b = d - s_b(n)
@@ -355,7 +404,16 @@ def _contact_general(dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
     pby = dy - (sb * sxb + cb * syb)
     dax = 0.5 * (pax + pbx)
     day = 0.5 * (pay + pby)
-    return best, nx, ny, dax, day, dax - dx, day - dy
+    return delta, nx, ny, dax, day, dax - dx, day - dy
+
+
+@njit(cache=True)
+def _contact_general(dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
+    """``_contact_rel`` without the reject and disk shortcuts (the common-normal search)."""
+    best, bphi = _search(dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb)
+    if not best > 0.0:      # touching (or a separating axis between samples)
+        return -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    return _contact_at(bphi, best, dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb)
 
 
 @njit(cache=True)

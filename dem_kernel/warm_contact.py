@@ -2,18 +2,33 @@
 
 Between two DEM steps a contact normal turns by a tiny angle, so the common-normal
 search of ``superellipse.contact_superellipse`` (sampling the half circle, then
-refining) is mostly wasted work. Here each pair keeps one cached angle per relaxation:
+refining) is mostly wasted work. Here each pair keeps one cached unit vector per
+relaxation, two floats ``(cx, cy)``:
 
-* a contact caches its normal angle psi: the next step runs a few Newton iterations on
-  delta'(psi) = 0 from there (delta'' = rho_i + rho_j - delta in closed form);
-* a separated pair caches a separating axis (stored as psi + SEP_OFFSET): while
-  delta(psi) < 0 along it, one evaluation proves the pair is still apart;
-* anything else (no cache, Newton not converging in ``NEWTON_MAX`` steps, non-convex
-  local model) falls back to the full search.
+* a contact caches its unit normal n (``|cx| <= 1``): the next step runs Newton on
+  delta'(phi) = 0 from there (delta'' = rho_i + rho_j - delta in closed form), turning n
+  by the Newton step (a rotation of the unit vector: no angle, no cos/sin); once a step
+  x0 is below ``LIN_TOL`` (``LIN_TOL_ELLIPSE`` for two ellipses) it is applied by
+  ``finish`` from the Taylor expansion at n, without a new evaluation: second order for
+  ellipses (``d rho / d phi`` in closed form; error O(x0^3) < 1e-14 rad), first order
+  otherwise (error O(x0^2) ~ 1e-14 rad);
+* a separated pair caches a separating axis a (``cx = a_x + SEP_SHIFT``), moved towards
+  the deepest one when it is found (``_polish``): while delta < 0 along it (delta is
+  homogeneous in n: the rounding of the shift does not matter), one evaluation proves
+  the pair is still apart; when it stops separating, Newton starts from it (on the
+  separating arc delta has a single minimum, so the axis is next to the new contact
+  normal);
+* ``cx`` NaN: unknown; anything else (Newton not converging in ``NEWTON_MAX`` steps, a
+  step above ``STEP_MAX``, non-convex local model) falls back to the full search, which
+  caches the contact normal or the separating axis it finds.
 
-The cache lives in the worker's scratch and is cleared at each pair-list rebuild and at
-the start of every ``apply``, so a tracked local minimum cannot drift away from the
-global one for long; the homogenisation always uses the full search.
+Orientations enter as cos/sin of each grain's angle, kept once per DEM step and grain
+by the caller (``contact_warm_cs``). For two ellipses (eps = 1) an evaluation is two
+square roots and one division (``eval_normal``).
+
+The cache lives in the worker's scratch: cleared at the start of every ``apply``,
+carried over pair-list rebuilds for the pairs found again (``integrate.rebuild_warm``);
+the homogenisation always uses the full search.
 """
 from __future__ import annotations
 
@@ -21,77 +36,301 @@ import math
 
 from numba import njit
 
-from .superellipse import _eval, _support_local, contact_superellipse
+from .superellipse import _contact_at, _search, _support_local
 
-SEP_OFFSET = 100.0
+#: the cached x component of a separating axis is stored shifted by this
+SEP_SHIFT = 4.0
 NEWTON_MAX = 8
-NEWTON_TOL = 1e-11
+#: last Newton steps (rad) below these are applied by ``finish`` (no new evaluation):
+#: superellipses (first order, error ~ x0^2), two ellipses (second order, ~ x0^3)
+LIN_TOL = 1e-7
+LIN_TOL_ELLIPSE = 1e-5
+#: a larger Newton step leaves the warm start to the full search
+STEP_MAX = 0.2
+_NONE = (-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def rotate(nx, ny, x):
+    """``(nx, ny)`` turned by the angle x (Taylor to 1e-20 for |x| < 1e-3, else cos/sin)."""
+    if abs(x) < 1e-3:
+        x2 = x * x
+        c = 1.0 - x2 * (0.5 - x2 * (1.0 / 24.0))
+        s = x * (1.0 - x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0)))
+    else:
+        c = math.cos(x)
+        s = math.sin(x)
+    return c * nx - s * ny, s * nx + c * ny
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _ellipse_pair(lax, lay, rxa, rya, lbx, lby, rxb, ryb):
+    """``_support_ellipse`` of two ellipses with one division, ``1 / (h_a h_b)``, and
+    the reciprocals ``1/h_a, 1/h_b``: ``(ha, sxa, sya, rhoa, wa, hb, sxb, syb, rhob, wb)``.
+    """
+    a1 = rxa * lax
+    b1 = rya * lay
+    a2 = rxb * lbx
+    b2 = ryb * lby
+    ha = math.sqrt(a1 * a1 + b1 * b1)
+    hb = math.sqrt(a2 * a2 + b2 * b2)
+    w = 1.0 / (ha * hb)
+    wa = hb * w
+    wb = ha * w
+    ra = rxa * rya * wa
+    rb = rxb * ryb * wb
+    return (ha, rxa * a1 * wa, rya * b1 * wa, ra * ra * wa, wa,
+            hb, rxb * a2 * wb, ryb * b2 * wb, rb * rb * wb, wb)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def eval_normal(nx, ny, lx, ly, ca, sa, rxa, rya, ea, cb, sb, rxb, ryb, eb):
+    """delta, delta', delta'' at the unit world normal n, and the local support data.
+
+    Returns ``(delta, g, gp, sxa, sya, rhoa, sxb, syb, rhob, rpa, rpb)`` (``s`` in the
+    grains' own frames; l = c_b - c_a; orientations as cos/sin); ``rp = d rho / d phi``
+    for two ellipses (``-3 rho h' / h``, ``h' = t . s``), 0 (not computed) otherwise.
+    """
+    lax = ca * nx + sa * ny
+    lay = -sa * nx + ca * ny
+    lbx = cb * nx + sb * ny
+    lby = -sb * nx + cb * ny
+    if ea == 1.0 and eb == 1.0:
+        ha, sxa, sya, rhoa, wa, hb, sxb, syb, rhob, wb = _ellipse_pair(
+            lax, lay, rxa, rya, lbx, lby, rxb, ryb)
+    else:
+        ha, sxa, sya, rhoa = _support_local(lax, lay, rxa, rya, ea)
+        hb, sxb, syb, rhob = _support_local(lbx, lby, rxb, ryb, eb)
+        wa = 0.0
+        wb = 0.0
+    ga = -lay * sxa + lax * sya
+    gb = -lby * sxb + lbx * syb
+    delta = ha + hb - (nx * lx + ny * ly)
+    g = ga + gb - (-ny * lx + nx * ly)
+    return (delta, g, rhoa + rhob - delta, sxa, sya, rhoa, sxb, syb, rhob,
+            -3.0 * rhoa * ga * wa, -3.0 * rhob * gb * wb)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def finish(nx, ny, x0, w, delta, g, gp, lx, ly, ca, sa, sxa, sya, rhoa, rpa,
+           cb, sb, sxb, syb, rhob, rpb):
+    """Outputs after the last Newton step from n (``x0 = -g/gp``), from the expansion
+    at n, to second order (``w = 1 / gp``).
+
+    With ``g3 = rpa + rpb - g`` (the third derivative of delta) the root of delta' is
+    ``x = x0 - g3 x0^2 / (2 gp)``; delta(phi + x) is its Taylor polynomial to x^3; each
+    deepest point moves by ``(rho x + rho' x^2/2) t - rho x^2/2 n``. The error left is
+    O(x0^3) (``rp = 0``, not computed: O(x0^2)). Returns
+    ``(delta, nx, ny, r_ic_x, r_ic_y, r_jc_x, r_jc_y)`` (contact_superellipse's order).
+    """
+    g3 = rpa + rpb - g
+    x = x0 - 0.5 * g3 * x0 * x0 * w
+    x2 = x * x
+    d = delta + x * (g + x * (0.5 * gp + x * (g3 * (1.0 / 6.0))))
+    ta = rhoa * x + 0.5 * rpa * x2                 # along t = (-ny, nx)
+    tb = rhob * x + 0.5 * rpb * x2
+    na = 0.5 * rhoa * x2                           # along -n
+    nb = 0.5 * rhob * x2
+    pax = ca * sxa - sa * sya - ta * ny - na * nx  # deepest point of a (from c_a)
+    pay = sa * sxa + ca * sya + ta * nx - na * ny
+    pbx = lx - (cb * sxb - sb * syb) + tb * ny + nb * nx   # deepest point of b
+    pby = ly - (sb * sxb + cb * syb) - tb * nx + nb * ny
+    cx = 0.5 * (pax + pbx)
+    cy = 0.5 * (pay + pby)
+    c = 1.0 - 0.5 * x2                             # |x| < 1e-5: cos x, sin x to 1e-21
+    sn = x * (1.0 - x2 * (1.0 / 6.0))
+    return d, c * nx - sn * ny, sn * nx + c * ny, cx, cy, cx - lx, cy - ly
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def finish1(nx, ny, x, delta, g, lx, ly, ca, sa, sxa, sya, rhoa, cb, sb, sxb, syb, rhob):
+    """``finish`` to first order (``|x| < LIN_TOL``: error O(x^2) < 1e-14 rad), cheaper:
+    ``delta + g x / 2``, deepest points moved by ``rho x`` along the tangent."""
+    tx = -ny * x
+    ty = nx * x
+    pax = ca * sxa - sa * sya + rhoa * tx          # deepest point of a (from c_a)
+    pay = sa * sxa + ca * sya + rhoa * ty
+    pbx = lx - (cb * sxb - sb * syb) - rhob * tx   # deepest point of b (from c_a)
+    pby = ly - (sb * sxb + cb * syb) - rhob * ty
+    cx = 0.5 * (pax + pbx)
+    cy = 0.5 * (pay + pby)
+    c = 1.0 - 0.5 * x * x                          # cos x, sin x to 1e-22
+    return delta + 0.5 * g * x, c * nx - x * ny, x * nx + c * ny, cx, cy, cx - lx, cy - ly
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _lin_tol(ei, ej):
+    """The largest last step ``finish`` applies: two ellipses (rho' known) or not."""
+    return LIN_TOL_ELLIPSE if (ei == 1.0 and ej == 1.0) else LIN_TOL
 
 
 @njit(cache=True, error_model="numpy")
-def _outputs(phi, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej):
-    nx = math.cos(phi)
-    ny = math.sin(phi)
-    hi, sxi, syi, _ = _support_local(ca * nx + sa * ny, -sa * nx + ca * ny, rxi, ryi, ei)
-    hj, sxj, syj, _ = _support_local(cb * nx + sb * ny, -sb * nx + cb * ny, rxj, ryj, ej)
-    delta = hi + hj - (nx * lx + ny * ly)
-    pix = ca * sxi - sa * syi            # deepest point of i (from centre i)
-    piy = sa * sxi + ca * syi
-    pjx = lx - (cb * sxj - sb * syj)     # deepest point of j (from centre i)
-    pjy = ly - (sb * sxj + cb * syj)
-    cx = 0.5 * (pix + pjx)
-    cy = 0.5 * (piy + pjy)
-    return delta, nx, ny, cx, cy, cx - lx, cy - ly
+def _polish(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, ny):
+    """A separating axis n moved by Newton towards the deepest one (the minimum of delta,
+    minus the gap), so that it stays separating while the pair stays apart and, when the
+    pair comes into contact, Newton from it finds the new contact normal. Every iterate
+    kept has delta < 0. Returns the cache ``(nx + SEP_SHIFT, ny)``."""
+    for it in range(NEWTON_MAX):
+        r = eval_normal(nx, ny, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
+        d = r[0]
+        gp = r[2]
+        if not gp > 0.0:
+            break
+        x = -r[1] / gp
+        if abs(x) < LIN_TOL or abs(x) > STEP_MAX:
+            break
+        mx, my = rotate(nx, ny, x)
+        if not eval_normal(mx, my, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)[0] < d:
+            break
+        nx = mx
+        ny = my
+    return nx + SEP_SHIFT, ny
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _finish_or_apart(nx, ny, x, w, e, lx, ly, ca, sa, cb, sb):
+    """``finish`` (``finish1`` for ``|x| < LIN_TOL``) of the evaluation ``e`` (an
+    ``eval_normal`` tuple) with the new cache: the normal for a contact, the (deepest)
+    axis for a pair just apart."""
+    if abs(x) < LIN_TOL:
+        r = finish1(nx, ny, x, e[0], e[1], lx, ly, ca, sa, e[3], e[4], e[5],
+                    cb, sb, e[6], e[7], e[8])
+    else:
+        r = finish(nx, ny, x, w, e[0], e[1], e[2], lx, ly, ca, sa, e[3], e[4], e[5], e[9],
+                   cb, sb, e[6], e[7], e[8], e[10])
+    if r[0] > 0.0:
+        return r + (r[1], r[2])
+    return _NONE + (r[1] + SEP_SHIFT, r[2])
 
 
 @njit(cache=True, error_model="numpy")
-def contact_warm(lx, ly, thi, rxi, ryi, ei, thj, rxj, ryj, ej, cache):
-    """Contact of superellipses i, j (l = c_j - c_i) using/updating a cached angle.
+def _newton(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, ny):
+    """Newton from the unit normal n. Returns ``(code, outputs..., cx, cy)``:
+    code 1 contact / separated (outputs and cache final), 0 failed (full search)."""
+    tol = _lin_tol(ei, ej)
+    size = tol * (rxi + ryi + rxj + ryj)
+    for it in range(NEWTON_MAX):
+        e = eval_normal(nx, ny, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
+        if e[0] < 0.0:                                # a separating axis: apart
+            return (1,) + _NONE + _polish(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj,
+                                          ej, nx, ny)
+        if not e[2] > 0.0:
+            break
+        w = 1.0 / e[2]
+        x = -e[1] * w
+        ax = abs(x)
+        if ax < tol and (e[5] + e[8]) * ax < size:
+            return (1,) + _finish_or_apart(nx, ny, x, w, e, lx, ly, ca, sa, cb, sb)
+        if ax > STEP_MAX:
+            break
+        nx, ny = rotate(nx, ny, x)
+    return (0,) + _NONE + (math.nan, 0.0)
 
-    Returns ``(overlap, nx, ny, r_ic_x, r_ic_y, r_jc_x, r_jc_y, new_cache)`` with the
-    conventions of ``contact_superellipse``; ``cache`` is NaN when unknown.
+
+@njit(cache=True, error_model="numpy")
+def _full(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej):
+    """The full search, with the cache it leaves (normal, separating axis or NaN)."""
+    best, phi = _search(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
+    if best > 0.0:
+        r = _contact_at(phi, best, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
+        return r + (r[1], r[2])
+    if best < 0.0:          # the search's separating axis, polished
+        return _NONE + _polish(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej,
+                               math.cos(phi), math.sin(phi))
+    return _NONE + (math.nan, 0.0)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def contact_warm_cs(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, cx, cy):
+    """Contact of superellipses i, j (l = c_j - c_i), orientations as cos/sin, using and
+    updating the cached unit vector ``(cx, cy)`` (see the module doc; cx NaN: unknown).
+
+    No bounding-circle test here (the caller has one). Returns ``(overlap, nx, ny,
+    r_ic_x, r_ic_y, r_jc_x, r_jc_y, new_cx, new_cy)`` with the conventions of
+    ``contact_superellipse``. The common cases (a separating axis that still separates,
+    a contact whose first Newton step is applied by ``finish``: one evaluation) are in
+    line; the rest goes to ``_newton`` (from the turned normal) and ``_full``.
+    """
+    if cx == cx:                                      # not NaN
+        sep = cx > 2.0
+        nx = cx - SEP_SHIFT if sep else cx
+        ny = cy
+        e = eval_normal(nx, ny, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
+        if e[0] < 0.0:
+            return _NONE + (nx + SEP_SHIFT, ny)
+        if not sep and e[2] > 0.0:
+            tol = _lin_tol(ei, ej)
+            w = 1.0 / e[2]
+            x = -e[1] * w
+            ax = abs(x)
+            if ax < tol and (e[5] + e[8]) * ax < tol * (rxi + ryi + rxj + ryj):
+                return _finish_or_apart(nx, ny, x, w, e, lx, ly, ca, sa, cb, sb)
+            if ax < STEP_MAX:                         # Newton goes on from n turned by x
+                nx, ny = rotate(nx, ny, x)
+        r = _newton(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej, nx, ny)
+        if r[0] == 1:
+            return r[1:]
+    return _full(lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
+
+
+@njit(cache=True, error_model="numpy")
+def contact_warm(lx, ly, thi, rxi, ryi, ei, thj, rxj, ryj, ej, cx, cy):
+    """``contact_warm_cs`` from orientation angles, behind the bounding-box reject.
+
+    Returns ``(overlap, nx, ny, r_ic_x, r_ic_y, r_jc_x, r_jc_y, new_cx, new_cy)``;
+    ``cx`` NaN: no cache.
     """
     rab = math.sqrt(rxi * rxi + ryi * ryi) + math.sqrt(rxj * rxj + ryj * ryj)
     if lx * lx + ly * ly >= rab * rab:
-        return -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, math.nan
-    ca = math.cos(thi)
-    sa = math.sin(thi)
-    cb = math.cos(thj)
-    sb = math.sin(thj)
-    if cache == cache:                               # not NaN
-        if cache > 0.5 * SEP_OFFSET:
-            phi = cache - SEP_OFFSET
-            f, g, gp = _eval(phi, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
-            if f < 0.0:
-                return -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, cache
-        else:
-            phi = cache
-            ok = False
-            for it in range(NEWTON_MAX):
-                f, g, gp = _eval(phi, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
-                if f < 0.0:                          # a separating axis: apart
-                    return -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, phi + SEP_OFFSET
-                if gp <= 0.0:
-                    break
-                dphi = -g / gp
-                if abs(dphi) > 0.2:
-                    break
-                phi += dphi
-                if abs(dphi) < NEWTON_TOL:
-                    ok = True
-                    break
-            if ok:
-                d, nx, ny, rix, riy, rjx, rjy = _outputs(phi, lx, ly, ca, sa, rxi, ryi, ei,
-                                                         cb, sb, rxj, ryj, ej)
-                if d > 0.0:
-                    return d, nx, ny, rix, riy, rjx, rjy, phi
-                return -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, phi + SEP_OFFSET
-    d, nx, ny, rix, riy, rjx, rjy = contact_superellipse(lx, ly, thi, rxi, ryi, ei,
-                                                         thj, rxj, ryj, ej)
-    if d > 0.0:
-        return d, nx, ny, rix, riy, rjx, rjy, math.atan2(ny, nx)
-    phid = math.atan2(ly, lx)
-    f, g, gp = _eval(phid, lx, ly, ca, sa, rxi, ryi, ei, cb, sb, rxj, ryj, ej)
-    if f < 0.0:
-        return -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, phid + SEP_OFFSET
-    return -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, math.nan
+        return _NONE + (math.nan, 0.0)
+    return contact_warm_cs(lx, ly, math.cos(thi), math.sin(thi), rxi, ryi, ei,
+                           math.cos(thj), math.sin(thj), rxj, ryj, ej, cx, cy)
+
+
+#: rows of the per-pair scratch of ``ellipse_pass`` (gathered inputs, then outputs)
+EP_ROWS = 20
+
+
+@njit(cache=True, error_model="numpy", fastmath={"nsz", "arcp", "contract", "afn", "reassoc"})
+def ellipse_pass(w, m):
+    """The common cases of ``contact_warm_cs`` for the first m pairs at once, two
+    ellipses each, in a loop without branches (the compiler vectorises it).
+
+    ``w`` (EP_ROWS, >= m): rows 0-11 hold per pair ``lx, ly, cx, cy, ca, sa, cb, sb,
+    rxa, rya, rxb, ryb`` (gathered by the caller); rows 12-19 receive ``overlap, nx, ny,
+    r_ic_x, r_ic_y, new_cx, new_cy, done``. ``done`` is 1 where the result is final (an
+    evaluation at the cached vector shows the pair apart; or a contact whose first
+    Newton step is below ``LIN_TOL``, applied by ``finish1``) and 0 where
+    ``contact_warm_cs`` must run (no cache, larger steps, ...); the final results are
+    those of ``contact_warm_cs`` (same formulas).
+    """
+    for k in range(m):
+        lx = w[0, k]
+        ly = w[1, k]
+        cx = w[2, k]
+        sep = cx > 2.0
+        nx = cx - SEP_SHIFT if sep else cx
+        ny = w[3, k]
+        ca = w[4, k]
+        sa = w[5, k]
+        cb = w[6, k]
+        sb = w[7, k]
+        e = eval_normal(nx, ny, lx, ly, ca, sa, w[8, k], w[9, k], 1.0,
+                        cb, sb, w[10, k], w[11, k], 1.0)
+        x = -e[1] / e[2]
+        ax = abs(x)
+        size = LIN_TOL * (w[8, k] + w[9, k] + w[10, k] + w[11, k])
+        ok = e[2] > 0.0 and ax < LIN_TOL and (e[5] + e[8]) * ax < size
+        r = finish1(nx, ny, x, e[0], e[1], lx, ly, ca, sa, e[3], e[4], e[5],
+                    cb, sb, e[6], e[7], e[8])
+        apart = e[0] < 0.0
+        contact = ok and not (sep or apart)
+        hit = contact and r[0] > 0.0
+        w[12, k] = r[0] if hit else -1.0
+        w[13, k] = r[1]
+        w[14, k] = r[2]
+        w[15, k] = r[3]
+        w[16, k] = r[4]
+        w[17, k] = nx + SEP_SHIFT if apart else (r[1] if hit else r[1] + SEP_SHIFT)
+        w[18, k] = ny if apart else r[2]
+        w[19, k] = 1.0 if (apart or contact) else 0.0

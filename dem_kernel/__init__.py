@@ -3,11 +3,13 @@
 Pure NumPy + Numba + h5py (no DOLFINx). Public API::
 
     from dem_kernel import Packing, DEMParams, RVEBatch, calibrate_eta
-    from dem_kernel.packing import square_packing, random_disk_packing
+    from dem_kernel import square_packing, random_disk_packing   # (dem_kernel.generate)
 """
 from .params import DEMParams
-from .packing import Packing, PackingFileError, square_packing, random_disk_packing, random_ellipse_packing
-from .batch import RVEBatch, Response, calibrate_eta, stress_to_mandel, tangent_to_mandel
+from .packing import Packing, PackingFileError
+from .generate import square_packing, random_disk_packing, random_ellipse_packing
+from .batch import RVEBatch, Response, stress_to_mandel, tangent_to_mandel
+from .calibration import calibrate_eta
 from .threads import set_default_threads
 
 set_default_threads()      # share the node's cores between MPI ranks (threads.py)

@@ -13,22 +13,26 @@ the others return their committed response.
 """
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
-from .cell import check_cell
+from .batch_io import BatchIO
 from .contacts import (STATUS_CELL_TOO_SMALL, STATUS_NOT_CONVERGED, STATUS_OK,
                        STATUS_PAIR_OVERFLOW, STATUS_UNSTABLE, build_pairs, transfer_history)
-from .homogenise import homogenise_batch
-from .integrate import KIND_DISK, KIND_SUPERELLIPSE, relax_batch
+from .homogenise import Outputs, homogenise_batch
+from .geometry import KIND_DISK, KIND_SUPERELLIPSE
+from .integrate import relax_batch
 from .mandel import stress_to_mandel, tangent_to_mandel  # noqa: F401 (re-exported)
 from .packing import Packing
 from .params import DEMParams
+from .probes import BatchProbes
+from .shapes import areas, polar_moment_per_mass
 from .store import DiskStore, runs
+from .superellipse import bounding_radii
+from .tables import ContactLaw, GrainTable
 from .state import MechState, copy_rves, move_pair_slots, zero_velocities
 
 _MAX_BINS_SIDE = 64
@@ -73,7 +77,7 @@ class Response:
         return tangent_to_mandel(self.tangent)
 
 
-class RVEBatch:
+class RVEBatch(BatchIO, BatchProbes):
     """A batch of periodic 2D RVEs (struct of arrays, per-RVE offsets).
 
     Build with ``RVEBatch.from_packing(packing, n_rve, params)`` or
@@ -132,8 +136,6 @@ class RVEBatch:
             area = np.pi * self.rx ** 2
             j_per_m = 0.5 * self.rx ** 2
         else:
-            from .shapes import areas, polar_moment_per_mass
-            from .superellipse import bounding_radii
             self.ry = np.concatenate([p.ry for p in packings])
             self.ep = np.concatenate([p.eps for p in packings])
             self.reach_ref = bounding_radii(self.rx, self.ry, self.ep)
@@ -340,17 +342,24 @@ class RVEBatch:
         return 1.0 + self.params.beta * (np.asarray(T, dtype=float) - self.params.T_ref)
 
     def _copy(self, rves, src: MechState, dst: MechState):
-        copy_rves(rves, self.poff, self.coff, *src.arrays(), *dst.arrays())
+        copy_rves(rves, self.poff, self.coff, src.arrays(), dst.arrays())
+
+    def grain_table(self) -> GrainTable:
+        """The grain table of the kernels (rebuilt per call: ``coff`` grows on overflow)."""
+        return GrainTable(self.kind, self.poff, self.coff, self.rx, self.ry, self.ep,
+                          self.reach_ref, self.invm, self.invI, self.z_p,
+                          self.solid_area_ref, self.dt, self.skin)
 
     def _homogenise(self, rves, st: MechState, resp, out):
         p = self.params
         self._a_arr[:] = self._a(st.T)
-        homogenise_batch(rves, self.kind, self.poff, self.coff, st.s, st.th, self.rx, self.ry,
-                         self.ep, st.pi, st.pj, st.ft, st.npair, st.h, self._a_arr,
-                         p.kn, p.kt, p.mu, self.z_p, p.eta, self.solid_area_ref,
-                         p.rho_s * p.c_s, resp["stress"], resp["tangent"],
-                         resp["conductivity"], resp["heat_capacity"], out["fabric"],
-                         out["orientation_fabric"], out["void_ratio"], out["coordination"])
+        law = ContactLaw(float(p.kn), float(p.kt), float(p.mu), float(p.eta),
+                         float(p.rho_s * p.c_s))
+        homogenise_batch(rves, self.grain_table(), st.arrays(), self._a_arr, law,
+                         Outputs(resp["stress"], resp["tangent"], resp["conductivity"],
+                                 resp["heat_capacity"], out["fabric"],
+                                 out["orientation_fabric"], out["void_ratio"],
+                                 out["coordination"]))
 
     # -------------------------------------------------------------------- API
     def _check_inputs(self, grad_du, temperature, active):
@@ -507,85 +516,6 @@ class RVEBatch:
                         heat_capacity=self._resp_t["heat_capacity"].copy(),
                         steps=steps, converged=conv, unbalanced=unb, status=status)
 
-    def relaxed_tangent(self, strain: float = 1e-5, active=None,
-                        central: bool = False) -> np.ndarray:
-        """Tangent of the relaxed (non-affine) response by finite strain perturbations.
-
-        Eq. 18 is the affine (upper-bound) stiffness; a disordered, nearly frictionless
-        packing relaxes to a response several times softer in shear, which slows a macro
-        Newton method down. This probes the committed state with three symmetric strain
-        increments (six with ``central``), relaxing each to equilibrium.
-
-        Parameters
-        ----------
-        strain : float
-            Perturbation size (compression first for the normal modes).
-        active : (n,) bool, optional
-            RVEs to probe (others return zeros).
-        central : bool
-            Average loading with the opposite perturbation (smoother, twice the cost).
-
-        Returns
-        -------
-        ndarray (n, 2, 2, 2, 2)
-            ``D_ijkl`` with minor symmetry in (k, l), Pa.
-
-        Notes
-        -----
-        Uses ``apply`` internally: any pending trial state is discarded (nothing is left
-        to ``commit``). Costs 3 (6) relaxations of the batch.
-        """
-        n = self.n_rve
-        act = np.ones(n, bool) if active is None else np.asarray(active, bool)
-        T = self.committed.T.copy()
-        s0 = self._resp_c["stress"]
-        D = np.zeros((n, 2, 2, 2, 2))
-        modes = [((0, 0),), ((1, 1),), ((0, 1), (1, 0))]
-        signs = (-1.0, 1.0) if central else (-1.0,)
-        for m, comps in enumerate(modes):
-            acc = np.zeros((n, 2, 2))
-            for sg in signs:
-                g = np.zeros((n, 2, 2))
-                for (a, b) in comps:
-                    g[:, a, b] = sg * strain
-                r = self.apply(g, T, active=act)
-                acc += (r.stress - s0) / (sg * strain)
-            acc /= len(signs)
-            if m < 2:
-                D[:, :, :, m, m] = acc
-            else:
-                D[:, :, :, 0, 1] = D[:, :, :, 1, 0] = 0.5 * acc
-        self._dirty[:] = False
-        D[~act] = 0.0
-        return D
-
-    def stiffness_tangent(self, active=None, trial: bool = False,
-                          geometric: bool = True) -> np.ndarray:
-        """Relaxed consistent tangent from each RVE's own stiffness matrix
-        (:mod:`dem_kernel.stiffness`): ``D = S_eps + S_q H^-1 Xi`` at the current contact
-        state (sticking contacts kn and kt, sliding ones kn and the cone, rattlers
-        removed), no DEM steps. Disks only.
-
-        Parameters
-        ----------
-        active : (n,) bool, optional
-            RVEs to compute (others return zeros).
-        trial : bool
-            At the trial state of the RVEs computed by the last ``apply`` (the others at
-            their committed state); default the committed states.
-        geometric : bool
-            Include the initial-stress terms (default).
-
-        Returns
-        -------
-        ndarray (n, 2, 2, 2, 2)
-            ``D_ijkl``, Pa, minor symmetry in (k, l). Diagnostics (status, dofs, band per
-            RVE) in ``self.stiffness_info``.
-        """
-        from .stiffness import stiffness_tangent
-        D, self.stiffness_info = stiffness_tangent(self, active, trial, geometric)
-        return D
-
     def update(self, grad_du, temperature, active=None) -> Response:
         """Alias of ``apply`` (the Gauss-point material interface of DESIGN.md)."""
         return self.apply(grad_du, temperature, active)
@@ -697,96 +627,6 @@ class RVEBatch:
             total += sum(a.nbytes for a in d.values())
         return int(total)
 
-    # -------------------------------------------------------------- checkpoint
-    def save_state(self, path) -> None:
-        """Write the committed state of the whole batch to HDF5 (a checkpoint).
-
-        Stores parameters, shapes, offsets and the committed state; ``load_state``
-        rebuilds an identical batch (trial = committed).
-        """
-        import json
-
-        import h5py
-        st = self.committed
-        with h5py.File(path, "w") as f:
-            f.attrs["format"] = "dem_kernel.RVEBatch/1"
-            f.attrs["params"] = json.dumps(self.params.to_dict())
-            f.attrs["kind"] = self.kind_name
-            f.attrs["lock_rotation"] = bool(np.all(self.invI == 0))
-            for name in ("poff", "coff", "rx", "z_p"):
-                f[name] = getattr(self, name)
-            if self.kind != KIND_DISK:
-                f["ry"] = self.ry
-                f["ep"] = self.ep
-            for name in ("s", "th", "pi", "pj", "ft", "npair", "h", "T"):
-                f["committed/" + name] = getattr(st, name)
-
-    @classmethod
-    def load_state(cls, path, storage=None) -> "RVEBatch":
-        """Rebuild a batch written by ``save_state`` (``storage``: as for the
-        constructor)."""
-        import json
-
-        import h5py
-        with h5py.File(path, "r") as f:
-            params = DEMParams.from_dict(json.loads(f.attrs["params"]))
-            kind = str(f.attrs["kind"])
-            poff = f["poff"][()]
-            coff = f["coff"][()]
-            rx = f["rx"][()]
-            z_p = f["z_p"][()]
-            ry = f["ry"][()] if "ry" in f else None
-            ep = f["ep"][()] if "ep" in f else None
-            c = {k: f["committed/" + k][()] for k in f["committed"]}
-            lock = bool(f.attrs["lock_rotation"])
-        packings = []
-        for r in range(len(poff) - 1):
-            sl = slice(poff[r], poff[r + 1])
-            kw = dict(ry=ry[sl], eps=ep[sl]) if kind != "disk" else {}
-            packings.append(Packing(cell=c["h"][r], positions=c["s"][sl] @ c["h"][r].T,
-                                    radius=rx[sl], orientation=c["th"][sl],
-                                    z_p=float(z_p[r]), kind=kind, **kw))
-        prm = DEMParams.from_dict(params.to_dict())
-        prm.z_p = None
-        b = cls(packings, prm, lock_rotation=lock, storage=storage)
-        b.params = params
-        # restore the exact committed arrays (pair lists and histories included)
-        b.coff = coff.astype(np.int64)
-        C = int(b.coff[-1])
-        for st in (b.committed, b.trial):
-            st.pi = b._zeros(C, np.int32)
-            st.pj = b._zeros(C, np.int32)
-            st.ft = b._zeros(C, np.float64)
-        for name, arr in c.items():
-            getattr(b.committed, name)[...] = arr
-        b._alloc_work()
-        all_r = np.arange(b.n_rve, dtype=np.int64)
-        b._copy(all_r, b.committed, b.trial)
-        b._homogenise(all_r, b.committed, b._resp_c, b._out_c)
-        for k in b._resp_t:
-            b._resp_t[k][...] = b._resp_c[k]
-        for k in b._out_t:
-            b._out_t[k][...] = b._out_c[k]
-        return b
-
-    def to_packing(self, r: int = 0, trial: bool = False) -> Packing:
-        """Packing of RVE ``r`` at its committed (or trial) state, at T_ref shapes."""
-        st = self.trial if trial else self.committed
-        sl = slice(self.poff[r], self.poff[r + 1])
-        h = st.h[r].copy()
-        pos = st.s[sl] @ h.T
-        c0 = self.coff[r]
-        m = int(st.npair[r])
-        pairs = np.stack([st.pi[c0:c0 + m], st.pj[c0:c0 + m]], 1).astype(np.int64)
-        ft = st.ft[c0:c0 + m].copy()
-        keep = ft != 0.0
-        kw = {}
-        if self.kind != KIND_DISK:
-            kw = dict(ry=self.ry[sl].copy(), eps=self.ep[sl].copy())
-        return Packing(cell=h, positions=pos, radius=self.rx[sl].copy(),
-                       orientation=st.th[sl].copy(), z_p=float(self.z_p[r]),
-                       kind=self.kind_name, pairs=pairs[keep], ft=ft[keep], **kw)
-
     def copy_trial(self, src, dst) -> None:
         """Give RVEs ``dst`` the trial of RVEs ``src``, as if they had computed it.
 
@@ -854,22 +694,3 @@ class RVEBatch:
             for a in d.values():
                 a[dst] = a[src]
         self._steps[dst] = 0
-
-
-def calibrate_eta(packing: Packing, target_conductivity: float,
-                  params: DEMParams | None = None) -> float:
-    """Thermal resistance eta (K/(W m)) giving a mean bulk conductivity
-    ``0.5 tr k = target_conductivity`` (W/(m K)) for this packing.
-
-    k is proportional to 1/eta (Eq. 13 rebuilt), so one evaluation suffices:
-    ``eta = eta_0 * k(eta_0) / target``.
-    """
-    if not (target_conductivity > 0 and math.isfinite(target_conductivity)):
-        raise ValueError("target_conductivity must be positive")
-    params = DEMParams() if params is None else params
-    b = RVEBatch.from_packing(packing, 1, params)
-    k = b.committed_response().conductivity[0]
-    kmean = 0.5 * np.trace(k)
-    if kmean <= 0:
-        raise ValueError("packing has no contacts: conductivity is zero")
-    return float(params.eta * kmean / target_conductivity)

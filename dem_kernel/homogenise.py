@@ -9,11 +9,16 @@ Conventions (docs/physics.md §2): tension positive. For a contact between p = i
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
-import numpy as np
 from numba import njit, prange
 
-from .integrate import pair_geometry, shape_slices
+from .geometry import pair_geometry, shape_slices
+
+#: outputs of :func:`homogenise_batch`, first axis n_rve: stress, tangent, cond
+#: (conductivity), heatcap (heat capacity), fabric, ofabric (orientation fabric), void
+#: (void ratio), coord (coordination)
+Outputs = namedtuple("Outputs", "stress tangent cond heatcap fabric ofabric void coord")
 
 #: a contact with |f_t| >= mu f_n (1 - SLIP_TOL) counts as sliding (k_t = 0 in Eq. 18);
 #: the margin keeps the tangent from flickering when a relaxation step moves a contact
@@ -22,20 +27,29 @@ SLIP_TOL = 1e-3
 
 
 @njit(cache=True, error_model="numpy")
-def homogenise_rve(kind, s, th, rx, ry, ep, pi, pj, ft, npair, h, a, kn, kt, mu, z_p, eta,
-                   solid_area_ref, rho_c, stress, tangent, cond, fabric, ofabric):
-    """Homogenise one RVE into the given output arrays; returns
-    (heat_capacity, void_ratio, coordination, n_contacts)."""
-    n = s.shape[0]
-    area = h[0, 0] * h[1, 1] - h[0, 1] * h[1, 0]
-    V = area * z_p
-    stress[:, :] = 0.0
-    tangent[:, :, :, :] = 0.0
-    cond[:, :] = 0.0
-    fabric[:, :] = 0.0
-    ofabric[:, :] = 0.0
+def contact_sums(grains, st, r, a, law, stress, tangent, cond, fabric):
+    """Sums over the touching contacts of RVE ``r`` (Eq. 17, 18, 13 and the normal
+    fabric, not yet divided by V or the contact count) into the zeroed outputs; returns
+    the number of touching contacts."""
+    p0 = grains.poff[r]
+    p1 = grains.poff[r + 1]
+    c0 = grains.coff[r]
+    c1 = grains.coff[r + 1]
+    kind = grains.kind
+    ry, ep = shape_slices(kind, grains.ry, grains.ep, p0, p1)
+    s = st.s[p0:p1]
+    th = st.th[p0:p1]
+    rx = grains.rx[p0:p1]
+    pi = st.pi[c0:c1]
+    pj = st.pj[c0:c1]
+    ft = st.ft[c0:c1]
+    h = st.h[r]
+    kn = law.kn
+    kt = law.kt
+    mu = law.mu
+    eta = law.eta
     n_c = 0
-    for k in range(npair):
+    for k in range(st.npair[r]):
         i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy = pair_geometry(
             kind, k, pi, pj, s, th, rx, ry, ep, h, a)
         if delta <= 0.0:
@@ -58,21 +72,46 @@ def homogenise_rve(kind, s, th, rx, ry, ep, pi, pj, ft, npair, h, a, kn, kt, mu,
                 stress[p, q] += fv[p] * l[q]                      # Eq. 17
                 cond[p, q] += l[p] * l[q] / Rc                    # Eq. 13
                 fabric[p, q] += nv[p] * nv[q]
-                for r in range(2):
+                for r_ in range(2):
                     for t in range(2):                            # Eq. 18
-                        val = kn * nv[p] * l[q] * nv[r] * l[t]
+                        val = kn * nv[p] * l[q] * nv[r_] * l[t]
                         if stick:
-                            val += kt * tv[p] * l[q] * tv[r] * l[t]
-                        tangent[p, q, r, t] += val
+                            val += kt * tv[p] * l[q] * tv[r_] * l[t]
+                        tangent[p, q, r_, t] += val
+    return n_c
+
+
+@njit(cache=True, error_model="numpy")
+def homogenise_rve(grains, st, r, a, law, out):
+    """Homogenise RVE ``r`` of the batch (:class:`~dem_kernel.tables.GrainTable`
+    ``grains``, :class:`~dem_kernel.tables.StateArrays` ``st``, grain length factor
+    ``a``, :class:`~dem_kernel.tables.ContactLaw` ``law``) into row ``r`` of the
+    :class:`Outputs` ``out``."""
+    n = grains.poff[r + 1] - grains.poff[r]
+    th = st.th[grains.poff[r]:grains.poff[r + 1]]
+    h = st.h[r]
+    stress = out.stress[r]
+    tangent = out.tangent[r]
+    cond = out.cond[r]
+    fabric = out.fabric[r]
+    ofabric = out.ofabric[r]
+    area = h[0, 0] * h[1, 1] - h[0, 1] * h[1, 0]
+    V = area * grains.z_p[r]
+    stress[:, :] = 0.0
+    tangent[:, :, :, :] = 0.0
+    cond[:, :] = 0.0
+    fabric[:, :] = 0.0
+    ofabric[:, :] = 0.0
+    n_c = contact_sums(grains, st, r, a, law, stress, tangent, cond, fabric)
     for p in range(2):
         for q in range(2):
             stress[p, q] /= V
             cond[p, q] /= V
             if n_c > 0:
                 fabric[p, q] /= n_c
-            for r in range(2):
+            for r_ in range(2):
                 for t in range(2):
-                    tangent[p, q, r, t] /= V
+                    tangent[p, q, r_, t] /= V
     for p in range(n):
         c = math.cos(th[p])
         sn = math.sin(th[p])
@@ -80,30 +119,17 @@ def homogenise_rve(kind, s, th, rx, ry, ep, pi, pj, ft, npair, h, a, kn, kt, mu,
         ofabric[0, 1] += c * sn / n
         ofabric[1, 1] += sn * sn / n
     ofabric[1, 0] = ofabric[0, 1]
+    solid_area_ref = grains.solid_area_ref[r]
     solid = a * a * solid_area_ref
-    heat_capacity = rho_c * solid_area_ref / area   # mass is conserved: reference area
-    void_ratio = area / solid - 1.0
-    coordination = 2.0 * n_c / n
-    return heat_capacity, void_ratio, coordination, n_c
+    out.heatcap[r] = law.rho_c * solid_area_ref / area   # mass is conserved: reference area
+    out.void[r] = area / solid - 1.0
+    out.coord[r] = 2.0 * n_c / n
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def homogenise_batch(rve_list, kind, poff, coff, s, th, rx, ry, ep, pi, pj, ft, npair, h, a,
-                     kn, kt, mu, z_p, eta, solid_area_ref, rho_c,
-                     stress, tangent, cond, heatcap, fabric, ofabric, void, coord):
-    """Homogenise the RVEs in ``rve_list`` (prange over RVEs)."""
+def homogenise_batch(rve_list, grains, st, a, law, out):
+    """Homogenise the RVEs in ``rve_list`` (prange over RVEs); ``a`` (n_rve,) grain
+    length factors; see :func:`homogenise_rve`."""
     for q in prange(rve_list.shape[0]):
         r = rve_list[q]
-        p0 = poff[r]
-        p1 = poff[r + 1]
-        c0 = coff[r]
-        c1 = coff[r + 1]
-        ry_r, ep_r = shape_slices(kind, ry, ep, p0, p1)
-        hc, e, z, nc = homogenise_rve(
-            kind, s[p0:p1], th[p0:p1], rx[p0:p1], ry_r,
-            ep_r, pi[c0:c1], pj[c0:c1], ft[c0:c1], npair[r], h[r], a[r],
-            kn, kt, mu, z_p[r], eta, solid_area_ref[r], rho_c,
-            stress[r], tangent[r], cond[r], fabric[r], ofabric[r])
-        heatcap[r] = hc
-        void[r] = e
-        coord[r] = z
+        homogenise_rve(grains, st, r, a[r], law, out)

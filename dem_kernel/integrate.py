@@ -19,65 +19,14 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .cell import inv2_into, min_image, polar2_into, ramp_F
+from .cell import inv2_into, polar2_into, ramp_F
 from .contacts import (STATUS_NOT_CONVERGED, STATUS_OK, STATUS_PAIR_OVERFLOW,
                        STATUS_UNSTABLE, rebuild_pairs)
-from .superellipse import contact_superellipse
+from .geometry import (KIND_DISK, KIND_SUPERELLIPSE, branch, contact_disk,  # noqa: F401
+                       pair_geometry, shape_slices)
 from .warm_contact import contact_warm
 
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
-KIND_DISK = 0
-KIND_SUPERELLIPSE = 1
-
-
-@njit(cache=True, inline="always")
-def shape_slices(kind, ry, ep, p0, p1):
-    """Second semi-axes and squareness of grains p0:p1 of an RVE (disks store none:
-    a length-1 placeholder)."""
-    if kind == KIND_SUPERELLIPSE:
-        return ry[p0:p1], ep[p0:p1]
-    return ry[0:1], ep[0:1]
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def contact_disk(lx, ly, ri, rj):
-    """Disk-disk contact. l: centre of i -> centre of j; ri, rj current radii.
-
-    Returns (overlap, nx, ny, r_ic_x, r_ic_y, r_jc_x, r_jc_y); overlap <= 0: no contact.
-    The contact point is the middle of the overlap, so that |r_ic| + |r_jc| = |l|.
-    """
-    d2 = lx * lx + ly * ly
-    rs = ri + rj
-    if d2 >= rs * rs:
-        return -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    d = math.sqrt(d2)
-    nx = lx / d
-    ny = ly / d
-    delta = rs - d
-    ai = ri - 0.5 * delta
-    aj = rj - 0.5 * delta
-    return delta, nx, ny, ai * nx, ai * ny, -aj * nx, -aj * ny
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def branch(k, pi, pj, s, h):
-    """Particles of pair k and their branch vector l = x_j - x_i (minimum image)."""
-    i = pi[k]
-    j = pj[k]
-    lx, ly = min_image(s, i, j, h)
-    return i, j, lx, ly
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def pair_geometry(kind, k, pi, pj, s, th, rx, ry, ep, h, a):
-    """Branch vector and contact geometry of pair k (minimum image, full search)."""
-    i, j, lx, ly = branch(k, pi, pj, s, h)
-    if kind == KIND_DISK:
-        delta, nx, ny, rix, riy, rjx, rjy = contact_disk(lx, ly, a * rx[i], a * rx[j])
-    else:
-        delta, nx, ny, rix, riy, rjx, rjy = contact_superellipse(
-            lx, ly, th[i], a * rx[i], a * ry[i], ep[i], th[j], a * rx[j], a * ry[j], ep[j])
-    return i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)

@@ -19,7 +19,7 @@ import os
 import sys
 import time
 
-from .packing import random_disk_packing, random_ellipse_packing, square_packing
+from .generate import random_disk_packing, random_ellipse_packing, square_packing
 
 HERE = os.path.join(os.path.dirname(__file__), "packings")
 

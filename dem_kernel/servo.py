@@ -9,15 +9,50 @@ tangent is much stiffer than the relaxed packing in shear). Target: ``-stress * 
 """
 from __future__ import annotations
 
+import dataclasses
 import warnings
 
 import numpy as np
 
+from .batch import RVEBatch
+from .mandel import stress_to_mandel
 from .params import DEMParams
 
 
-def consolidate(packing, stress: float, mu: float = 0.0, kn: float = 1e6, kt: float = 1e6,
-                rho_s: float = 2650.0, tol: float = 0.005, ftol: float = 1e-4,
+@dataclasses.dataclass(frozen=True)
+class Preparation:
+    """Contact law, density and stopping tolerances of a packing preparation.
+
+    Attributes
+    ----------
+    mu_prep, kn, kt, rho_s : float
+        Friction, normal and tangential stiffness (N/m), grain density (kg/m^3).
+    tol : float
+        Stop when every component of the symmetric stress is within ``tol * stress`` of
+        the target ...
+    ftol : float
+        ... and the last relaxation reached this unbalanced-force ratio.
+    """
+
+    mu_prep: float = 0.0
+    kn: float = 1e6
+    kt: float = 1e6
+    rho_s: float = 2650.0
+    tol: float = 0.005
+    ftol: float = 1e-4
+
+    @classmethod
+    def from_keywords(cls, caller: str, **fields) -> "Preparation":
+        """The record from a generator's keywords; ``TypeError`` naming an unknown one."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        for name in fields:
+            if name not in known:
+                raise TypeError(f"{caller}() got an unexpected keyword argument {name!r} "
+                                f"(preparation keywords: {', '.join(sorted(known))})")
+        return cls(**fields)
+
+
+def consolidate(packing, stress: float, prep: Preparation | None = None,
                 lock_rotation: bool = False, max_cycles: int = 3000, gain: float = 0.7,
                 loose_rate: float = 5e-3, verbose: bool = False):
     """Consolidate ``packing`` to the isotropic stress ``-stress * I`` (Pa).
@@ -26,21 +61,19 @@ def consolidate(packing, stress: float, mu: float = 0.0, kn: float = 1e6, kt: fl
     ----------
     packing : Packing        initial (loose) configuration
     stress : float           target pressure, Pa (> 0)
-    mu, kn, kt, rho_s        contact law and density used for the preparation
-    tol : float              stop when every component of the symmetric stress is within
-                             ``tol * stress`` of the target ...
-    ftol : float             ... and the last relaxation reached this unbalanced ratio
+    prep : Preparation       contact law, density and tolerances (default ``Preparation()``)
     lock_rotation : bool     freeze grain rotations (anisotropic preparation, §4.2)
 
     Returns
     -------
     Packing with ``meta["final_mean_stress"]`` and ``meta["cycles"]``.
     """
-    from .batch import RVEBatch, stress_to_mandel
+    prep = Preparation() if prep is None else prep
     if stress <= 0:
         raise ValueError("target stress must be positive (compression magnitude)")
-    prm = DEMParams(kn=kn, kt=kt, mu=mu, rho_s=rho_s, beta=0.0, ftol=ftol,
-                    strain_per_step=2e-5, max_steps=20000, density_scale=1.0,
+    ftol = prep.ftol
+    prm = DEMParams(kn=prep.kn, kt=prep.kt, mu=prep.mu_prep, rho_s=prep.rho_s, beta=0.0,
+                    ftol=ftol, strain_per_step=2e-5, max_steps=20000, density_scale=1.0,
                     dt_safety=0.3, uniform_mass=True)
     batch = RVEBatch.from_packing(packing, 1, prm, lock_rotation=lock_rotation)
     T = np.zeros(1)
@@ -67,7 +100,7 @@ def consolidate(packing, stress: float, mu: float = 0.0, kn: float = 1e6, kt: fl
             dev = np.abs(0.5 * (sig + sig.T) + stress * np.eye(2)).max() / stress
             if verbose > 1:
                 print("dev", dev, conv, sig.ravel())
-            if dev < tol and conv:
+            if dev < prep.tol and conv:
                 break
             Dm = r_c.tangent_mandel[0]
             if J is None:

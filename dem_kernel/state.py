@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from .tables import StateArrays
+
 
 class MechState:
     """One copy of the evolving state of a batch.
@@ -47,8 +49,10 @@ class MechState:
         return ((self.s, True), (self.th, True), (self.v, True), (self.om, True),
                 (self.pi, False), (self.pj, False), (self.ft, False))
 
-    def arrays(self):
-        return (self.s, self.th, self.pi, self.pj, self.ft, self.npair, self.h, self.T)
+    def arrays(self) -> StateArrays:
+        """The arrays the kernels read (all but the velocities), as a named tuple."""
+        return StateArrays(self.s, self.th, self.pi, self.pj, self.ft, self.npair, self.h,
+                           self.T)
 
     def nbytes(self) -> int:
         return (sum(a.nbytes for a, _ in self.large_arrays())
@@ -56,9 +60,13 @@ class MechState:
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def copy_rves(rve_list, poff, coff, s0, th0, pi0, pj0, ft0, np0, h0, T0,
-              s1, th1, pi1, pj1, ft1, np1, h1, T1):
-    """Copy the listed RVEs from state 0 to state 1 (only the used pair slots)."""
+def copy_rves(rve_list, poff, coff, src, dst):
+    """Copy the listed RVEs from state ``src`` to ``dst`` (:class:`StateArrays`; only the
+    used pair slots)."""
+    # fields unpacked before the prange: Numba 0.61 loses writes to a tuple's arrays
+    # indexed in a prange body (see dem_kernel.tables)
+    s0, th0, pi0, pj0, ft0, np0, h0, T0 = src
+    s1, th1, pi1, pj1, ft1, np1, h1, T1 = dst
     for q in prange(rve_list.shape[0]):
         r = rve_list[q]
         for p in range(poff[r], poff[r + 1]):

@@ -47,7 +47,7 @@ import numpy as np
 from numba import njit, prange
 
 from .envelope import envelope_lu, envelope_solve, rcm_order
-from .integrate import contact_disk, branch
+from .geometry import branch, contact_disk
 
 #: a contact with |fs| >= mu fn (1 - slip_tol) slides (the tolerance of Eq. 18,
 #: homogenise.SLIP_TOL). The DEM clips fs to exactly ±mu fn, but fn changes over the last

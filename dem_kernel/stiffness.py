@@ -41,6 +41,7 @@ minor symmetry in (k, l), like ``RVEBatch.relaxed_tangent`` (the rigid spin of
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numba
 import numpy as np
@@ -61,16 +62,30 @@ SLIP_TOL = 1e-3
 #: regularisation of floppy modes, relative to kn (kn r_mean^2 for rotations)
 REG = 1e-9
 _STICK, _SLIDE = 1, 2
+#: kn, kt (N/m), mu, slip_tol, geo (1.0: geometric terms, 0.0: none), reg, as floats
+TangentLaw = namedtuple("TangentLaw", "kn kt mu slip_tol geo reg")
 # contact record columns
 _LX, _LY, _NX, _NY, _D, _AI, _AJ, _FN, _FS, _ST = range(10)
 
 
 @njit(cache=True, error_model="numpy")
-def touching_contacts(s, rx, pi, pj, ft, npair, h, a, kn, mu, slip_tol, ci, cj, rec):
-    """Touching disk contacts of one RVE into ``ci, cj`` and ``rec`` (m, 10): branch,
+def touching_contacts(grains, st, r, a, law, ci, cj, rec):
+    """Touching disk contacts of RVE ``r`` into ``ci, cj`` and ``rec`` (m, 10): branch,
     normal, distance, arms, fn, fs, state (1 sticking, 2 sliding). Returns m."""
+    p0 = grains.poff[r]
+    c0 = grains.coff[r]
+    c1 = grains.coff[r + 1]
+    s = st.s[p0:grains.poff[r + 1]]
+    rx = grains.rx[p0:grains.poff[r + 1]]
+    pi = st.pi[c0:c1]
+    pj = st.pj[c0:c1]
+    ft = st.ft[c0:c1]
+    h = st.h[r]
+    kn = law.kn
+    mu = law.mu
+    slip_tol = law.slip_tol
     m = 0
-    for k in range(npair):
+    for k in range(st.npair[r]):
         i, j, lx, ly = branch(k, pi, pj, s, h)
         delta, nx, ny, rix, riy, rjx, rjy = contact_disk(lx, ly, a * rx[i], a * rx[j])
         if delta <= 0.0:
@@ -181,10 +196,11 @@ def number_dofs(n, ci, cj, rec, m, alive, kt, order, count, dof):
 
 
 @njit(cache=True, error_model="numpy")
-def contact_blocks(r, kn, kt, mu, geo, V, Kloc, Xloc, Sq, Se):
+def contact_blocks(r, law, V, Kloc, Xloc, Sq, Se):
     """Local matrices of one contact over (u_i, θ_i, u_j, θ_j): ``Kloc`` (6, 6) = -∂f/∂q,
     ``Xloc`` (6, 3) = ∂f/∂ε, ``Sq`` (4, 6) = ∂σ/∂q and ``Se`` (4, 3) = ∂σ/∂ε (stress
     components xx, xy, yx, yy); see the module docstring."""
+    kn, kt, mu, geo = law.kn, law.kt, law.mu, law.geo
     lx, ly, nx, ny, d = r[_LX], r[_LY], r[_NX], r[_NY], r[_D]
     ai, aj, fn, fs = r[_AI], r[_AJ], r[_FN], r[_FS]
     tx, ty = -ny, nx
@@ -272,9 +288,13 @@ def envelope_pattern(ci, cj, m, alive, dof, nd):
 
 
 @njit(cache=True, error_model="numpy")
-def assemble(ci, cj, rec, m, alive, dof, b, kn, kt, mu, geo, V, A, X, Sq, D, D_aff):
-    """Scatter the contact blocks: H into the band ``A``, Ξ into ``X``, S_q into ``Sq``;
-    S_ε and -γ σ tr ε into ``D`` (kept contacts) and ``D_aff`` (all contacts)."""
+def assemble(contacts, alive, dof, b, law, V, system, D, D_aff):
+    """Scatter the blocks of the ``contacts`` (ci, cj, rec, m): H into the band ``A``, Ξ
+    into ``X``, S_q into ``Sq`` (``system`` = (A, X, Sq)); S_ε and -γ σ tr ε into ``D``
+    (kept contacts) and ``D_aff`` (all contacts)."""
+    ci, cj, rec, m = contacts
+    A, X, Sq = system
+    geo = law.geo
     sig = np.zeros(4)                         # Love stress of the kept contacts
     sig_all = np.zeros(4)                     # ... of all touching contacts
     Kl = np.empty((6, 6))
@@ -283,7 +303,7 @@ def assemble(ci, cj, rec, m, alive, dof, b, kn, kt, mu, geo, V, A, X, Sq, D, D_a
     Sel = np.empty((4, 3))
     loc = np.empty(6, np.int64)
     for c in range(m):
-        contact_blocks(rec[c], kn, kt, mu, geo, V, Kl, Xl, Sql, Sel)
+        contact_blocks(rec[c], law, V, Kl, Xl, Sql, Sel)
         i = ci[c]
         j = cj[c]
         live = alive[i] and alive[j]
@@ -322,16 +342,20 @@ def assemble(ci, cj, rec, m, alive, dof, b, kn, kt, mu, geo, V, A, X, Sq, D, D_a
 
 
 @njit(cache=True, error_model="numpy")
-def rve_system(s, rx, pi, pj, ft, npair, h, a, kn, kt, mu, z_p, slip_tol, geo, reg,
-               D, D_aff):
-    """Contacts, rattlers, ordering and the assembled system of one disk RVE:
+def rve_system(grains, st, r, a, law, D, D_aff):
+    """Contacts, rattlers, ordering and the assembled system of disk RVE ``r``:
     (A, b, first, X, Sq, grains ordered, grains kept); ``D``, ``D_aff`` get S_ε."""
-    n = s.shape[0]
-    V = (h[0, 0] * h[1, 1] - h[0, 1] * h[1, 0]) * z_p
+    n = grains.poff[r + 1] - grains.poff[r]
+    rx = grains.rx[grains.poff[r]:grains.poff[r + 1]]
+    h = st.h[r]
+    npair = st.npair[r]
+    kn = law.kn
+    kt = law.kt
+    V = (h[0, 0] * h[1, 1] - h[0, 1] * h[1, 0]) * grains.z_p[r]
     ci = np.empty(npair, np.int64)
     cj = np.empty(npair, np.int64)
     rec = np.empty((npair, 10))
-    m = touching_contacts(s, rx, pi, pj, ft, npair, h, a, kn, mu, slip_tol, ci, cj, rec)
+    m = touching_contacts(grains, st, r, a, law, ci, cj, rec)
     alive = np.empty(n, np.bool_)
     kept = prune_rattlers(n, ci, cj, m, alive)
     start, adj = grain_graph(n, ci, cj, m, alive)
@@ -345,7 +369,7 @@ def rve_system(s, rx, pi, pj, ft, npair, h, a, kn, kt, mu, z_p, slip_tol, geo, r
     Sq = np.zeros((4, nd))
     D[:, :] = 0.0
     D_aff[:, :] = 0.0
-    assemble(ci, cj, rec, m, alive, dof, b, kn, kt, mu, geo, V, A, X, Sq, D, D_aff)
+    assemble((ci, cj, rec, m), alive, dof, b, law, V, (A, X, Sq), D, D_aff)
     rmean = 0.0
     for p in range(n):
         rmean += a * rx[p] / n
@@ -353,19 +377,19 @@ def rve_system(s, rx, pi, pj, ft, npair, h, a, kn, kt, mu, z_p, slip_tol, geo, r
         for e in range(3):
             g = dof[p, e]
             if g >= 0:
-                A[g, b] += reg * kn * (rmean * rmean if e == 2 else 1.0)
+                A[g, b] += law.reg * kn * (rmean * rmean if e == 2 else 1.0)
     return A, b, first, X, Sq, count, kept
 
 
 @njit(cache=True, error_model="numpy")
-def rve_tangent(s, rx, pi, pj, ft, npair, h, a, kn, kt, mu, z_p, slip_tol, geo, reg,
-                D, D_aff):
+def rve_tangent(grains, st, r, a, law, D, D_aff):
     """Relaxed tangent ``D`` and affine tangent ``D_aff`` (4, 3) (stress components xx,
-    xy, yx, yy by strain modes) of one disk RVE at its state. Returns
+    xy, yx, yy by strain modes) of disk RVE ``r`` at its state
+    (:class:`~dem_kernel.tables.GrainTable`, :class:`~dem_kernel.tables.StateArrays`,
+    grain length factor ``a``, :class:`TangentLaw`). Returns
     (status, dofs, half bandwidth, grains kept): status 0 ok, k > 0 zero pivot at dof
     k - 1, -1 no grains kept."""
-    A, b, first, X, Sq, count, kept = rve_system(s, rx, pi, pj, ft, npair, h, a, kn, kt,
-                                                 mu, z_p, slip_tol, geo, reg, D, D_aff)
+    A, b, first, X, Sq, count, kept = rve_system(grains, st, r, a, law, D, D_aff)
     nd = A.shape[0]
     if count == 0:
         return -1, nd, b, kept
@@ -383,22 +407,17 @@ def rve_tangent(s, rx, pi, pj, ft, npair, h, a, kn, kt, mu, z_p, slip_tol, geo, 
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def tangent_batch(rve_list, nworkers, poff, coff, s, rx, pi, pj, ft, npair, h, a, kn, kt,
-                  mu, z_p, slip_tol, geo, reg, D, D_aff, status, ndof, band):
+def tangent_batch(rve_list, nworkers, grains, st, a, law, out):
     """:func:`rve_tangent` of the RVEs in ``rve_list`` over ``nworkers`` threads (cyclic
-    split); ``D``, ``D_aff`` (n_rve, 4, 3)."""
+    split); ``a`` (n_rve,) grain length factors; ``out`` (D, D_aff (n_rve, 4, 3),
+    status, ndof, band (n_rve,))."""
+    D, D_aff, status, ndof, band = out      # unpacked before the prange (tables.py)
     m = rve_list.shape[0]
     for w in prange(nworkers):
         for q in range(w, m, nworkers):
             r = rve_list[q]
-            p0 = poff[r]
-            p1 = poff[r + 1]
-            c0 = coff[r]
-            c1 = coff[r + 1]
-            st, nd, b, _ = rve_tangent(s[p0:p1], rx[p0:p1], pi[c0:c1], pj[c0:c1],
-                                       ft[c0:c1], npair[r], h[r], a[r], kn, kt, mu, z_p[r],
-                                       slip_tol, geo, reg, D[r], D_aff[r])
-            status[r] = st
+            st_r, nd, b, _ = rve_tangent(grains, st, r, a[r], law, D[r], D_aff[r])
+            status[r] = st_r
             ndof[r] = nd
             band[r] = b
 
@@ -465,16 +484,16 @@ def stiffness_tangent(batch, active=None, trial=False, geometric=True,
     Dam = np.zeros((n, 4, 3))
     info = StiffnessInfo(n)
     p = batch.params
+    law = TangentLaw(float(p.kn), float(p.kt), float(p.mu), float(slip_tol),
+                     1.0 if geometric else 0.0, float(reg))
     use_trial = batch._dirty & act if trial else np.zeros(n, bool)
     for st, sel in ((batch.trial, use_trial), (batch.committed, act & ~use_trial)):
         rves = np.flatnonzero(sel).astype(np.int64)
         if rves.size == 0:
             continue
         a = np.asarray(batch._a(st.T), dtype=float)
-        tangent_batch(rves, min(numba.get_num_threads(), rves.size), batch.poff, batch.coff,
-                      st.s, batch.rx, st.pi, st.pj, st.ft, st.npair, st.h, a, p.kn, p.kt,
-                      p.mu, batch.z_p, float(slip_tol), 1.0 if geometric else 0.0,
-                      float(reg), Dm, Dam, info.status, info.dofs, info.band)
+        tangent_batch(rves, min(numba.get_num_threads(), rves.size), batch.grain_table(),
+                      st.arrays(), a, law, (Dm, Dam, info.status, info.dofs, info.band))
     D = modes_to_tensor(Dm)
     if affine:
         return D, info, modes_to_tensor(Dam)

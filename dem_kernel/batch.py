@@ -125,7 +125,50 @@ class RVEBatch(BatchIO, BatchProbes):
         self.poff[1:] = np.cumsum(sizes)
         N = int(self.poff[-1])
         self.n_particles = N
-        # ---- shapes and inertia (constant; lengths scale with T, mass does not)
+        self._set_grains(packings, sizes, lock_rotation)
+        # ---- states
+        self.store = DiskStore(storage) if storage is not None else None
+        self._zeros = self.store.zeros if self.store is not None else np.zeros
+        self.committed = MechState(N, 0, n_rve, with_velocity=False, alloc=self._zeros)
+        self.trial = MechState(N, 0, n_rve, with_velocity=True, alloc=self._zeros)
+        frac = {}                               # fractional positions per distinct packing
+        for r, p in enumerate(packings):
+            sl = slice(self.poff[r], self.poff[r + 1])
+            if id(p) not in frac:
+                s = p.positions @ np.linalg.inv(p.cell).T
+                frac[id(p)] = s - np.floor(s)
+            self.committed.s[sl] = frac[id(p)]
+            self.committed.th[sl] = p.orientation
+            self.committed.h[r] = p.cell
+            self.committed.T[r] = params.T_ref
+            self._set_up_chunk_done(r)
+        self._alloc_load()
+        self._init_pairs(packings, params.pair_capacity)
+        self._alloc_work()
+        # ---- responses
+        self._resp_c = self._empty_response()
+        self._resp_t = self._empty_response()
+        self._out_c = self._empty_outputs()
+        self._out_t = self._empty_outputs()
+        self._dirty = np.zeros(n_rve, dtype=bool)
+        # history labels: RVEs built from the same Packing object start in identical
+        # states (same grains, pair lists, cell, time step); a commit gives each RVE it
+        # touches a label of its own (see ``history_label``)
+        first: dict = {}
+        self.history_label = np.array([first.setdefault(id(p), r)
+                                       for r, p in enumerate(packings)], dtype=np.int64)
+        self._next_label = n_rve
+        self._each_chunk(lambda rv: self._homogenise(rv, self.committed, self._resp_c,
+                                                     self._out_c))
+        self._resp_t = {k: v.copy() for k, v in self._resp_c.items()}
+        self._out_t = {k: v.copy() for k, v in self._out_c.items()}
+
+    def _set_grains(self, packings, sizes, lock_rotation):
+        """Grain table: shapes, inertia, time steps and Verlet skins (constant; lengths
+        scale with T, mass does not)."""
+        params = self.params
+        n_rve = self.n_rve
+        N = self.n_particles
         z_p = np.array([params.z_p if params.z_p is not None else p.z_p for p in packings])
         self.z_p = z_p
         self.rx = np.concatenate([p.radius for p in packings])
@@ -164,42 +207,6 @@ class RVEBatch(BatchIO, BatchProbes):
                 raise ValueError("dt_safety > 1 gives a time step above the critical one")
         rmean = np.add.reduceat(self.rx, self.poff[:-1]) / sizes
         self.skin = params.skin * rmean
-        # ---- states
-        self.store = DiskStore(storage) if storage is not None else None
-        self._zeros = self.store.zeros if self.store is not None else np.zeros
-        self.committed = MechState(N, 0, n_rve, with_velocity=False, alloc=self._zeros)
-        self.trial = MechState(N, 0, n_rve, with_velocity=True, alloc=self._zeros)
-        frac = {}                               # fractional positions per distinct packing
-        for r, p in enumerate(packings):
-            sl = slice(self.poff[r], self.poff[r + 1])
-            if id(p) not in frac:
-                s = p.positions @ np.linalg.inv(p.cell).T
-                frac[id(p)] = s - np.floor(s)
-            self.committed.s[sl] = frac[id(p)]
-            self.committed.th[sl] = p.orientation
-            self.committed.h[r] = p.cell
-            self.committed.T[r] = params.T_ref
-            self._set_up_chunk_done(r)
-        self._alloc_load()
-        self._init_pairs(packings, params.pair_capacity)
-        self._alloc_work()
-        # ---- responses
-        self._resp_c = self._empty_response()
-        self._resp_t = self._empty_response()
-        self._out_c = self._empty_outputs()
-        self._out_t = self._empty_outputs()
-        self._dirty = np.zeros(n_rve, dtype=bool)
-        # history labels: RVEs built from the same Packing object start in identical
-        # states (same grains, pair lists, cell, time step); a commit gives each RVE it
-        # touches a label of its own (see ``history_label``)
-        first: dict = {}
-        self.history_label = np.array([first.setdefault(id(p), r)
-                                       for r, p in enumerate(packings)], dtype=np.int64)
-        self._next_label = n_rve
-        self._each_chunk(lambda rv: self._homogenise(rv, self.committed, self._resp_c,
-                                                     self._out_c))
-        self._resp_t = {k: v.copy() for k, v in self._resp_c.items()}
-        self._out_t = {k: v.copy() for k, v in self._out_c.items()}
 
     def __repr__(self) -> str:
         return (f"RVEBatch(n_rve={self.n_rve}, kind={self.kind_name!r}, "
@@ -419,6 +426,39 @@ class RVEBatch(BatchIO, BatchProbes):
         self._h_start[rves] = np.where(c_r[:, None, None], self.trial.h[rves],
                                        self.committed.h[rves])
 
+    def _relax(self, rves, g, T, act, cont):
+        """Relax RVEs ``rves`` under the load set by ``_set_load`` (trial states from the
+        committed ones, or continued where ``cont``), growing the pair lists and
+        restarting on an overflow."""
+        p = self.params
+        for attempt in range(8):
+            self._copy(np.flatnonzero(act & ~cont).astype(np.int64), self.committed,
+                       self.trial)
+            zero_velocities(rves, self.poff, self.trial.v, self.trial.om)
+            if numba.get_num_threads() != self._nw:
+                self._alloc_work()
+            w = self._w
+            tr = self.trial
+            self._status[rves] = 0
+            relax_batch(rves, self._nw, self.kind, self.poff, self.coff, tr.s, tr.v, tr.th,
+                        tr.om, self.rx, self.ry, self.ep, self.reach_ref, self.invm,
+                        self.invI, tr.pi, tr.pj, tr.ft, tr.npair, self._h_start, tr.h,
+                        self._theta, self._U, self._a0, self._a1, self._nramp,
+                        p.kn, p.kt, p.mu, p.damping, self.dt, p.ftol, int(p.min_steps),
+                        int(p.max_steps), self.skin, _SCHEMES[p.relaxation],
+                        float(p.fire_dt_max), w["f"], w["tq"], w["disp"],
+                        w["reach"], w["ti"], w["tj"], w["tft"], w["head"], w["nxt"],
+                        w["mats"], w["psi"], self._status, self._steps, self._ratio)
+            if np.any(self._status[rves] == STATUS_PAIR_OVERFLOW):
+                self._grow_pairs()
+                if np.any(cont):     # the continued trial states are spoilt: restart
+                    cont[:] = False
+                    self._set_load(rves, g, T, cont)
+                continue
+            break
+        else:
+            raise RuntimeError("pair list keeps overflowing")
+
     def apply(self, grad_du, temperature, active=None, start: str = "committed") -> Response:
         """Trial response to a displacement-gradient increment and a temperature.
 
@@ -460,33 +500,7 @@ class RVEBatch(BatchIO, BatchProbes):
         if rves.size:
             cont &= act
             self._set_load(rves, g, T, cont)
-            for attempt in range(8):
-                self._copy(np.flatnonzero(act & ~cont).astype(np.int64), self.committed,
-                           self.trial)
-                zero_velocities(rves, self.poff, self.trial.v, self.trial.om)
-                if numba.get_num_threads() != self._nw:
-                    self._alloc_work()
-                w = self._w
-                tr = self.trial
-                self._status[rves] = 0
-                relax_batch(rves, self._nw, self.kind, self.poff, self.coff, tr.s, tr.v, tr.th,
-                            tr.om, self.rx, self.ry, self.ep, self.reach_ref, self.invm,
-                            self.invI, tr.pi, tr.pj, tr.ft, tr.npair, self._h_start, tr.h,
-                            self._theta, self._U, self._a0, self._a1, self._nramp,
-                            p.kn, p.kt, p.mu, p.damping, self.dt, p.ftol, int(p.min_steps),
-                            int(p.max_steps), self.skin, _SCHEMES[p.relaxation],
-                            float(p.fire_dt_max), w["f"], w["tq"], w["disp"],
-                            w["reach"], w["ti"], w["tj"], w["tft"], w["head"], w["nxt"],
-                            w["mats"], w["psi"], self._status, self._steps, self._ratio)
-                if np.any(self._status[rves] == STATUS_PAIR_OVERFLOW):
-                    self._grow_pairs()
-                    if np.any(cont):     # the continued trial states are spoilt: restart
-                        cont[:] = False
-                        self._set_load(rves, g, T, cont)
-                    continue
-                break
-            else:
-                raise RuntimeError("pair list keeps overflowing")
+            self._relax(rves, g, T, act, cont)
             st = self._status[rves]
             if np.any(st == STATUS_CELL_TOO_SMALL):
                 raise ValueError("deformed RVE cell became too small or too sheared for its "

@@ -14,6 +14,7 @@ from collections import namedtuple
 from numba import njit, prange
 
 from .geometry import pair_geometry, shape_slices
+from .state import rve_arrays
 
 #: outputs of :func:`homogenise_batch`, first axis n_rve: stress, tangent, cond
 #: (conductivity), heatcap (heat capacity), fabric, ofabric (orientation fabric), void
@@ -31,19 +32,9 @@ def contact_sums(grains, st, r, a, law, stress, tangent, cond, fabric):
     """Sums over the touching contacts of RVE ``r`` (Eq. 17, 18, 13 and the normal
     fabric, not yet divided by V or the contact count) into the zeroed outputs; returns
     the number of touching contacts."""
-    p0 = grains.poff[r]
-    p1 = grains.poff[r + 1]
-    c0 = grains.coff[r]
-    c1 = grains.coff[r + 1]
     kind = grains.kind
-    ry, ep = shape_slices(kind, grains.ry, grains.ep, p0, p1)
-    s = st.s[p0:p1]
-    th = st.th[p0:p1]
-    rx = grains.rx[p0:p1]
-    pi = st.pi[c0:c1]
-    pj = st.pj[c0:c1]
-    ft = st.ft[c0:c1]
-    h = st.h[r]
+    ry, ep = shape_slices(kind, grains.ry, grains.ep, grains.poff[r], grains.poff[r + 1])
+    s, th, rx, pi, pj, ft, h = rve_arrays(grains, st, r)
     kn = law.kn
     kt = law.kt
     mu = law.mu

@@ -35,9 +35,10 @@ class Preparation:
     """
 
     mu_prep: float = 0.0
-    kn: float = 1e6
-    kt: float = 1e6
-    rho_s: float = 2650.0
+    kn: float = 1e6                 # N/m
+    kt: float = 1e6                 # N/m
+    rho_s: float = 2650.0           # kg/m^3
+    # stopping test: stress within tol * stress of the target, unbalanced ratio < ftol
     tol: float = 0.005
     ftol: float = 1e-4
 
@@ -50,6 +51,27 @@ class Preparation:
                 raise TypeError(f"{caller}() got an unexpected keyword argument {name!r} "
                                 f"(preparation keywords: {', '.join(sorted(known))})")
         return cls(**fields)
+
+
+def _quasi_newton_step(J, last, Dm, sM, stress, gain):
+    """Strain step ``d eps_M`` (Mandel, at most 2e-3) towards ``-stress I`` and the
+    Broyden estimate ``J`` it used (reset to the Eq. 18 tangent ``Dm`` when missing,
+    ill-conditioned or giving a step too large)."""
+    if J is None:
+        J = Dm.copy()                    # affine tangent (Eq. 18): stiffer than real
+    elif last is not None:
+        dx, s_prev = last
+        dy = sM - s_prev
+        J = J + np.outer(dy - J @ dx, dx) / (dx @ dx)     # Broyden update
+        if not np.all(np.isfinite(J)) or np.linalg.cond(J) > 1e8:
+            J = Dm.copy()
+    res = stress_to_mandel(-stress * np.eye(2)) - sM
+    dm = gain * np.linalg.solve(J, res)
+    if not np.all(np.isfinite(dm)) or np.abs(dm).max() > 2e-3:
+        J = Dm.copy()
+        dm = gain * np.linalg.solve(J, res)
+    dm *= min(1.0, 2e-3 / max(np.abs(dm).max(), 1e-300))
+    return dm, J
 
 
 def consolidate(packing, stress: float, prep: Preparation | None = None,
@@ -102,21 +124,7 @@ def consolidate(packing, stress: float, prep: Preparation | None = None,
                 print("dev", dev, conv, sig.ravel())
             if dev < prep.tol and conv:
                 break
-            Dm = r_c.tangent_mandel[0]
-            if J is None:
-                J = Dm.copy()                    # affine tangent (Eq. 18): stiffer than real
-            elif last is not None:
-                dx, s_prev = last
-                dy = sM - s_prev
-                J = J + np.outer(dy - J @ dx, dx) / (dx @ dx)     # Broyden update
-                if not np.all(np.isfinite(J)) or np.linalg.cond(J) > 1e8:
-                    J = Dm.copy()
-            res = stress_to_mandel(-stress * np.eye(2)) - sM
-            dm = gain * np.linalg.solve(J, res)
-            if not np.all(np.isfinite(dm)) or np.abs(dm).max() > 2e-3:
-                J = Dm.copy()
-                dm = gain * np.linalg.solve(J, res)
-            dm *= min(1.0, 2e-3 / max(np.abs(dm).max(), 1e-300))
+            dm, J = _quasi_newton_step(J, last, r_c.tangent_mandel[0], sM, stress, gain)
             e = dm[0]
             de = np.array([[dm[0], dm[2] / np.sqrt(2)], [dm[2] / np.sqrt(2), dm[1]]])
             last = (dm, sM)

@@ -104,3 +104,16 @@ def move_pair_slots(old_off, new_off, npair, pi0, pj0, ft0, pi1, pj1, ft1):
             pi1[b + k] = pi0[a + k]
             pj1[b + k] = pj0[a + k]
             ft1[b + k] = ft0[a + k]
+
+
+@njit(cache=True, inline="always")
+def rve_arrays(grains, st, r):
+    """Views of RVE ``r``: positions, orientations, radii (rx), pair lists, tangential
+    forces and cell (from a :class:`~dem_kernel.tables.GrainTable` and
+    :class:`StateArrays`)."""
+    p0 = grains.poff[r]
+    p1 = grains.poff[r + 1]
+    c0 = grains.coff[r]
+    c1 = grains.coff[r + 1]
+    return (st.s[p0:p1], st.th[p0:p1], grains.rx[p0:p1], st.pi[c0:c1], st.pj[c0:c1],
+            st.ft[c0:c1], st.h[r])

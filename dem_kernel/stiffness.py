@@ -49,6 +49,7 @@ from numba import njit, prange
 
 from .envelope import envelope_lu, envelope_solve, rcm_order
 from .geometry import branch, contact_disk
+from .state import rve_arrays
 
 #: a contact with |fs| >= mu fn (1 - slip_tol) slides (the tolerance of Eq. 18,
 #: homogenise.SLIP_TOL). The DEM clips fs to exactly ±mu fn, but fn changes over the last
@@ -72,15 +73,7 @@ _LX, _LY, _NX, _NY, _D, _AI, _AJ, _FN, _FS, _ST = range(10)
 def touching_contacts(grains, st, r, a, law, ci, cj, rec):
     """Touching disk contacts of RVE ``r`` into ``ci, cj`` and ``rec`` (m, 10): branch,
     normal, distance, arms, fn, fs, state (1 sticking, 2 sliding). Returns m."""
-    p0 = grains.poff[r]
-    c0 = grains.coff[r]
-    c1 = grains.coff[r + 1]
-    s = st.s[p0:grains.poff[r + 1]]
-    rx = grains.rx[p0:grains.poff[r + 1]]
-    pi = st.pi[c0:c1]
-    pj = st.pj[c0:c1]
-    ft = st.ft[c0:c1]
-    h = st.h[r]
+    s, _, rx, pi, pj, ft, h = rve_arrays(grains, st, r)
     kn = law.kn
     mu = law.mu
     slip_tol = law.slip_tol

@@ -58,3 +58,8 @@ def test_save_load_roundtrip(tmp_path, random100):
     for name in ("cell", "positions", "radius", "orientation", "pairs", "ft"):
         assert np.array_equal(getattr(q, name), getattr(random100, name))
     assert q.z_p == random100.z_p and q.meta == random100.meta
+
+
+def test_generator_names_an_unknown_preparation_keyword():
+    with pytest.raises(TypeError, match="'mu_perp'.*mu_prep"):
+        random_disk_packing(n=40, mu_perp=0.1)

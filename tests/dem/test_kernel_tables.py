@@ -1,0 +1,41 @@
+"""Kernels on grouped state (dem_kernel.tables): every field of the named tuples is read
+and written (Numba drops writes to a tuple's arrays indexed directly in a prange body,
+so the kernels must unpack them first)."""
+import numpy as np
+
+from dem_kernel.state import MechState, copy_rves
+from dem_kernel.tables import StateArrays
+
+
+def _state(rng, n_part, n_slot, n_rve, npair):
+    st = MechState(n_part, n_slot, n_rve, with_velocity=False)
+    for a in (st.s, st.th, st.ft, st.h, st.T):
+        a[...] = rng.random(a.shape)
+    for a in (st.pi, st.pj):
+        a[...] = rng.integers(0, 100, a.shape)
+    st.npair[:] = npair
+    return st
+
+
+def test_copy_rves_copies_every_field_of_the_listed_rves_only():
+    rng = np.random.default_rng(0)
+    poff = np.array([0, 3, 7, 10])
+    coff = np.array([0, 5, 9, 15])
+    src = _state(rng, 10, 15, 3, [4, 2, 6])
+    dst = MechState(10, 15, 3, with_velocity=False)
+    assert isinstance(src.arrays(), StateArrays)
+    copy_rves(np.array([0, 2], np.int64), poff, coff, src.arrays(), dst.arrays())
+    for name in StateArrays._fields:
+        a, b = getattr(src, name), getattr(dst, name)
+        per_particle = a.shape[0] == 10
+        off = poff if per_particle else coff
+        for r in (0, 2):
+            if name in ("pi", "pj", "ft"):
+                sl = slice(off[r], off[r] + src.npair[r])
+            elif per_particle:
+                sl = slice(off[r], off[r + 1])
+            else:
+                sl = r
+            assert np.array_equal(b[sl], a[sl]), name
+        sl = slice(off[1], off[2]) if a.shape[0] in (10, 15) else 1
+        assert not np.any(b[sl]), name           # RVE 1 not listed: untouched

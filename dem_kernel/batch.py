@@ -32,7 +32,8 @@ from .probes import BatchProbes
 from .shapes import areas, polar_moment_per_mass
 from .store import DiskStore, runs
 from .superellipse import bounding_radii
-from .tables import ContactLaw, GrainTable
+from .tables import (ContactLaw, GrainTable, LoadTable, Motion, RelaxOut, RelaxParams,
+                     Workspace)
 from .state import MechState, copy_rves, move_pair_slots, zero_velocities
 
 _MAX_BINS_SIDE = 64
@@ -437,18 +438,17 @@ class RVEBatch(BatchIO, BatchProbes):
             zero_velocities(rves, self.poff, self.trial.v, self.trial.om)
             if numba.get_num_threads() != self._nw:
                 self._alloc_work()
-            w = self._w
             tr = self.trial
             self._status[rves] = 0
-            relax_batch(rves, self._nw, self.kind, self.poff, self.coff, tr.s, tr.v, tr.th,
-                        tr.om, self.rx, self.ry, self.ep, self.reach_ref, self.invm,
-                        self.invI, tr.pi, tr.pj, tr.ft, tr.npair, self._h_start, tr.h,
-                        self._theta, self._U, self._a0, self._a1, self._nramp,
-                        p.kn, p.kt, p.mu, p.damping, self.dt, p.ftol, int(p.min_steps),
-                        int(p.max_steps), self.skin, _SCHEMES[p.relaxation],
-                        float(p.fire_dt_max), w["f"], w["tq"], w["disp"],
-                        w["reach"], w["ti"], w["tj"], w["tft"], w["head"], w["nxt"],
-                        w["mats"], w["psi"], self._status, self._steps, self._ratio)
+            relax_batch(rves, self._nw, self.grain_table(), tr.arrays(),
+                        Motion(tr.v, tr.om),
+                        LoadTable(self._h_start, self._theta, self._U, self._a0, self._a1,
+                                  self._nramp),
+                        RelaxParams(float(p.kn), float(p.kt), float(p.mu), float(p.damping),
+                                    float(p.ftol), int(p.min_steps), int(p.max_steps),
+                                    _SCHEMES[p.relaxation], float(p.fire_dt_max)),
+                        Workspace(**self._w),
+                        RelaxOut(self._status, self._steps, self._ratio))
             if np.any(self._status[rves] == STATUS_PAIR_OVERFLOW):
                 self._grow_pairs()
                 if np.any(cont):     # the continued trial states are spoilt: restart

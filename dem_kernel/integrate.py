@@ -15,6 +15,7 @@ force| < ftol, tested after the ramp.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import njit, prange
@@ -316,78 +317,219 @@ def set_reach(reach, reach_ref, a):
         reach[p] = a * reach_ref[p]
 
 
+#: one RVE's views of the batch arrays (``rve_view``)
+RVEView = namedtuple("RVEView", "s v th om rx ry ep reach_ref invm invI pi pj ft")
+
+#: one worker's scratch, cut to an RVE (``worker_view``), and the superellipse scratch
+#: of ``relax_rve``: cs (n, 4) cos/sin of the orientations, keep_i, keep_j (cap,),
+#: keep_psi (cap, 2) the old pair list and cache of a rebuild, wp (EP_ROWS, cap) the
+#: per-pair rows of ``ellipse_pass`` (length 1 for disks)
+WarmScratch = namedtuple("WarmScratch", "cs keep_i keep_j keep_psi wp")
+
+
+@njit(cache=True, inline="always")
+def rve_view(r, grains, st, motion):
+    """Views of RVE ``r`` of the grain table, the trial state and its velocities."""
+    p0 = grains.poff[r]
+    p1 = grains.poff[r + 1]
+    c0 = grains.coff[r]
+    c1 = grains.coff[r + 1]
+    ry_r, ep_r = shape_slices(grains.kind, grains.ry, grains.ep, p0, p1)
+    return RVEView(st.s[p0:p1], motion.v[p0:p1], st.th[p0:p1], motion.om[p0:p1],
+                   grains.rx[p0:p1], ry_r, ep_r, grains.reach_ref[p0:p1],
+                   grains.invm[p0:p1], grains.invI[p0:p1], st.pi[c0:c1], st.pj[c0:c1],
+                   st.ft[c0:c1])
+
+
+@njit(cache=True, inline="always")
+def worker_view(w, n, cap, work):
+    """Scratch of worker ``w`` (:class:`~dem_kernel.tables.Workspace`) for an RVE of
+    ``n`` grains and ``cap`` pair slots."""
+    return (work.f[w, :n], work.tq[w, :n], work.disp[w, :n], work.reach[w, :n],
+            work.ti[w, :cap], work.tj[w, :cap], work.tft[w, :cap], work.head[w],
+            work.nxt[w, :n], work.mats[w], work.psi[w, :cap])
+
+
 @njit(cache=True, error_model="numpy")
-def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
-              pi, pj, ft, npair,
-              h0, hout, theta, U, a0, a1, n_ramp,
-              kn, kt, mu, damp, dt, ftol, min_steps, max_steps, skin, scheme, dt_max,
-              f, tq, disp, reach, tmp_i, tmp_j, tmp_ft, head, nxt, mats, psi):
-    """Ramp a load onto one RVE and relax it to equilibrium.
+def warm_scratch(kind, n, pi):
+    """:data:`WarmScratch` of an RVE (16 B per grain for cos/sin, the only allocation
+    that grows with the grains; length 1 for disks)."""
+    cs = np.full((n if kind != KIND_DISK else 1, 4), np.nan)
+    ncap = pi.shape[0] if kind != KIND_DISK else 1
+    return WarmScratch(cs, np.empty(ncap, pi.dtype), np.empty(ncap, pi.dtype),
+                       np.empty((ncap, 2)), np.empty((EP_ROWS, ncap)))
 
-    The ramp always uses the damped leapfrog at ``dt``; after the ramp ``scheme`` 0
-    keeps it, ``scheme`` 1 relaxes with FIRE (undamped dynamics with velocity mixing,
-    adaptive step between ``dt / 50`` and ``dt_max``, velocities zeroed whenever the
-    power P = F.v turns negative).
 
-    Parameters
-    ----------
-    h0 : (2, 2)   committed cell; the final cell is written to ``hout``.
-    theta, U      polar decomposition of the total F = I + grad_du.
-    a0, a1        grain length factors (Eq. 16) at the start and the end of the ramp.
-    n_ramp        number of ramp steps.
-    f, tq, disp, reach, tmp_*, head, nxt, mats, psi : scratch of the calling worker
-        (``mats`` (10, 2, 2): the 2x2 work matrices; ``psi`` (cap, 2): superellipse
-        normal cache, cleared here, carried over pair-list rebuilds). Superellipses
-        allocate small scratch arrays here (cos/sin of the orientations, (n, 4); the
-        old pair list and cache of a rebuild, (cap,) x 2 and (cap, 2); the per-pair
-        rows of ``ellipse_pass``, (EP_ROWS, cap)).
+@njit(cache=True, error_model="numpy")
+def refresh_pairs(kind, g, ws, h, skin, npair, sc):
+    """Rebuild the Verlet list of an RVE (``g`` :data:`RVEView`, ``ws`` worker scratch,
+    ``sc`` :data:`WarmScratch`; superellipses keep their warm cache); returns the new
+    pair count (negative: overflow)."""
+    f, tq, disp, reach, tmp_i, tmp_j, tmp_ft, head, nxt, mats, psi = ws
+    if kind == KIND_DISK:
+        return rebuild_pairs(g.s, reach, h, skin, g.pi, g.pj, g.ft, npair,
+                             tmp_i, tmp_j, tmp_ft, head, nxt)
+    return rebuild_warm(g.s, reach, h, skin, g.pi, g.pj, g.ft, npair, tmp_i, tmp_j,
+                        tmp_ft, head, nxt, psi, sc.keep_i, sc.keep_j, sc.keep_psi)
 
-    Returns
-    -------
-    (status, steps, npair, ratio)
-    """
-    n = s.shape[0]
+
+@njit(cache=True, error_model="numpy")
+def start_rve(kind, g, ws, h0, a0, skin, npair, sc):
+    """Cell, reach, displacements and pair list of an RVE before its first step;
+    returns the pair count (negative: overflow)."""
+    mats = ws[9]
     h = mats[0]
-    hinv = mats[1]
+    mats[6][:, :] = 0.0
+    h[:, :] = h0
+    inv2_into(h, mats[1])
+    set_reach(ws[3], g.reach_ref, a0)
+    disp = ws[2]
+    for p in range(g.s.shape[0]):
+        disp[p] = 0.0
+    npair = rebuild_pairs(g.s, ws[3], h, skin, g.pi, g.pj, g.ft, npair, ws[4], ws[5],
+                          ws[6], ws[7], ws[8])
+    if npair < 0:
+        return npair
+    if kind != KIND_DISK:
+        psi = ws[10]
+        for k in range(npair):
+            psi[k, 0] = math.nan
+    mats[7][:, :] = h
+    inv2_into(mats[7], mats[8])
+    Fprev_inv = mats[3]
+    Fprev_inv[0, 0] = 1.0
+    Fprev_inv[0, 1] = 0.0
+    Fprev_inv[1, 0] = 0.0
+    Fprev_inv[1, 1] = 1.0
+    return npair
+
+
+@njit(cache=True, error_model="numpy")
+def ramp_step(step, n_ramp, theta, U, h0, a0, a1, mats, th, reach, reach_ref):
+    """Ramp step ``step`` (< n_ramp): cell ``h = F_k h0`` and its inverse, the stretch
+    increment ``dU`` (rows 0, 1, 6 of ``mats``), reach and orientations (the rigid spin
+    of the step); returns the grain length factor ``a_k``."""
+    h = mats[0]
     Fk = mats[2]
     Fprev_inv = mats[3]
     G = mats[4]
     Us = mats[5]
     dU = mats[6]
-    h_rb = mats[7]
+    frac = (step + 1.0) / n_ramp
+    ramp_F(theta, U, frac, Fk)
+    # step increment G = F_k F_{k-1}^-1, its stretch drives the affine slip
+    for r in range(2):
+        for c in range(2):
+            G[r, c] = Fk[r, 0] * Fprev_inv[0, c] + Fk[r, 1] * Fprev_inv[1, c]
+    dtheta = polar2_into(G, Us)
+    dU[0, 0] = Us[0, 0] - 1.0
+    dU[0, 1] = Us[0, 1]
+    dU[1, 0] = Us[1, 0]
+    dU[1, 1] = Us[1, 1] - 1.0
+    inv2_into(Fk, Fprev_inv)
+    for r in range(2):
+        for c in range(2):
+            h[r, c] = Fk[r, 0] * h0[0, c] + Fk[r, 1] * h0[1, c]
+    inv2_into(h, mats[1])
+    a = a0 + frac * (a1 - a0)
+    set_reach(reach, reach_ref, a)
+    for p in range(th.shape[0]):
+        th[p] += dtheta      # particles turn with the rigid spin
+    return a
+
+
+@njit(cache=True, error_model="numpy")
+def pairs_stale(mats, dmax, a, a_rb, rmax_ref, skin):
+    """Verlet list validity: fluctuations, affine change of the cell since the rebuild
+    (``mats[0] mats[8]``), growth of the grains; True when it must be rebuilt."""
+    h = mats[0]
     h_rb_inv = mats[8]
     M = mats[9]
-    dU[:, :] = 0.0
-    h[:, :] = h0
-    inv2_into(h, hinv)
-    # cos/sin of the orientations (superellipses; 16 B per grain, the only allocation)
-    cs = np.full((n if kind != KIND_DISK else 1, 4), np.nan)
-    ncap = pi.shape[0] if kind != KIND_DISK else 1
-    keep_i = np.empty(ncap, pi.dtype)
-    keep_j = np.empty(ncap, pi.dtype)
-    keep_psi = np.empty((ncap, 2))
-    wp = np.empty((EP_ROWS, ncap))
-    a = a0
-    set_reach(reach, reach_ref, a)
-    for p in range(n):
-        disp[p] = 0.0
-    npair = rebuild_pairs(s, reach, h, skin, pi, pj, ft, npair, tmp_i, tmp_j, tmp_ft, head, nxt)
+    for r in range(2):
+        for c in range(2):
+            M[r, c] = h[r, 0] * h_rb_inv[0, c] + h[r, 1] * h_rb_inv[1, c]
+    defo = math.sqrt((M[0, 0] - 1.0) ** 2 + M[0, 1] ** 2 + M[1, 0] ** 2 + (M[1, 1] - 1.0) ** 2)
+    cut = 2.0 * a * rmax_ref + skin
+    return 2.0 * dmax + defo * (cut + skin) + 2.0 * abs(a - a_rb) * rmax_ref > skin
+
+
+@njit(cache=True, error_model="numpy")
+def fire_step(g, ws, dt, dt_c, dt_max, alpha, n_pos):
+    """One FIRE update of an RVE (step ``dt_c`` adapted between ``dt / 50`` and
+    ``dt_max``, velocities zeroed when the power turns negative); returns
+    (sum |f|, max displacement, dt_c, alpha, n_pos) with the step it used."""
+    f, tq, disp = ws[0], ws[1], ws[2]
+    v = g.v
+    om = g.om
+    P = fire_power(v, om, f, tq)
+    if P > 0.0:
+        n_pos += 1
+        if n_pos > 5:
+            dt_c = min(1.1 * dt_c, dt_max)
+            alpha *= 0.99
+    else:
+        n_pos = 0
+        dt_c = max(0.5 * dt_c, 0.02 * dt)
+        alpha = 0.1
+        for p in range(v.shape[0]):
+            v[p, 0] = 0.0
+            v[p, 1] = 0.0
+            om[p] = 0.0
+    sum_f, dmax = fire_update(g.s, v, g.th, om, g.invm, g.invI, f, tq, ws[9][1], dt_c,
+                              alpha, P > 0.0, disp)
+    return sum_f, dmax, dt_c, alpha, n_pos
+
+
+@njit(cache=True, error_model="numpy")
+def step_status(step, n, sum_f, sum_fc, n_c, max_pen, n_ramp, min_steps, ftol):
+    """Unbalanced-force ratio after a step and the status it gives: (status, ratio)."""
+    if n_c > 0:
+        ratio = (sum_f / n) / (sum_fc / n_c)
+    else:
+        ratio = 0.0 if sum_f == 0.0 else 1.0
+    if max_pen > 0.25 or not math.isfinite(ratio):
+        return STATUS_UNSTABLE, ratio
+    if step + 1 >= n_ramp + min_steps and ratio < ftol:
+        return STATUS_OK, ratio
+    return STATUS_NOT_CONVERGED, ratio
+
+
+@njit(cache=True, error_model="numpy")
+def relax_rve(r, w, grains, st, motion, load, ctl, work):
+    """Ramp the load ``load`` of RVE ``r`` onto it and relax it to equilibrium, with the
+    scratch of worker ``w`` (the tables of :func:`relax_batch`).
+
+    The ramp always uses the damped leapfrog at ``dt``; after the ramp ``ctl.scheme`` 0
+    keeps it, 1 relaxes with FIRE (undamped dynamics with velocity mixing, adaptive step
+    between ``dt / 50`` and ``dt_max_factor dt``, velocities zeroed whenever the power
+    P = F.v turns negative). The final cell is written to ``st.h[r]``; the superellipse
+    normal cache ``psi`` is cleared here and carried over pair-list rebuilds.
+
+    Returns
+    -------
+    (status, steps, npair, ratio)
+    """
+    kind = grains.kind
+    g = rve_view(r, grains, st, motion)
+    n = g.s.shape[0]
+    ws = worker_view(w, n, g.pi.shape[0], work)
+    f, tq, disp, reach = ws[0], ws[1], ws[2], ws[3]
+    mats = ws[9]
+    h, hinv, dU = mats[0], mats[1], mats[6]
+    h0 = load.h_start[r]
+    n_ramp = load.n_ramp[r]
+    dt = grains.dt[r]
+    skin = grains.skin[r]
+    sc = warm_scratch(kind, n, g.pi)
+    a = load.a0[r]
+    npair = start_rve(kind, g, ws, h0, a, skin, st.npair[r], sc)
     if npair < 0:
         return npair, 0, 0, 0.0
-    if kind != KIND_DISK:
-        for k in range(npair):
-            psi[k, 0] = math.nan
-    h_rb[:, :] = h
-    inv2_into(h_rb, h_rb_inv)
     a_rb = a
     rmax_ref = 0.0
     for p in range(n):
-        if reach_ref[p] > rmax_ref:
-            rmax_ref = reach_ref[p]
-    Fprev_inv[0, 0] = 1.0
-    Fprev_inv[0, 1] = 0.0
-    Fprev_inv[1, 0] = 0.0
-    Fprev_inv[1, 1] = 1.0
+        if g.reach_ref[p] > rmax_ref:
+            rmax_ref = g.reach_ref[p]
     dmax = 0.0
     ratio = 0.0
     steps = 0
@@ -397,122 +539,67 @@ def relax_rve(kind, s, v, th, om, rx, ry, ep, reach_ref, invm, invI,
     dt_prev = dt              # step that produced the current velocities/displacements
     alpha = 0.1
     n_pos = 0
-    for step in range(max_steps):
+    for step in range(ctl.max_steps):
         if step < n_ramp:
-            frac = (step + 1.0) / n_ramp
-            ramp_F(theta, U, frac, Fk)
-            # step increment G = F_k F_{k-1}^-1, its stretch drives the affine slip
-            for r in range(2):
-                for c in range(2):
-                    G[r, c] = Fk[r, 0] * Fprev_inv[0, c] + Fk[r, 1] * Fprev_inv[1, c]
-            dtheta = polar2_into(G, Us)
-            dU[0, 0] = Us[0, 0] - 1.0
-            dU[0, 1] = Us[0, 1]
-            dU[1, 0] = Us[1, 0]
-            dU[1, 1] = Us[1, 1] - 1.0
-            inv2_into(Fk, Fprev_inv)
-            for r in range(2):
-                for c in range(2):
-                    h[r, c] = Fk[r, 0] * h0[0, c] + Fk[r, 1] * h0[1, c]
-            inv2_into(h, hinv)
-            a = a0 + frac * (a1 - a0)
-            set_reach(reach, reach_ref, a)
-            for p in range(n):
-                th[p] += dtheta      # particles turn with the rigid spin
+            a = ramp_step(step, n_ramp, load.theta[r], load.U[r], h0, load.a0[r],
+                          load.a1[r], mats, g.th, reach, g.reach_ref)
         elif step == n_ramp:
             dU[:, :] = 0.0
-        # Verlet list validity: fluctuations, affine change since rebuild, growth
-        for r in range(2):
-            for c in range(2):
-                M[r, c] = h[r, 0] * h_rb_inv[0, c] + h[r, 1] * h_rb_inv[1, c]
-        defo = math.sqrt((M[0, 0] - 1.0) ** 2 + M[0, 1] ** 2 + M[1, 0] ** 2 + (M[1, 1] - 1.0) ** 2)
-        cut = 2.0 * a * rmax_ref + skin
-        if 2.0 * dmax + defo * (cut + skin) + 2.0 * abs(a - a_rb) * rmax_ref > skin:
-            if kind == KIND_DISK:
-                npair = rebuild_pairs(s, reach, h, skin, pi, pj, ft, npair,
-                                      tmp_i, tmp_j, tmp_ft, head, nxt)
-            else:
-                npair = rebuild_warm(s, reach, h, skin, pi, pj, ft, npair, tmp_i, tmp_j,
-                                     tmp_ft, head, nxt, psi, keep_i, keep_j, keep_psi)
+        if pairs_stale(mats, dmax, a, a_rb, rmax_ref, skin):
+            npair = refresh_pairs(kind, g, ws, h, skin, npair, sc)
             if npair < 0:
                 return npair, steps, 0, ratio
             for p in range(n):
                 disp[p] = 0.0
             dmax = 0.0
-            h_rb[:, :] = h
-            inv2_into(h_rb, h_rb_inv)
+            mats[7][:, :] = h
+            inv2_into(mats[7], mats[8])
             a_rb = a
-        sum_fc, n_c, max_pen = compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft,
-                                              npair, h, dU, a, kn, kt, mu, dt_prev, f, tq,
-                                              psi, reach, cs, wp)
-        if scheme == 0 or step < n_ramp:
-            sum_f, dmax = leapfrog(s, v, th, om, invm, invI, f, tq, hinv, damp, dt, disp)
+        sum_fc, n_c, max_pen = compute_forces(kind, g.s, g.v, g.th, g.om, g.rx, g.ry, g.ep,
+                                              g.pi, g.pj, g.ft, npair, h, dU, a, ctl.kn,
+                                              ctl.kt, ctl.mu, dt_prev, f, tq, ws[10],
+                                              reach, sc.cs, sc.wp)
+        if ctl.scheme == 0 or step < n_ramp:
+            sum_f, dmax = leapfrog(g.s, g.v, g.th, g.om, g.invm, g.invI, f, tq, hinv,
+                                   ctl.damp, dt, disp)
             dt_prev = dt
         else:
-            P = fire_power(v, om, f, tq)
-            if P > 0.0:
-                n_pos += 1
-                if n_pos > 5:
-                    dt_c = min(1.1 * dt_c, dt_max)
-                    alpha *= 0.99
-            else:
-                n_pos = 0
-                dt_c = max(0.5 * dt_c, 0.02 * dt)
-                alpha = 0.1
-                for p in range(n):
-                    v[p, 0] = 0.0
-                    v[p, 1] = 0.0
-                    om[p] = 0.0
-            sum_f, dmax = fire_update(s, v, th, om, invm, invI, f, tq, hinv, dt_c, alpha,
-                                      P > 0.0, disp)
+            sum_f, dmax, dt_c, alpha, n_pos = fire_step(g, ws, dt, dt_c,
+                                                        ctl.dt_max_factor * dt, alpha, n_pos)
             dt_prev = dt_c
         steps += 1
-        if n_c > 0:
-            ratio = (sum_f / n) / (sum_fc / n_c)
-        else:
-            ratio = 0.0 if sum_f == 0.0 else 1.0
-        if max_pen > 0.25 or not math.isfinite(ratio):
-            status = STATUS_UNSTABLE
+        status, ratio = step_status(step, n, sum_f, sum_fc, n_c, max_pen, n_ramp,
+                                    ctl.min_steps, ctl.ftol)
+        if status != STATUS_NOT_CONVERGED:
             break
-        if step + 1 >= n_ramp + min_steps and ratio < ftol:
-            status = STATUS_OK
-            break
-    hout[:, :] = h
+    st.h[r][:, :] = h
     return status, steps, npair, ratio
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def relax_batch(rve_list, nworkers, kind, poff, coff, s, v, th, om, rx, ry, ep, reach_ref,
-                invm, invI, pi, pj, ft, npair, h_commit, h_out, theta, U, a0, a1, n_ramp,
-                kn, kt, mu, damp, dt, ftol, min_steps, max_steps, skin, scheme, dt_max_factor,
-                w_f, w_tq, w_disp, w_reach, w_ti, w_tj, w_tft, w_head, w_nxt, w_mats,
-                w_psi, out_status, out_steps, out_ratio):
+def relax_batch(rve_list, nworkers, grains, st, motion, load, ctl, work, out):
     """Relax the RVEs listed in ``rve_list`` over ``nworkers`` threads (cyclic split).
 
-    Each worker owns one slice of the scratch arrays ``w_*`` (first axis = worker).
+    Parameters
+    ----------
+    grains : GrainTable     the batch's grains (dem_kernel.tables)
+    st : StateArrays        trial state, relaxed in place (``st.h``: the final cells)
+    motion : Motion         its velocities
+    load : LoadTable        per-RVE ramp
+    ctl : RelaxParams       contact law, damping, convergence, scheme
+    work : Workspace        scratch; worker ``w`` owns ``work.*[w]``
+    out : RelaxOut          status, steps, ratio per RVE (written for the listed ones)
     """
+    # unpacked before the prange: Numba 0.61 loses writes to a tuple's arrays indexed
+    # in a prange body (see dem_kernel.tables)
+    out_status, out_steps, out_ratio = out
+    npair = st.npair
     m = rve_list.shape[0]
     for w in prange(nworkers):
         for q in range(w, m, nworkers):
             r = rve_list[q]
-            p0 = poff[r]
-            p1 = poff[r + 1]
-            c0 = coff[r]
-            c1 = coff[r + 1]
-            n = p1 - p0
-            cap = c1 - c0
-            ry_r, ep_r = shape_slices(kind, ry, ep, p0, p1)
-            st, steps, npr, ratio = relax_rve(
-                kind, s[p0:p1], v[p0:p1], th[p0:p1], om[p0:p1],
-                rx[p0:p1], ry_r, ep_r, reach_ref[p0:p1],
-                invm[p0:p1], invI[p0:p1], pi[c0:c1], pj[c0:c1], ft[c0:c1], npair[r],
-                h_commit[r], h_out[r], theta[r], U[r], a0[r], a1[r], n_ramp[r],
-                kn, kt, mu, damp, dt[r], ftol, min_steps, max_steps, skin[r],
-                scheme, dt_max_factor * dt[r],
-                w_f[w, :n], w_tq[w, :n], w_disp[w, :n], w_reach[w, :n],
-                w_ti[w, :cap], w_tj[w, :cap], w_tft[w, :cap], w_head[w], w_nxt[w, :n],
-                w_mats[w], w_psi[w, :cap])
-            out_status[r] = st
+            status, steps, npr, ratio = relax_rve(r, w, grains, st, motion, load, ctl, work)
+            out_status[r] = status
             out_steps[r] = steps
             out_ratio[r] = ratio
             if npr >= 0:

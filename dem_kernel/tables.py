@@ -4,6 +4,7 @@ unpacks their fields at compile time and caches the kernels like plain arguments
 StateArrays  one copy of the evolving state (``MechState.arrays()``)
 GrainTable   per-particle and per-RVE constants of a batch, with its offsets
 ContactLaw   contact law and material constants of homogenisation
+Motion, LoadTable, RelaxParams, Workspace, RelaxOut   the rest of ``relax_batch``'s input
 
 A prange body must not index a tuple's arrays directly (``dst.s[p] = ...``): Numba 0.61
 drops such writes. Unpack the fields before the loop, or pass the tuples on to a kernel
@@ -27,3 +28,24 @@ GrainTable = namedtuple("GrainTable", "kind poff coff rx ry ep reach_ref invm in
 
 #: kn, kt (N/m), mu, eta (K/(W m)), rho_c (J/(m^3 K)) as floats
 ContactLaw = namedtuple("ContactLaw", "kn kt mu eta rho_c")
+
+#: v (N, 2), om (N,): velocities of the trial state (``MechState.v``, ``.om``)
+Motion = namedtuple("Motion", "v om")
+
+#: per-RVE load of ``relax_batch``: h_start (n_rve, 2, 2) start cells; theta, U
+#: (n_rve,), (n_rve, 2, 2) polar decomposition of the increment; a0, a1 (n_rve,) grain
+#: length factors at the start and the end of the ramp; n_ramp (n_rve,) int64 ramp steps
+LoadTable = namedtuple("LoadTable", "h_start theta U a0 a1 n_ramp")
+
+#: kn, kt, mu, damp, ftol (floats), min_steps, max_steps, scheme (ints: 0 damped
+#: leapfrog, 1 FIRE), dt_max_factor (float: largest FIRE step / dt)
+RelaxParams = namedtuple("RelaxParams", "kn kt mu damp ftol min_steps max_steps scheme "
+                                        "dt_max_factor")
+
+#: per-worker scratch of ``relax_batch`` (first axis = worker): f (nw, nmax, 2), tq, disp,
+#: reach, nxt (nw, nmax); ti, tj, tft (nw, cmax); head (nw, bins); mats (nw, 10, 2, 2);
+#: psi (nw, cmax or 1, 2)
+Workspace = namedtuple("Workspace", "f tq disp reach ti tj tft head nxt mats psi")
+
+#: results of ``relax_batch`` per RVE: status, steps (int64), ratio (float)
+RelaxOut = namedtuple("RelaxOut", "status steps ratio")

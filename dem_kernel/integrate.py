@@ -288,11 +288,13 @@ def fire_update(s, v, th, om, invm, invI, f, tq, hinv, dt, alpha, mix, disp):
 
 
 @njit(cache=True, error_model="numpy")
-def rebuild_warm(s, reach, h, skin, pi, pj, ft, npair, tmp_i, tmp_j, tmp_ft, head, nxt,
-                 psi, keep_i, keep_j, keep_psi):
+def rebuild_warm(s, reach, h, skin, pi, pj, ft, npair, tmp, head, nxt, psi, keep):
     """``rebuild_pairs`` that also carries the warm-start cache ``psi`` of every pair
     found again (the lists are sorted by (i, j): a merge); new pairs get NaN.
-    ``keep_*`` (cap,), ``keep_psi`` (cap, 2) scratch."""
+    ``tmp`` = (tmp_i, tmp_j, tmp_ft) scratch of ``rebuild_pairs``; ``keep`` = (keep_i,
+    keep_j (cap,), keep_psi (cap, 2)) scratch."""
+    tmp_i, tmp_j, tmp_ft = tmp
+    keep_i, keep_j, keep_psi = keep
     for k in range(npair):
         keep_i[k] = pi[k]
         keep_j[k] = pj[k]
@@ -369,8 +371,9 @@ def refresh_pairs(kind, g, ws, h, skin, npair, sc):
     if kind == KIND_DISK:
         return rebuild_pairs(g.s, reach, h, skin, g.pi, g.pj, g.ft, npair,
                              tmp_i, tmp_j, tmp_ft, head, nxt)
-    return rebuild_warm(g.s, reach, h, skin, g.pi, g.pj, g.ft, npair, tmp_i, tmp_j,
-                        tmp_ft, head, nxt, psi, sc.keep_i, sc.keep_j, sc.keep_psi)
+    return rebuild_warm(g.s, reach, h, skin, g.pi, g.pj, g.ft, npair,
+                        (tmp_i, tmp_j, tmp_ft), head, nxt, psi,
+                        (sc.keep_i, sc.keep_j, sc.keep_psi))
 
 
 @njit(cache=True, error_model="numpy")

@@ -39,3 +39,27 @@ def test_copy_rves_copies_every_field_of_the_listed_rves_only():
             assert np.array_equal(b[sl], a[sl]), name
         sl = slice(off[1], off[2]) if a.shape[0] in (10, 15) else 1
         assert not np.any(b[sl]), name           # RVE 1 not listed: untouched
+
+
+def test_relax_batch_writes_results_cells_and_pairs_of_the_listed_rves_only(random100):
+    """relax_batch on grouped tables: status, steps, ratio (RelaxOut), pair counts and
+    final cells (StateArrays) of the listed RVEs are written, the others untouched."""
+    from dem_kernel import DEMParams, RVEBatch
+
+    b = RVEBatch.from_packing(random100, 3, DEMParams(mu=0.3))
+    g = np.zeros((3, 2, 2))
+    g[:, 0, 1] = 2e-4
+    h_c = b.committed.h.copy()
+    b._steps[:] = -7
+    b._ratio[:] = -7.0
+    b._status[1] = -7
+    b.trial.npair[1] = -7
+    b.trial.h[1] = -7.0
+    r = b.apply(g, np.full(3, b.params.T_ref + 10.0), active=[True, False, True])
+    for k in (0, 2):
+        assert b._steps[k] > 0 and r.steps[k] == b._steps[k]
+        assert 0.0 <= b._ratio[k] < b.params.ftol and r.converged[k]
+        assert b.trial.npair[k] > 0
+        assert np.allclose(b.trial.h[k], (np.eye(2) + g[k]) @ h_c[k], rtol=1e-12, atol=0)
+    assert b._steps[1] == -7 and b._ratio[1] == -7.0 and b._status[1] == -7
+    assert b.trial.npair[1] == -7 and np.all(b.trial.h[1] == -7.0)

@@ -192,9 +192,9 @@ def test_force_loop_warm_equals_cold(eps):
         if step == 10:                      # a rebuild in the middle carries the cache
             tmp_i, tmp_j = np.zeros(cap, np.int32), np.zeros(cap, np.int32)
             keep = (np.zeros(cap, np.int32), np.zeros(cap, np.int32), np.zeros((cap, 2)))
-            npair = rebuild_warm(s, reach, h, b.skin[0], pi, pj, ft, npair, tmp_i, tmp_j,
-                                 np.zeros(cap), np.zeros(64 * 64, np.int32),
-                                 np.zeros(n, np.int32), psi, *keep)
+            npair = rebuild_warm(s, reach, h, b.skin[0], pi, pj, ft, npair,
+                                 (tmp_i, tmp_j, np.zeros(cap)), np.zeros(64 * 64, np.int32),
+                                 np.zeros(n, np.int32), psi, keep)
             assert npair > 0 and np.isfinite(psi[:npair, 0]).mean() > 0.8
         warm_sum += np.isfinite(psi[:npair, 0]).sum()
         fw, tw, ow = forces(psi)

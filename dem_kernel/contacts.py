@@ -35,6 +35,31 @@ def _bin(s, i, n0, n1):
     return min(b0, n0 - 1), min(b1, n1 - 1)
 
 
+@njit(cache=True, inline="always")
+def _fill_bins(s, n0, n1, head, nxt):
+    """Linked lists of the particles in each bin of an n0 x n1 grid, filled in reverse
+    so that each bin's list is in increasing particle order."""
+    for b in range(n0 * n1):
+        head[b] = -1
+    for i in range(s.shape[0] - 1, -1, -1):
+        b0, b1 = _bin(s, i, n0, n1)
+        b = b0 * n1 + b1
+        nxt[i] = head[b]
+        head[b] = i
+
+
+@njit(cache=True, inline="always")
+def _sort_partners(out_j, start, stop):
+    """Insertion sort of ``out_j[start:stop]`` (one particle's partners)."""
+    for a in range(start + 1, stop):
+        key = out_j[a]
+        b = a - 1
+        while b >= start and out_j[b] > key:
+            out_j[b + 1] = out_j[b]
+            b -= 1
+        out_j[b + 1] = key
+
+
 @njit(cache=True, error_model="numpy")
 def build_pairs(s, reach, h, skin, out_i, out_j, head, nxt):
     """Find all pairs closer than ``reach_i + reach_j + skin`` (Verlet list).
@@ -78,14 +103,7 @@ def build_pairs(s, reach, h, skin, out_i, out_j, head, nxt):
         n0 = 1
     if n1 < 3:
         n1 = 1
-    for b in range(n0 * n1):
-        head[b] = -1
-    # fill bins in reverse so each bin's list is in increasing particle order
-    for i in range(n - 1, -1, -1):
-        b0, b1 = _bin(s, i, n0, n1)
-        b = b0 * n1 + b1
-        nxt[i] = head[b]
-        head[b] = i
+    _fill_bins(s, n0, n1, head, nxt)
     d0 = 1 if n0 >= 3 else 0
     d1 = 1 if n1 >= 3 else 0
     npair = 0
@@ -108,14 +126,7 @@ def build_pairs(s, reach, h, skin, out_i, out_j, head, nxt):
                             out_j[npair] = j
                             npair += 1
                     j = nxt[j]
-        # insertion sort of this particle's partners
-        for a in range(start + 1, npair):
-            key = out_j[a]
-            b = a - 1
-            while b >= start and out_j[b] > key:
-                out_j[b + 1] = out_j[b]
-                b -= 1
-            out_j[b + 1] = key
+        _sort_partners(out_j, start, npair)
     return npair
 
 

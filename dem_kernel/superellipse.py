@@ -265,13 +265,16 @@ def _eval_unit(nx, ny, dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
 
 
 @njit(cache=True)
-def _refine(lo, hi, glo, ghi, dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
-    """Local minimum of delta in [lo, hi] with delta'(lo) < 0 <= delta'(hi) (rtsafe).
+def _refine(lo, hi, glo, ghi, dx, dy, shape_a, shape_b):
+    """Local minimum of delta in [lo, hi] with delta'(lo) < 0 <= delta'(hi) (rtsafe);
+    ``shape_a``, ``shape_b`` are the grains' ``(cos, sin, rx, ry, eps)``.
 
     Newton on delta' with the sign-change bracket kept, bisection when a Newton step
     leaves the bracket or does not halve |delta'|. Returns ``(delta, phi)`` at the last
     iterate (the root of delta', a local minimum of delta).
     """
+    ca, sa, rxa, rya, epsa = shape_a
+    cb, sb, rxb, ryb, epsb = shape_b
     x = lo - glo * (hi - lo) / (ghi - glo)      # regula-falsi start
     if not (lo < x < hi):
         x = 0.5 * (lo + hi)
@@ -375,8 +378,8 @@ def _search(dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
             best = f
             bphi = phi
         if gprev < 0.0 and g >= 0.0:
-            fr, pr = _refine(pprev, phi, gprev, g, dx, dy, ca, sa, rxa, rya, epsa,
-                             cb, sb, rxb, ryb, epsb)
+            fr, pr = _refine(pprev, phi, gprev, g, dx, dy, (ca, sa, rxa, rya, epsa),
+                             (cb, sb, rxb, ryb, epsb))
             if fr < rbest:
                 rbest = fr
                 rphi = pr

@@ -112,10 +112,9 @@ def eval_normal(nx, ny, lx, ly, ca, sa, rxa, rya, ea, cb, sb, rxb, ryb, eb):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def finish(nx, ny, x0, w, delta, g, gp, lx, ly, ca, sa, sxa, sya, rhoa, rpa,
-           cb, sb, sxb, syb, rhob, rpb):
+def finish(nx, ny, x0, w, e, lx, ly, ca, sa, cb, sb):
     """Outputs after the last Newton step from n (``x0 = -g/gp``), from the expansion
-    at n, to second order (``w = 1 / gp``).
+    at n, to second order (``w = 1 / gp``); ``e`` is the ``eval_normal`` tuple at n.
 
     With ``g3 = rpa + rpb - g`` (the third derivative of delta) the root of delta' is
     ``x = x0 - g3 x0^2 / (2 gp)``; delta(phi + x) is its Taylor polynomial to x^3; each
@@ -123,6 +122,7 @@ def finish(nx, ny, x0, w, delta, g, gp, lx, ly, ca, sa, sxa, sya, rhoa, rpa,
     O(x0^3) (``rp = 0``, not computed: O(x0^2)). Returns
     ``(delta, nx, ny, r_ic_x, r_ic_y, r_jc_x, r_jc_y)`` (contact_superellipse's order).
     """
+    delta, g, gp, sxa, sya, rhoa, sxb, syb, rhob, rpa, rpb = e
     g3 = rpa + rpb - g
     x = x0 - 0.5 * g3 * x0 * x0 * w
     x2 = x * x
@@ -143,9 +143,18 @@ def finish(nx, ny, x0, w, delta, g, gp, lx, ly, ca, sa, sxa, sya, rhoa, rpa,
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def finish1(nx, ny, x, delta, g, lx, ly, ca, sa, sxa, sya, rhoa, cb, sb, sxb, syb, rhob):
+def finish1(nx, ny, x, e, lx, ly, ca, sa, cb, sb):
     """``finish`` to first order (``|x| < LIN_TOL``: error O(x^2) < 1e-14 rad), cheaper:
-    ``delta + g x / 2``, deepest points moved by ``rho x`` along the tangent."""
+    ``delta + g x / 2``, deepest points moved by ``rho x`` along the tangent (``e`` the
+    ``eval_normal`` tuple at n)."""
+    delta = e[0]
+    g = e[1]
+    sxa = e[3]
+    sya = e[4]
+    rhoa = e[5]
+    sxb = e[6]
+    syb = e[7]
+    rhob = e[8]
     tx = -ny * x
     ty = nx * x
     pax = ca * sxa - sa * sya + rhoa * tx          # deepest point of a (from c_a)
@@ -193,11 +202,9 @@ def _finish_or_apart(nx, ny, x, w, e, lx, ly, ca, sa, cb, sb):
     ``eval_normal`` tuple) with the new cache: the normal for a contact, the (deepest)
     axis for a pair just apart."""
     if abs(x) < LIN_TOL:
-        r = finish1(nx, ny, x, e[0], e[1], lx, ly, ca, sa, e[3], e[4], e[5],
-                    cb, sb, e[6], e[7], e[8])
+        r = finish1(nx, ny, x, e, lx, ly, ca, sa, cb, sb)
     else:
-        r = finish(nx, ny, x, w, e[0], e[1], e[2], lx, ly, ca, sa, e[3], e[4], e[5], e[9],
-                   cb, sb, e[6], e[7], e[8], e[10])
+        r = finish(nx, ny, x, w, e, lx, ly, ca, sa, cb, sb)
     if r[0] > 0.0:
         return r + (r[1], r[2])
     return _NONE + (r[1] + SEP_SHIFT, r[2])
@@ -321,8 +328,7 @@ def ellipse_pass(w, m):
         ax = abs(x)
         size = LIN_TOL * (w[8, k] + w[9, k] + w[10, k] + w[11, k])
         ok = e[2] > 0.0 and ax < LIN_TOL and (e[5] + e[8]) * ax < size
-        r = finish1(nx, ny, x, e[0], e[1], lx, ly, ca, sa, e[3], e[4], e[5],
-                    cb, sb, e[6], e[7], e[8])
+        r = finish1(nx, ny, x, e, lx, ly, ca, sa, cb, sb)
         apart = e[0] < 0.0
         contact = ok and not (sep or apart)
         hit = contact and r[0] > 0.0

@@ -120,9 +120,9 @@ def warm_geometry(k, pi, pj, cs, rx, ry, ep, reach, a, psi, w):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def compute_forces(kind, g, npair, h, dU, a, kn, kt, mu, dt, f, tq, psi, reach, sc):
-    """Contact forces of one RVE (``g`` :data:`RVEView`: positions, velocities, shapes,
-    pair list and tangential forces) into ``f`` (n, 2) and ``tq`` (n,) (zeroed here).
+def compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft, npair, h, dU, a,
+                   kn, kt, mu, dt, f, tq, psi, reach, cs, w):
+    """Contact forces of one RVE into ``f`` (n, 2) and ``tq`` (n,) (zeroed here).
 
     Normal: ``fn = kn * overlap``, the overlap of the shapes scaled by ``a`` (Eq. 16): the
     thermally induced force (Eq. 14, rebuilt) is the contact law on expanded grains.
@@ -134,9 +134,8 @@ def compute_forces(kind, g, npair, h, dU, a, kn, kt, mu, dt, f, tq, psi, reach, 
 
     ``psi`` (npair, 2) caches the contact normals / separating axes of superellipse
     pairs between steps (``psi[k, 0]`` NaN: unknown; ``warm_contact``); ``reach`` (n,)
-    current bounding radii; ``sc`` :data:`WarmScratch`: ``sc.cs`` (n, 4) cos/sin of the
-    orientations (``orientations``), ``sc.wp`` (EP_ROWS, >= npair) per-pair scratch
-    (``warm_prepare``). Unused for disks.
+    current bounding radii; ``cs`` (n, 4) cos/sin of the orientations (``orientations``);
+    ``w`` (EP_ROWS, >= npair) per-pair scratch (``warm_prepare``). Unused for disks.
 
     Returns
     -------
@@ -144,9 +143,6 @@ def compute_forces(kind, g, npair, h, dU, a, kn, kt, mu, dt, f, tq, psi, reach, 
     n_c : int        number of touching contacts
     max_pen : float  largest overlap / centre distance
     """
-    s, v, th, om, rx, ry, ep = g.s, g.v, g.th, g.om, g.rx, g.ry, g.ep
-    pi, pj, ft = g.pi, g.pj, g.ft
-    cs, w = sc.cs, sc.wp
     n = s.shape[0]
     for p in range(n):
         f[p, 0] = 0.0
@@ -562,8 +558,10 @@ def relax_rve(r, w, grains, st, motion, load, ctl, work):
             mats[7][:, :] = h
             inv2_into(mats[7], mats[8])
             a_rb = a
-        sum_fc, n_c, max_pen = compute_forces(kind, g, npair, h, dU, a, ctl.kn, ctl.kt,
-                                              ctl.mu, dt_prev, f, tq, ws[10], reach, sc)
+        sum_fc, n_c, max_pen = compute_forces(kind, g.s, g.v, g.th, g.om, g.rx, g.ry, g.ep,
+                                              g.pi, g.pj, g.ft, npair, h, dU, a, ctl.kn,
+                                              ctl.kt, ctl.mu, dt_prev, f, tq, ws[10],
+                                              reach, sc.cs, sc.wp)
         if ctl.scheme == 0 or step < n_ramp:
             sum_f, dmax = leapfrog(g.s, g.v, g.th, g.om, g.invm, g.invI, f, tq, hinv,
                                    ctl.damp, dt, disp)

@@ -122,7 +122,17 @@ def finish(nx, ny, x0, w, e, lx, ly, ca, sa, cb, sb):
     O(x0^3) (``rp = 0``, not computed: O(x0^2)). Returns
     ``(delta, nx, ny, r_ic_x, r_ic_y, r_jc_x, r_jc_y)`` (contact_superellipse's order).
     """
-    delta, g, gp, sxa, sya, rhoa, sxb, syb, rhob, rpa, rpb = e
+    delta = e[0]
+    g = e[1]
+    gp = e[2]
+    sxa = e[3]
+    sya = e[4]
+    rhoa = e[5]
+    rpa = e[9]
+    sxb = e[6]
+    syb = e[7]
+    rhob = e[8]
+    rpb = e[10]
     g3 = rpa + rpb - g
     x = x0 - 0.5 * g3 * x0 * x0 * w
     x2 = x * x

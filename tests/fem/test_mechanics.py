@@ -349,26 +349,30 @@ class NoisyElastic:
         return r
 
 
+def noisy_hollow_disk(noise, second_T0=None, **newton):
+    """The hollow disk (3 x 12 cells) with NoisyElastic of amplitude ``noise`` (0: the
+    plain law): steady heat to T0 = 50 °C, then, if ``second_T0`` is given, to it from
+    t > 1; Newton without step cuts (eps_f 1e-4, 12 iterations unless ``newton`` says
+    otherwise)."""
+    from meshes import hollow_disk
+    mesh, _, ft = hollow_disk.build(3, 12, order=2)
+    mat = ThermoElastic(8.8e6, 0.372, 1e-4, initial_stress=-20e3)
+    mat.allocate(Spaces(mesh).n_points)
+    T0 = 50.0 if second_T0 is None else (lambda t: 50.0 if t <= 1.0 else second_T0)
+    return Scene(mesh, ft, NoisyElastic(mat, noise) if noise else mat,
+                 heat_options=HeatOptions(mode="steady"),
+                 newton=NewtonOptions(**dict(dict(eps_f=1e-4, max_iter=12, max_cuts=0),
+                                             **newton)),
+                 stepping=TimeStepping(verbose=False),
+                 thermal_bcs=[Temperature(1, T0), Temperature(2, 0.0)],
+                 mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)])
+
+
 def test_stall_test_accepts_the_best_iterate_at_a_noise_floor():
     """With a stress noise above what Eq. 22 needs, plain Newton hits its cap; with
     stall_tol the step is accepted at its best iterate after a few iterations, close to
     the noise-free solution."""
-    from fe2dem import Pressure, Scene, Temperature, ThermoElastic
-    from meshes import hollow_disk
-
-    from fe2dem.spaces import Spaces
-    mesh, _, ft = hollow_disk.build(3, 12, order=2)
-    n_points = Spaces(mesh).n_points
-
-    def scene(noise, **kw):
-        mat = ThermoElastic(8.8e6, 0.372, 1e-4, initial_stress=-20e3)
-        mat.allocate(n_points)
-        return Scene(mesh, ft, NoisyElastic(mat, noise) if noise else mat,
-                     heat_options=HeatOptions(mode="steady"),
-                     newton=NewtonOptions(eps_f=1e-4, max_iter=12, max_cuts=0, **kw),
-                     stepping=TimeStepping(verbose=False),
-                     thermal_bcs=[Temperature(1, 50.0), Temperature(2, 0.0)],
-                     mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)])
+    scene = noisy_hollow_disk
     exact = scene(0.0)
     exact.step()
     with pytest.raises(ConvergenceError):
@@ -390,25 +394,10 @@ def test_stall_force_scale_ends_noisy_hold_steps_but_not_improving_newton():
     scale it ends at its best iterate, close to the noise-free answer. A Newton that is
     still improving (a tangent three times too stiff, linear convergence) is not cut
     short, unlike with an absolute floor of the same size."""
-    from fe2dem import Pressure, Scene, Temperature, ThermoElastic
-    from meshes import hollow_disk
-
-    from fe2dem.spaces import Spaces
-    mesh, _, ft = hollow_disk.build(3, 12, order=2)
-    n_points = Spaces(mesh).n_points
     E, nu = 8.8e6, 0.372
 
     def scene(noise, **kw):
-        mat = ThermoElastic(E, nu, 1e-4, initial_stress=-20e3)
-        mat.allocate(n_points)
-        kw = dict(dict(eps_f=1e-4, max_iter=12), **kw)
-        return Scene(mesh, ft, NoisyElastic(mat, noise) if noise else mat,
-                     heat_options=HeatOptions(mode="steady"),
-                     newton=NewtonOptions(max_cuts=0, **kw),
-                     stepping=TimeStepping(verbose=False),
-                     thermal_bcs=[Temperature(1, lambda t: 50.0 if t <= 1.0 else 50.5),
-                                  Temperature(2, 0.0)],
-                     mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)])
+        return noisy_hollow_disk(noise, 50.5, **kw)
     exact = scene(0.0)
     exact.step()
     exact.step()
@@ -443,24 +432,8 @@ def test_stall_committed_ends_a_step_below_the_noise_of_the_committed_state():
     relative stall test and fails; with the committed state's own residual as the
     floor it ends at its best iterate, close to the noise-free answer, in a few
     iterations."""
-    from fe2dem import Pressure, Scene, Temperature, ThermoElastic
-    from meshes import hollow_disk
-
-    from fe2dem.spaces import Spaces
-    mesh, _, ft = hollow_disk.build(3, 12, order=2)
-    n_points = Spaces(mesh).n_points
-
     def scene(noise, **kw):
-        mat = ThermoElastic(8.8e6, 0.372, 1e-4, initial_stress=-20e3)
-        mat.allocate(n_points)
-        return Scene(mesh, ft, NoisyElastic(mat, noise) if noise else mat,
-                     heat_options=HeatOptions(mode="steady"),
-                     newton=NewtonOptions(max_cuts=0, eps_f=1e-4, max_iter=12,
-                                          stall_tol=0.05, **kw),
-                     stepping=TimeStepping(verbose=False),
-                     thermal_bcs=[Temperature(1, lambda t: 50.0 if t <= 1.0 else 50.05),
-                                  Temperature(2, 0.0)],
-                     mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)])
+        return noisy_hollow_disk(noise, 50.05, stall_tol=0.05, **kw)
     exact = scene(0.0)
     exact.step()
     exact.step()

@@ -30,6 +30,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+from mpi4py import MPI
 
 from . import strict_json
 from .checkpoint import load_checkpoint, save_checkpoint
@@ -113,10 +114,10 @@ class CaseCheckpoints:
         """Load the last checkpoint into ``scene`` (resume); returns the steps already
         done and the history recorded up to them (``hist`` itself when fresh)."""
         meta = self._read(self.meta_path)
-        if meta is not None:
-            ok = self.comm.rank != 0 or Path(self.dir / meta["prefix"]).with_name(
-                f"{meta['prefix']}.rank0of{self.comm.size}.h5").exists()
-            if not self.comm.allreduce(ok, op=_land()):
+        if meta is not None:       # its checkpoint files must still be there
+            ok = self.comm.rank != 0 or (
+                self.dir / f"{meta['prefix']}.rank0of{self.comm.size}.h5").exists()
+            if not self.comm.allreduce(ok, op=MPI.LAND):
                 meta = None
         if meta is None:
             return 0, hist
@@ -156,9 +157,11 @@ class CaseCheckpoints:
             plot = result.get("_plot", {})
             arrays = {k: np.asarray(v) for k, v in plot.items() if isinstance(v, np.ndarray)}
             rest = {k: v for k, v in plot.items() if k not in arrays}
-            np.savez(self.done_path.with_suffix(".npz.tmp"), **arrays)
-            os.replace(self.done_path.with_suffix(".npz.tmp.npz"),
-                       self.done_path.with_suffix(".npz"))
+            npz = self.done_path.with_suffix(".npz")
+            tmp = npz.with_name(f".{npz.name}.tmp")
+            with open(tmp, "wb") as f:
+                np.savez(f, **arrays)
+            os.replace(tmp, npz)
             _write_atomic(self.done_path, strict_json.dumps(
                 {"key": self.key, "plot_json": rest,
                  "result": {k: v for k, v in result.items() if not k.startswith("_")}}))
@@ -166,11 +169,6 @@ class CaseCheckpoints:
                 f.unlink()
             self.meta_path.unlink(missing_ok=True)
         self.comm.barrier()
-
-
-def _land():
-    from mpi4py import MPI
-    return MPI.LAND
 
 
 #: arguments that do not change a case's results (left out of its key)

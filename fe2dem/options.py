@@ -85,11 +85,10 @@ def add_plots(parser: argparse.ArgumentParser) -> None:
 
 def add_resume(parser: argparse.ArgumentParser, every_default_text: str) -> None:
     """``--resume`` and ``--checkpoint-every`` (see :mod:`fe2dem.resume`)."""
-    from .cli import nonnegative_int
     parser.add_argument("--resume", action="store_true",
                         help="go on from what an interrupted run with the same arguments "
                              "left in --out: finished cases are read back, a started one "
                              "continues from its last checkpoint (bit for bit)")
-    parser.add_argument("--checkpoint-every", type=nonnegative_int, default=None,
+    parser.add_argument("--checkpoint-every", type=cli.nonnegative_int, default=None,
                         help=f"checkpoint every this many steps, >= 0 (0: never; default "
                              f"{every_default_text})")

@@ -90,39 +90,137 @@ def warm_prepare(s, h, th, rx, ry, ep, a, pi, pj, npair, psi, cs, w):
         ellipse_pass(w, npair)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def warm_geometry(k, pi, pj, cs, rx, ry, ep, reach, a, psi, w):
-    """Branch vector and warm-started superellipse geometry of pair k (updates psi[k]):
-    the result of ``ellipse_pass`` where it is final, else ``contact_warm_cs``.
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def superellipse_geometry(s, h, th, rx, ry, ep, a, pi, pj, npair, psi, reach, cs, w):
+    """Contact geometry of every superellipse pair of an RVE into the rows of ``w``:
+    branch vector (rows 0-1), overlap, normal, contact arms ``r_i`` (rows 12-16) and
+    ``r_j`` (rows 2-3); overlap <= 0: no contact.
 
     Pairs outside the bounding circles ``reach`` (current lengths) are rejected first
-    (their cache is cleared)."""
-    i = pi[k]
-    j = pj[k]
-    lx = w[0, k]
-    ly = w[1, k]
-    rs = reach[i] + reach[j]
-    if lx * lx + ly * ly >= rs * rs:
-        psi[k, 0] = math.nan
-        return i, j, lx, ly, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    if w[19, k] == 1.0:
-        psi[k, 0] = w[17, k]
-        psi[k, 1] = w[18, k]
-        rix = w[15, k]
-        riy = w[16, k]
-        return i, j, lx, ly, w[12, k], w[13, k], w[14, k], rix, riy, rix - lx, riy - ly
-    delta, nx, ny, rix, riy, rjx, rjy, cx, cy = contact_warm_cs(
-        lx, ly, cs[i, 0], cs[i, 1], a * rx[i], a * ry[i], ep[i],
-        cs[j, 0], cs[j, 1], a * rx[j], a * ry[j], ep[j], psi[k, 0], psi[k, 1])
-    psi[k, 0] = cx
-    psi[k, 1] = cy
-    return i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy
+    (their cache ``psi`` is cleared); ellipse pairs that ``ellipse_pass`` settled keep its
+    result; the others are solved by ``contact_warm_cs``, warm-started from ``psi``
+    (updated here)."""
+    warm_prepare(s, h, th, rx, ry, ep, a, pi, pj, npair, psi, cs, w)
+    for k in range(npair):
+        i = pi[k]
+        j = pj[k]
+        lx = w[0, k]
+        ly = w[1, k]
+        rs = reach[i] + reach[j]
+        if lx * lx + ly * ly >= rs * rs:
+            psi[k, 0] = math.nan
+            w[12, k] = -1.0
+            continue
+        if w[19, k] == 1.0:
+            psi[k, 0] = w[17, k]
+            psi[k, 1] = w[18, k]
+            w[2, k] = w[15, k] - lx
+            w[3, k] = w[16, k] - ly
+            continue
+        delta, nx, ny, rix, riy, rjx, rjy, cx, cy = contact_warm_cs(
+            lx, ly, cs[i, 0], cs[i, 1], a * rx[i], a * ry[i], ep[i],
+            cs[j, 0], cs[j, 1], a * rx[j], a * ry[j], ep[j], psi[k, 0], psi[k, 1])
+        psi[k, 0] = cx
+        psi[k, 1] = cy
+        w[12, k] = delta
+        w[13, k] = nx
+        w[14, k] = ny
+        w[15, k] = rix
+        w[16, k] = riy
+        w[2, k] = rjx
+        w[3, k] = rjy
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def contact_force(ft_k, delta, nx, ny, dux, duy, law):
+    """Linear spring-slider of one touching contact: ``fn = kn * overlap``, tangential
+    ``fs <- fs - kt * du_t`` clipped to ``|fs| <= mu fn`` (``law`` = (kn, kt, mu, dt));
+    returns (fn, fs, Fx, Fy), the force on j from i in (Fx, Fy)."""
+    kn, kt, mu = law[0], law[1], law[2]
+    tx = -ny
+    ty = nx
+    fn = kn * delta
+    fs = ft_k - kt * (dux * tx + duy * ty)
+    fmax = mu * fn
+    if fs > fmax:
+        fs = fmax
+    elif fs < -fmax:
+        fs = -fmax
+    return fn, fs, fn * nx + fs * tx, fn * ny + fs * ty
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def touch(k, i, j, l, geo, v, om, ft, dU, law, f, tq, stats):
+    """Contact law of the touching pair k of grains i, j (branch vector ``l``, geometry
+    ``geo`` = (overlap, nx, ny, r_ix, r_iy, r_jx, r_jy)): updates ``ft[k]`` and adds the
+    force on j from i, and its reaction, to ``f`` and ``tq``.
+
+    The tangential increment is the relative displacement of the contact point of j with
+    respect to that of i over the step: affine part ``(U_step - I) l`` plus the grains'
+    translations and spins times ``dt`` (``law[3]``).
+
+    ``stats`` = (sum of |F|, touching contacts, largest (overlap / |l|)^2) so far;
+    returns it with this contact added.
+    """
+    lx, ly = l
+    delta, nx, ny, rix, riy, rjx, rjy = geo
+    dt = law[3]
+    dux = dU[0, 0] * lx + dU[0, 1] * ly + (v[j, 0] - v[i, 0] - om[j] * rjy + om[i] * riy) * dt
+    duy = dU[1, 0] * lx + dU[1, 1] * ly + (v[j, 1] - v[i, 1] + om[j] * rjx - om[i] * rix) * dt
+    fn, fs, Fx, Fy = contact_force(ft[k], delta, nx, ny, dux, duy, law)
+    ft[k] = fs
+    f[j, 0] += Fx
+    f[j, 1] += Fy
+    f[i, 0] -= Fx
+    f[i, 1] -= Fy
+    tq[j] += rjx * Fy - rjy * Fx
+    tq[i] -= rix * Fy - riy * Fx
+    sum_fc, n_c, max_pen = stats
+    l2 = lx * lx + ly * ly
+    if delta * delta > max_pen * l2:      # a division only for a new maximum
+        max_pen = delta * delta / l2
+    return sum_fc + math.sqrt(fn * fn + fs * fs), n_c + 1, max_pen
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft, npair, h, dU, a,
-                   kn, kt, mu, dt, f, tq, psi, reach, cs, w):
-    """Contact forces of one RVE into ``f`` (n, 2) and ``tq`` (n,) (zeroed here).
+def disk_forces(s, v, om, rx, pi, pj, ft, npair, h, dU, a, law, f, tq):
+    """Contact forces of a disk RVE into ``f`` (n, 2) and ``tq`` (n,) (zeroed here):
+    minimum-image geometry and contact law fused in one pass over the pairs; see
+    :func:`compute_forces`."""
+    f[:, :] = 0.0
+    tq[:] = 0.0
+    stats = (0.0, 0, 0.0)
+    for k in range(npair):
+        i, j, lx, ly = branch(k, pi, pj, s, h)
+        geo = contact_disk(lx, ly, a * rx[i], a * rx[j])
+        if geo[0] <= 0.0:
+            ft[k] = 0.0
+            continue
+        stats = touch(k, i, j, (lx, ly), geo, v, om, ft, dU, law, f, tq, stats)
+    return stats[0], stats[1], math.sqrt(stats[2])
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def pair_forces(pi, pj, v, om, ft, npair, dU, law, w, f, tq):
+    """Contact forces from the per-pair geometry rows of ``w``
+    (:func:`superellipse_geometry`) into ``f`` (n, 2) and ``tq`` (n,) (zeroed here)."""
+    f[:, :] = 0.0
+    tq[:] = 0.0
+    stats = (0.0, 0, 0.0)
+    for k in range(npair):
+        if w[12, k] <= 0.0:
+            ft[k] = 0.0
+            continue
+        geo = (w[12, k], w[13, k], w[14, k], w[15, k], w[16, k], w[2, k], w[3, k])
+        stats = touch(k, pi[k], pj[k], (w[0, k], w[1, k]), geo, v, om, ft, dU, law,
+                           f, tq, stats)
+    return stats[0], stats[1], math.sqrt(stats[2])
+
+
+@njit(cache=True, error_model="numpy")
+def compute_forces(kind, g, ws, sc, npair, h, dU, a, law):
+    """Contact forces of one RVE (``g`` :data:`RVEView`) into the force and torque rows
+    ``f`` (n, 2), ``tq`` (n,) of the worker scratch ``ws`` (``worker_view``).
 
     Normal: ``fn = kn * overlap``, the overlap of the shapes scaled by ``a`` (Eq. 16): the
     thermally induced force (Eq. 14, rebuilt) is the contact law on expanded grains.
@@ -130,12 +228,13 @@ def compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft, npair, h, dU, a,
     ``fs <- fs - kt * du_t`` clipped to ``|fs| <= mu fn``; ``du_t`` is the
     tangential relative displacement of the contact points over the step: affine part
     ``(U_step - I) l`` (the rigid spin of the step produces no slip) plus the fluctuating
-    translations and spins times ``dt``.
+    translations and spins times ``dt``. ``law`` = (kn, kt, mu, dt).
 
-    ``psi`` (npair, 2) caches the contact normals / separating axes of superellipse
-    pairs between steps (``psi[k, 0]`` NaN: unknown; ``warm_contact``); ``reach`` (n,)
-    current bounding radii; ``cs`` (n, 4) cos/sin of the orientations (``orientations``);
-    ``w`` (EP_ROWS, >= npair) per-pair scratch (``warm_prepare``). Unused for disks.
+    Disks: one fused pass (:func:`disk_forces`). Superellipses: the geometry of every
+    pair first (:func:`superellipse_geometry`, warm-started normals ``ws.psi``, current
+    bounding radii ``ws.reach``, ``sc`` :data:`WarmScratch`), then the contact law
+    (:func:`pair_forces`). The kernels take flat arrays: a tuple argument in the force
+    loop costs ~20-40 % of the ellipse throughput (measured).
 
     Returns
     -------
@@ -143,53 +242,12 @@ def compute_forces(kind, s, v, th, om, rx, ry, ep, pi, pj, ft, npair, h, dU, a,
     n_c : int        number of touching contacts
     max_pen : float  largest overlap / centre distance
     """
-    n = s.shape[0]
-    for p in range(n):
-        f[p, 0] = 0.0
-        f[p, 1] = 0.0
-        tq[p] = 0.0
-    sum_fc = 0.0
-    n_c = 0
-    max_pen = 0.0
-    if kind != KIND_DISK:
-        warm_prepare(s, h, th, rx, ry, ep, a, pi, pj, npair, psi, cs, w)
-    for k in range(npair):
-        if kind == KIND_DISK:
-            i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy = pair_geometry(
-                kind, k, pi, pj, s, th, rx, ry, ep, h, a)
-        else:                       # warm-started common normal (warm_contact.py)
-            i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy = warm_geometry(
-                k, pi, pj, cs, rx, ry, ep, reach, a, psi, w)
-        if delta <= 0.0:
-            ft[k] = 0.0
-            continue
-        tx = -ny
-        ty = nx
-        fn = kn * delta
-        # relative displacement of the contact point of j with respect to that of i
-        dux = dU[0, 0] * lx + dU[0, 1] * ly + (v[j, 0] - v[i, 0] - om[j] * rjy + om[i] * riy) * dt
-        duy = dU[1, 0] * lx + dU[1, 1] * ly + (v[j, 1] - v[i, 1] + om[j] * rjx - om[i] * rix) * dt
-        fs = ft[k] - kt * (dux * tx + duy * ty)
-        fmax = mu * fn
-        if fs > fmax:
-            fs = fmax
-        elif fs < -fmax:
-            fs = -fmax
-        ft[k] = fs
-        Fx = fn * nx + fs * tx   # force on j from i
-        Fy = fn * ny + fs * ty
-        f[j, 0] += Fx
-        f[j, 1] += Fy
-        f[i, 0] -= Fx
-        f[i, 1] -= Fy
-        tq[j] += rjx * Fy - rjy * Fx
-        tq[i] -= rix * Fy - riy * Fx
-        sum_fc += math.sqrt(fn * fn + fs * fs)
-        n_c += 1
-        l2 = lx * lx + ly * ly
-        if delta * delta > max_pen * l2:      # a division only for a new maximum
-            max_pen = delta * delta / l2
-    return sum_fc, n_c, math.sqrt(max_pen)
+    if kind == KIND_DISK:
+        return disk_forces(g.s, g.v, g.om, g.rx, g.pi, g.pj, g.ft, npair, h, dU, a, law,
+                           ws[0], ws[1])
+    superellipse_geometry(g.s, h, g.th, g.rx, g.ry, g.ep, a, g.pi, g.pj, npair, ws[10],
+                          ws[3], sc.cs, sc.wp)
+    return pair_forces(g.pi, g.pj, g.v, g.om, g.ft, npair, dU, law, sc.wp, ws[0], ws[1])
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -558,10 +616,8 @@ def relax_rve(r, w, grains, st, motion, load, ctl, work):
             mats[7][:, :] = h
             inv2_into(mats[7], mats[8])
             a_rb = a
-        sum_fc, n_c, max_pen = compute_forces(kind, g.s, g.v, g.th, g.om, g.rx, g.ry, g.ep,
-                                              g.pi, g.pj, g.ft, npair, h, dU, a, ctl.kn,
-                                              ctl.kt, ctl.mu, dt_prev, f, tq, ws[10],
-                                              reach, sc.cs, sc.wp)
+        sum_fc, n_c, max_pen = compute_forces(kind, g, ws, sc, npair, h, dU, a,
+                                              (ctl.kn, ctl.kt, ctl.mu, dt_prev))
         if ctl.scheme == 0 or step < n_ramp:
             sum_f, dmax = leapfrog(g.s, g.v, g.th, g.om, g.invm, g.invI, f, tq, hinv,
                                    ctl.damp, dt, disp)

@@ -356,20 +356,15 @@ def _search(dx, dy, ca, sa, rxa, rya, epsa, cb, sb, rxb, ryb, epsb):
     phi0 = phid - 0.5 * math.pi - step
     ux = math.cos(phi0)
     uy = math.sin(phi0)
-    fprev, gprev, gpp = _eval_unit(ux, uy, dx, dy, ca, sa, rxa, rya, epsa,
-                                   cb, sb, rxb, ryb, epsb)
-    if fprev < 0.0:
-        return fprev, phi0
-    if fprev < best:
-        best = fprev
-        bphi = phi0
     pprev = phi0
-    for i in range(1, N_SAMPLE + 3):
+    gprev = 0.0                     # no bracket before the first sample
+    for i in range(N_SAMPLE + 3):
         phi = phi0 + i * step
-        # the samples' normals by rotation (rounding ~1e-15: they only bracket minima)
-        t = _COS_STEP * ux - _SIN_STEP * uy
-        uy = _SIN_STEP * ux + _COS_STEP * uy
-        ux = t
+        if i > 0:
+            # the samples' normals by rotation (rounding ~1e-15: they only bracket minima)
+            t = _COS_STEP * ux - _SIN_STEP * uy
+            uy = _SIN_STEP * ux + _COS_STEP * uy
+            ux = t
         f, g, gp = _eval_unit(ux, uy, dx, dy, ca, sa, rxa, rya, epsa,
                               cb, sb, rxb, ryb, epsb)
         if f < 0.0:

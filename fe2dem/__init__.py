@@ -39,28 +39,31 @@ from __future__ import annotations
 
 import importlib
 
-_API = {
-    "Scene": "coupling", "StepInfo": "coupling",
-    "Spaces": "spaces", "HeatProblem": "thermal",
-    "MechanicsProblem": "mechanics", "NewtonResult": "newton",
-    "ConvergenceError": "newton", "NewtonSolver": "newton",
-    "NewtonOptions": "scene_options", "HeatOptions": "scene_options",
-    "TimeStepping": "scene_options", "TrialCommitMaterial": "material",
-    "ThermoElastic": "elastic", "Output": "io", "make_tangent": "tangent",
-    "Temperature": "bcs", "TemperatureField": "bcs", "HeatFlux": "bcs", "Displacement": "bcs",
-    "DisplacementField": "bcs", "Roller": "bcs", "Traction": "bcs", "Pressure": "bcs",
-    "square_wave": "bcs",
-    "GaussPointMaterial": "material", "MaterialResponse": "material",
-    "DEMMaterial": "dem_material", "isotropic_mandel": "tangent",
-    "save_checkpoint": "checkpoint", "load_checkpoint": "checkpoint",
-    # what a user scene needs besides the Scene: Mandel helpers, a tagged rectangle and
-    # its tag names, Gauss-point sampling, the output and run-folder helpers
-    "tensor_to_mandel": "material", "stress_to_mandel": "material",
-    "mandel_to_stress": "material", "evaluate_at_points": "spaces",
-    "RunFolder": "runs", "UserError": "errors",
-    "rectangle": "meshes", "LEFT": "meshes.rectangle", "RIGHT": "meshes.rectangle",
-    "BOTTOM": "meshes.rectangle", "TOP": "meshes.rectangle",
+#: public name -> the module that defines it (imported on first use)
+_WHERE = {
+    "coupling": "Scene StepInfo",
+    "spaces": "Spaces evaluate_at_points",
+    "thermal": "HeatProblem",
+    "mechanics": "MechanicsProblem",
+    "newton": "NewtonResult ConvergenceError NewtonSolver",
+    "scene_options": "NewtonOptions HeatOptions TimeStepping",
+    "material": "TrialCommitMaterial GaussPointMaterial MaterialResponse "
+                "tensor_to_mandel stress_to_mandel mandel_to_stress",
+    "elastic": "ThermoElastic",
+    "io": "Output",
+    "tangent": "make_tangent isotropic_mandel",
+    "bcs": "Temperature TemperatureField HeatFlux Displacement DisplacementField Roller "
+           "Traction Pressure square_wave",
+    "dem_material": "DEMMaterial",
+    "checkpoint": "save_checkpoint load_checkpoint",
+    # what a user scene needs besides the Scene: a tagged rectangle and its tag names,
+    # the run-folder helper and the one-line error
+    "runs": "RunFolder",
+    "errors": "UserError",
+    "meshes": "rectangle",
+    "meshes.rectangle": "LEFT RIGHT BOTTOM TOP",
 }
+_API = {name: where for where, names in _WHERE.items() for name in names.split()}
 
 __all__ = sorted(_API)
 

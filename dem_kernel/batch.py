@@ -13,6 +13,8 @@ the others return their committed response.
 """
 from __future__ import annotations
 
+import contextlib
+import sys
 import warnings
 from dataclasses import dataclass
 
@@ -78,6 +80,27 @@ class Response:
         return tangent_to_mandel(self.tangent)
 
 
+class RunTimers:
+    """The run's timers (``fe2dem.timing.RUN``) where fe2dem is loaded, else none: the
+    batch times its DEM (``"dem"``) and homogenisation sections and counts its ramp and
+    relaxation steps there without depending on fe2dem. A Scene gives its batch its own
+    timers (``batch.timers``)."""
+
+    @staticmethod
+    def _run():
+        timing = sys.modules.get("fe2dem.timing")
+        return None if timing is None else timing.RUN
+
+    def __call__(self, name: str, absorb: bool = False):
+        run = self._run()
+        return contextlib.nullcontext() if run is None else run(name, absorb)
+
+    def count(self, name: str, n: int) -> None:
+        run = self._run()
+        if run is not None:
+            run.count(name, n)
+
+
 class RVEBatch(BatchIO, BatchProbes):
     """A batch of periodic 2D RVEs (struct of arrays, per-RVE offsets).
 
@@ -105,6 +128,9 @@ class RVEBatch(BatchIO, BatchProbes):
         RVEs committed with equal inputs are not recognised as equal again). Used by
         ``fe2dem.DEMMaterial(share_identical=True)``.
     """
+
+    #: where the batch's work is timed (fe2dem.timing.Timers or :class:`RunTimers`)
+    timers = RunTimers()
 
     def __init__(self, packings, params: DEMParams | None = None, lock_rotation: bool = False,
                  storage=None):
@@ -359,6 +385,10 @@ class RVEBatch(BatchIO, BatchProbes):
                           self.solid_area_ref, self.dt, self.skin)
 
     def _homogenise(self, rves, st: MechState, resp, out):
+        with self.timers("homogenisation"):
+            self._homogenise_now(rves, st, resp, out)
+
+    def _homogenise_now(self, rves, st: MechState, resp, out):
         p = self.params
         self._a_arr[:] = self._a(st.T)
         law = ContactLaw(float(p.kn), float(p.kt), float(p.mu), float(p.eta),
@@ -500,7 +530,9 @@ class RVEBatch(BatchIO, BatchProbes):
         if rves.size:
             cont &= act
             self._set_load(rves, g, T, cont)
-            self._relax(rves, g, T, act, cont)
+            with self.timers("dem"):
+                self._relax(rves, g, T, act, cont)
+            self._count_steps(rves)
             st = self._status[rves]
             if np.any(st == STATUS_CELL_TOO_SMALL):
                 raise ValueError("deformed RVE cell became too small or too sheared for its "
@@ -529,6 +561,14 @@ class RVEBatch(BatchIO, BatchProbes):
                         conductivity=self._resp_t["conductivity"].copy(),
                         heat_capacity=self._resp_t["heat_capacity"].copy(),
                         steps=steps, converged=conv, unbalanced=unb, status=status)
+
+    def _count_steps(self, rves) -> None:
+        """Ramp (the first ``n_ramp`` of each RVE) and relaxation steps of the last
+        ``relax_batch`` to the timers: the one Numba call is timed whole."""
+        steps = int(self._steps[rves].sum())
+        ramp = int(np.minimum(self._steps[rves], self._nramp[rves]).sum())
+        self.timers.count("dem_ramp_steps", ramp)
+        self.timers.count("dem_relaxation_steps", steps - ramp)
 
     def update(self, grad_du, temperature, active=None) -> Response:
         """Alias of ``apply`` (the Gauss-point material interface of DESIGN.md)."""

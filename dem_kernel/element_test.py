@@ -84,7 +84,8 @@ def element_test(packing: Packing, params: DEMParams | None = None, strain: floa
     if symmetric:
         g[3, 0, 0] = g[4, 1, 1] = strain         # uniaxial extension along x and y
     T = np.full(n, params.T_ref if temperature is None else float(temperature))
-    r = b.apply(g, T)
+    with b.timers("tangent", absorb=True):       # its DEM steps are the tangent's
+        r = b.apply(g, T)
     ds = r.stress - s0
     KpG_x = ds[0, 0, 0] / -strain
     KmG_x = ds[0, 1, 1] / -strain

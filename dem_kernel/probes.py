@@ -90,5 +90,7 @@ class BatchProbes:
             ``D_ijkl``, Pa, minor symmetry in (k, l). Diagnostics (status, dofs, band per
             RVE) in ``self.stiffness_info``.
         """
-        D, self.stiffness_info = stiffness.stiffness_tangent(self, active, trial, geometric)
+        with self.timers("tangent"):
+            D, self.stiffness_info = stiffness.stiffness_tangent(self, active, trial,
+                                                                 geometric)
         return D

@@ -21,6 +21,7 @@ from typing import Sequence
 import numpy as np
 
 from . import bcs as _bcs
+from . import timing
 from .io import Output
 from .errors import UserError
 from .material import optional_method
@@ -93,6 +94,8 @@ class Scene:
         stepping = _option(stepping, TimeStepping, "stepping")
         newton = _option(newton, NewtonOptions, "newton")
         heat_options = _option(heat_options, HeatOptions, "heat_options")
+        self.timers = timing.RUN        # the run's breakdown (fe2dem.timing)
+        self.timers.note_baseline(timing.dem_bytes(material))  # before the scene is built
         self.spaces = mesh if isinstance(mesh, Spaces) else Spaces(mesh)
         comm = self.comm = self.spaces.mesh.comm
         _bcs.check_tags(facet_tags, [c.tag for c in list(thermal_bcs) + list(mechanical_bcs)],
@@ -117,6 +120,7 @@ class Scene:
         self.t = self.heat.t = float(stepping.t0)      # the scene's clock
         self.step_index = 0
         self.T_gauss = self.heat.temperature_at_gauss_points()
+        self.use_timers(self.timers)
         self.history: list[StepInfo] = []
         self._measures: dict = {}
         if isinstance(output, Output) or output is None:
@@ -196,14 +200,16 @@ class Scene:
         heat_state = (self.heat.T.x.array.copy(), self.heat.T_n.x.array.copy())
         try:
             if self.heat_mode != "none":
-                resp = self.material.committed()
-                self.heat.set_material(resp.conductivity, resp.heat_capacity)
-                if self.heat_mode == "transient":
-                    n_sub = self.heat.advance(dt)
-                else:
-                    self.heat.solve_steady(t_new)
-                    n_sub = 1
-                T_new = self.heat.temperature_at_gauss_points()
+                with self.timers("heat"):
+                    resp = self.material.committed()
+                    self.heat.set_material(resp.conductivity, resp.heat_capacity)
+                    if self.heat_mode == "transient":
+                        n_sub = self.heat.advance(dt)
+                    else:
+                        self.heat.solve_steady(t_new)
+                        n_sub = 1
+                with self.timers("data"):
+                    T_new = self.heat.temperature_at_gauss_points()
             else:
                 self.heat.t = t_new
                 T_new = T_old
@@ -237,13 +243,28 @@ class Scene:
 
     def write(self) -> None:
         """Write the current state to the scene's output."""
-        self.output.write(self.t, self.T, self.u, self.stress, self.material.outputs(),
-                          temperature=self.T_gauss)
+        with self.timers("output"):
+            self.output.write(self.t, self.T, self.u, self.stress, self.material.outputs(),
+                              temperature=self.T_gauss)
+
+    def use_timers(self, timers) -> None:
+        """Time this scene's work with ``timers`` (a :class:`fe2dem.timing.Timers`;
+        default the run's, :data:`fe2dem.timing.RUN`): the scene, its heat and mechanics
+        solvers, its material and the material's DEM batch."""
+        self.timers = self.heat.timers = self.mechanics.timers = timers
+        for obj in (self.material, getattr(self.material, "batch", None)):
+            if obj is not None and hasattr(type(obj), "timers"):
+                obj.timers = timers
 
     def close(self) -> None:
-        """Close the output files."""
+        """Close the output files; collective: the memory of the scene is noted and
+        every rank's breakdown goes to rank 0 (:meth:`fe2dem.timing.Timers.sync`)."""
         if self.output is not None:
-            self.output.close()
+            with self.timers("output"):
+                self.output.close()
+        self.timers.note_memory(dem_state=timing.dem_bytes(self.material),
+                                fe_data=timing.fe_bytes(self))
+        self.timers.sync(self.comm)
 
     def __enter__(self):
         return self

@@ -11,7 +11,8 @@
 * :func:`tangents`: the ``--tangent`` choice as the scene's tangent and the RVEs' own;
 * :func:`add_tangent`, :func:`add_cycling`: switches two demos share;
 * :func:`finish`: the end of a run, on rank 0: the plot data (``plot_data.h5``), the
-  pictures with ``--plots`` (:mod:`fe2dem.plots`), then ``summary.json``.
+  pictures with ``--plots`` (:mod:`fe2dem.plots`), then ``summary.json`` with the run's
+  time and memory ``"breakdown"`` (:mod:`fe2dem.timing`).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import resource
 import numpy as np
 from mpi4py import MPI
 
-from . import cli
+from . import cli, timing
 
 comm = MPI.COMM_WORLD
 rank0 = comm.rank == 0
@@ -118,14 +119,17 @@ def finish(folder, demo: str, summary: dict, results: list[dict], plots: bool,
     """On rank 0: write every case's ``_plot`` data and ``constants`` to
     ``plot_data.h5``, draw the pictures if ``plots`` (:func:`fe2dem.plots.draw`, from
     that file, as ``python -m fe2dem.plots OUT`` does), then write ``summary.json``
-    (last, atomic, ``"complete": true``)."""
+    (last, atomic, ``"complete": true``) with the ``"breakdown"`` of the run's wall time
+    and memory (:meth:`fe2dem.timing.Timers.summary`; the other ranks' parts as of their
+    last ``Scene.close``)."""
     if not rank0:
         return
     from . import plots as post
-    post.write_data(folder.path, [r.get("_plot", {}) for r in results], constants or {})
-    if plots:
-        post.draw(folder.path, {**summary, "run": {"demo": demo}})
-    folder.write_summary(summary)
+    with timing.RUN("output"):
+        post.write_data(folder.path, [r.get("_plot", {}) for r in results], constants or {})
+        if plots:
+            post.draw(folder.path, {**summary, "run": {"demo": demo}})
+    folder.write_summary({**summary, "breakdown": timing.RUN.summary()})
 
 
 # ------------------------------------------------------------------ column histories

@@ -24,6 +24,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from . import bcs as _bcs
+from . import timing
 from ._petsc import direct_solver
 from .material import SQRT2, stress_to_mandel
 from .newton import ConvergenceError, NewtonResult, NewtonSolver
@@ -70,7 +71,12 @@ class MechanicsProblem:
     newton : NewtonSolver
     broken : str or None
         Why the problem cannot go on (a failed step that could not be undone).
+    timers : fe2dem.timing.Timers
+        Where its assembly, linear solves, data movement and tangent are timed (the
+        run's unless the Scene gives its own).
     """
+
+    timers = timing.RUN
 
     def __init__(self, spaces: Spaces, facet_tags, material, bcs: Sequence = (),
                  body_force=None, options: NewtonOptions | None = None, t0: float = 0.0):
@@ -229,14 +235,18 @@ class MechanicsProblem:
         """Trial response for grad(u - u_n) and T (``predict``: the material's cheap
         ``predict`` instead of ``update``); raises FloatingPointError on every process if
         the material failed (ArithmeticError) or gave non-finite values on any."""
-        grad_du = self._grad_du()
+        timers = self.timers
         try:
-            if predict:     # through the Newton tangent of the committed state
-                D_c = self.tangent(self.material.committed(), grad_du, T)
-                resp = self.material.predict(grad_du, T, tangent=D_c)
-            else:
-                resp = self.material.update(grad_du, T)
-            D = self.tangent(resp, grad_du, T)
+            with timers("data"):    # the DEM batch times its own sections inside
+                grad_du = self._grad_du()
+                if predict:     # through the Newton tangent of the committed state
+                    with timers("tangent"):
+                        D_c = self.tangent(self.material.committed(), grad_du, T)
+                    resp = self.material.predict(grad_du, T, tangent=D_c)
+                else:
+                    resp = self.material.update(grad_du, T)
+            with timers("tangent"):
+                D = self.tangent(resp, grad_du, T)
             ok = bool(np.all(np.isfinite(resp.stress)) and np.all(np.isfinite(D)))
             why = "non-finite stress or tangent"
         except (ArithmeticError, ValueError) as err:   # e.g. det(I + grad_du) <= 0
@@ -244,30 +254,33 @@ class MechanicsProblem:
         if not self.spaces.mesh.comm.allreduce(ok, op=MPI.LAND):
             self.last_failure = why if not ok else "material failed on another process"
             raise FloatingPointError(f"material failed ({self.last_failure})")
-        set_values(self.spaces, self.sigma, stress_to_mandel(resp.stress))
-        set_values(self.spaces, self.D, D)
+        with timers("data"):
+            set_values(self.spaces, self.sigma, stress_to_mandel(resp.stress))
+            set_values(self.spaces, self.D, D)
         self.last_response = resp
         return resp
 
     def assemble_residual(self) -> PETSc.Vec:
         """R(u) with the Dirichlet increment lifted in (rows of Dirichlet dofs: u - g)."""
         b = self._b
-        with b.localForm() as loc:
-            loc.set(0.0)
-        fpetsc.assemble_vector(b, self._F)
-        fpetsc.apply_lifting(b, [self._J], bcs=[self.dirichlet_bcs],
-                             x0=[self.u.x.petsc_vec], alpha=-1.0)
-        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
-        fpetsc.set_bc(b, self.dirichlet_bcs, self.u.x.petsc_vec, -1.0)
-        if self._r_init is not None:
-            b.axpy(-1.0, self._r_init)
+        with self.timers("assembly"):
+            with b.localForm() as loc:
+                loc.set(0.0)
+            fpetsc.assemble_vector(b, self._F)
+            fpetsc.apply_lifting(b, [self._J], bcs=[self.dirichlet_bcs],
+                                 x0=[self.u.x.petsc_vec], alpha=-1.0)
+            b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+            fpetsc.set_bc(b, self.dirichlet_bcs, self.u.x.petsc_vec, -1.0)
+            if self._r_init is not None:
+                b.axpy(-1.0, self._r_init)
         return b
 
     def internal_force_norm(self) -> float:
         """||∫ eps_m(v) . sigma_q dx|| over all dofs, reactions included (a force scale
         for the absolute tolerance that does not vanish in equilibrium)."""
-        f = fpetsc.assemble_vector(self._fint)
-        f.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        with self.timers("assembly"):
+            f = fpetsc.assemble_vector(self._fint)
+            f.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
         nrm = f.norm()
         f.destroy()
         return nrm
@@ -309,9 +322,10 @@ class MechanicsProblem:
                 and np.array_equal(self._D_assembled, self.D.x.array))
         if self.spaces.mesh.comm.allreduce(same, op=MPI.LAND):
             return
-        self._A.zeroEntries()
-        fpetsc.assemble_matrix(self._A, self._J, bcs=self.dirichlet_bcs)
-        self._A.assemble()
+        with self.timers("assembly"):
+            self._A.zeroEntries()
+            fpetsc.assemble_matrix(self._A, self._J, bcs=self.dirichlet_bcs)
+            self._A.assemble()
         self.ksp.setOperators(self._A)
         self._D_assembled = self.D.x.array.copy()
         self.n_factorizations += 1
@@ -322,13 +336,15 @@ class MechanicsProblem:
         lost their contacts."""
         try:
             self._assemble_jacobian()
-            self.ksp.setUp()
+            with self.timers("linear"):
+                self.ksp.setUp()
             reason = self.ksp.getPC().getFailedReason()
             if reason:
                 self.last_failure = f"factorisation of the tangent failed (PC reason {reason})"
                 self._D_assembled = None
                 return False
-            self.ksp.solve(b, self.correction.x.petsc_vec)
+            with self.timers("linear"):
+                self.ksp.solve(b, self.correction.x.petsc_vec)
         except PETSc.Error as err:
             # a PETSc error inside KSPSolve leaves b locked: use a fresh residual vector
             self._b = self._b.duplicate()

@@ -10,15 +10,21 @@
 Rank 0 prints one line at most every ``every_s`` seconds (and at the end of each case)::
 
     [CSR beta=1e-05] step 40/200 t = 240 h, Newton 3 its; 0.91 s/step;
-        case left ~ 2 min 25 s, run left ~ 9 min 40 s
+        case left ~ 2 min 25 s, run left ~ 9 min 40 s; dem 71% (ramp 20) homog 5%
+        tangent 0% data 3% asm 6% lin 4% heat 2% out 1% rest 8%
 
 The estimate is the mean wall time of the steps computed so far in this process times
-the steps left (a resumed run does not count the steps it did not compute).
+the steps left (a resumed run does not count the steps it did not compute). The shares
+at the end are rank 0's wall time so far, split by the run's timers
+(:mod:`fe2dem.timing`: DEM with its ramp, homogenisation, tangent, data movement,
+mechanics assembly, linear solves, heat, output, the rest).
 """
 
 from __future__ import annotations
 
 import time
+
+from . import timing
 
 
 def duration(seconds: float) -> str:
@@ -44,9 +50,14 @@ class Progress:
         Least time between two lines (a case's last step always prints).
     printer : callable, optional
         Where lines go (default ``print(..., flush=True)``).
+    timers : fe2dem.timing.Timers, optional
+        The split of the wall time at the end of a line (default the run's; False:
+        none).
     """
 
-    def __init__(self, total_steps: int, comm=None, every_s: float = 10.0, printer=None):
+    def __init__(self, total_steps: int, comm=None, every_s: float = 10.0, printer=None,
+                 timers=None):
+        self.timers = timing.RUN if timers is None else timers
         self.total = int(total_steps)
         self.rank = 0 if comm is None else comm.rank
         self.every_s = float(every_s)
@@ -85,5 +96,7 @@ class Progress:
         line = (f"[{label}] step {k}/{n}{what}; {r:.3g} s/step; case left ~ "
                 f"{duration(r * (n - k))}, run left ~ "
                 f"{duration(r * (self.total - self.finished))}")
+        if self.timers:
+            line += f"; {self.timers.line()}"
         self.printer(line)
         return line

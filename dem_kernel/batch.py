@@ -667,19 +667,20 @@ class RVEBatch(BatchIO, BatchProbes):
         return {k: v.copy() for k, v in src.items()}
 
     def memory_bytes(self) -> int:
-        """Bytes held by the batch: both states, shapes, per-RVE data, scratch, caches."""
-        arrs = [self.poff, self.coff, self.rx, self.invm, self.invI, self.solid_area_ref,
-                self.dt, self.dt_crit, self.skin, self.z_p, self._theta, self._U, self._a0,
-                self._a1, self._nramp, self._status, self._steps, self._ratio, self._a_arr,
-                self._dirty]
-        if self.kind != KIND_DISK:
-            arrs += [self.ry, self.ep, self.reach_ref]
-        total = sum(a.nbytes for a in arrs)
-        total += self.committed.nbytes() + self.trial.nbytes()
-        total += sum(a.nbytes for a in self._w.values())
-        for d in (self._resp_c, self._resp_t, self._out_c, self._out_t):
-            total += sum(a.nbytes for a in d.values())
-        return int(total)
+        """Bytes held by the batch's arrays, each counted once: both states, shapes,
+        per-RVE data, load buffers, scratch, responses and outputs."""
+        arrays: dict[int, int] = {}
+
+        def add(obj):
+            if isinstance(obj, np.ndarray):
+                arrays[id(obj)] = obj.nbytes
+            elif isinstance(obj, dict):
+                for v in obj.values():
+                    add(v)
+            elif isinstance(obj, MechState):
+                add(vars(obj))
+        add(vars(self))
+        return int(sum(arrays.values()))
 
     def copy_trial(self, src, dst) -> None:
         """Give RVEs ``dst`` the trial of RVEs ``src``, as if they had computed it.

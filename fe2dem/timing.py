@@ -96,6 +96,7 @@ class Timers:
         self._sections = {(n, a): _Section(self, n, a) for n in SECTIONS for a in (0, 1)}
         self._ranks = None              # rows of every rank at the last sync (rank 0)
         self._synced_at = None          # this rank's wall time at that sync
+        self._history: list = []        # every rank's rows at every sync (rank 0)
 
     # -- sections --------------------------------------------------------------------
     def __call__(self, name: str, absorb: bool = False) -> _Section:
@@ -175,6 +176,7 @@ class Timers:
         rows = comm.gather(row, root=0)
         if comm.rank == 0:
             self._ranks, self._synced_at = np.array(rows), row[0]
+            self._history.append(self._ranks)
 
     def summary(self) -> dict:
         """The ``"breakdown"`` of ``summary.json`` (rank 0, not collective): wall time
@@ -198,6 +200,21 @@ class Timers:
                "memory_bytes": mem, "ranks": len(rows)}
         if len(rows) > 1:
             out["per_rank_time_s"] = per_rank
+        out["scenes"] = self._scenes()
+        return out
+
+    def _scenes(self) -> list:
+        """Wall time and parts between consecutive syncs (one per ``Scene.close``: a
+        scene's own work, the set-up before it since the previous one, e.g. its element
+        tests; the first also the imports), each part the slowest rank's."""
+        out, prev = [], None
+        n_p = len(PARTS)
+        for rows in self._history:
+            d = rows if prev is None else rows - prev
+            prev = rows
+            out.append({"wall_s": float(d[:, 0].max()),
+                        "time_s": {k: float(d[:, 1 + i].max()) for i, k in enumerate(PARTS)},
+                        "dem_steps": int(d[:, 1 + n_p:1 + n_p + len(COUNTS)].sum())})
         return out
 
     def line(self) -> str:

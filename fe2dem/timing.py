@@ -147,10 +147,10 @@ class Timers:
         self.memory["fe_data"] = max(self.memory["fe_data"], int(fe_data))
 
     # -- the breakdown ---------------------------------------------------------------
-    def parts(self) -> dict:
-        """This rank's parts [s] (:data:`PARTS`), adding up to :meth:`wall`; the open
-        sections count up to now."""
-        now = self.clock()
+    def parts(self, now: float | None = None) -> dict:
+        """This rank's parts [s] (:data:`PARTS`) at ``now`` (default: now), adding up
+        to the wall time since the start; the open sections count up to ``now``."""
+        now = self.clock() if now is None else now
         sec = dict(self.seconds)
         open_ = [t for t in self._stack if t is not None]
         if open_:
@@ -165,8 +165,8 @@ class Timers:
 
     def _row(self) -> np.ndarray:
         """wall, parts, counts and memory of this rank as one vector."""
-        mem = self.memory
-        return np.array([self.wall(), *self.parts().values(), *self.counts.values(),
+        mem, now = self.memory, self.clock()
+        return np.array([now - self.started, *self.parts(now).values(), *self.counts.values(),
                          peak_rss_bytes(), mem["baseline"] or 0, mem["dem_state"],
                          mem["fe_data"]], dtype=float)
 

@@ -47,15 +47,23 @@ def run_demo(name: str, out: Path, *options: str, timeout: float = 600) -> dict:
     return summary
 
 
-def test_hollow_disk(tmp_path):
+@pytest.fixture(scope="module")
+def hollow_disk_run(tmp_path_factory) -> dict:
+    """summary.json of the small DEM hollow disk (4 x 12 cells, 100-disk RVEs), run once
+    for the tests of its physics and of its time and memory breakdown."""
+    out = tmp_path_factory.mktemp("hollow_disk")
+    return run_demo("hollow_disk.py", out, "--n-radial", "4", "--n-circ", "12",
+                    "--no-plots")
+
+
+def test_hollow_disk(hollow_disk_run):
     """Eq. 28 temperatures, the radial compression peak of Eq. 29 (near 2 r0) and the
     DEM stresses against Eq. 29 with DEM RVEs on a coarse mesh: the ring-averaged σ_r and
     σ_θ errors outside the inner 10 % of the wall that the demo prints, below bounds the
     default run (4 x 16 cells: 3.45 % / 5.72 %) meets too. This mesh (4 x 12) gives
     1.87 % / 2.98 %; the inner 10 %, where a few cells resolve the steep gradients at
     r0, is not bounded."""
-    s = run_demo("hollow_disk.py", tmp_path, "--n-radial", "4", "--n-circ", "12",
-                 "--no-plots")
+    s = hollow_disk_run
     case = s["cases"][0]
     assert case["error_T_max_rel"] < 0.02
     assert 1.5 <= case["r_at_max_compression_sigma_r"] / 0.5 <= 3.0
@@ -63,6 +71,42 @@ def test_hollow_disk(tmp_path):
     assert case["error_sigma_r_ring_outer90"] < 0.045, case["error_sigma_r_ring_outer90"]
     assert case["error_sigma_theta_ring_outer90"] < 0.07, case["error_sigma_theta_ring_outer90"]
     assert case["error_sigma_r_ring"] < 0.06                  # everywhere, σ_r too
+
+
+PARTS = ("heat", "assembly", "linear", "dem_ramp", "dem_relaxation", "homogenisation",
+         "tangent", "data", "output", "rest")
+
+
+def check_breakdown(s: dict) -> dict:
+    """The summary's breakdown: every part named, none negative, the parts adding up to
+    the wall time (one rank), which covers the run's own; returns it."""
+    b = s["breakdown"]
+    assert tuple(b["time_s"]) == PARTS
+    assert all(v >= 0 for v in b["time_s"].values()), b["time_s"]
+    assert sum(b["time_s"].values()) == pytest.approx(b["wall_s"], rel=1e-9)
+    assert b["wall_s"] >= s["run"]["wall_s"] * 0.99
+    mem = b["memory_bytes"]
+    assert mem["baseline"] > 0 and mem["fe_data"] > 0
+    assert mem["other"] == mem["peak_rss"] - mem["baseline"] - mem["dem_state"] - mem["fe_data"]
+    return b
+
+
+def test_hollow_disk_breakdown(hollow_disk_run):
+    """The DEM run's breakdown adds up; the DEM (ramp + relaxation) outweighs all the FE
+    parts together; its steps are the case's DEM steps (the element tests' steps are the
+    tangent's), split into ramp and relaxation; its DEM state is the batch's bytes."""
+    s = hollow_disk_run
+    b, case = check_breakdown(s), s["cases"][0]
+    t = b["time_s"]
+    dem = t["dem_ramp"] + t["dem_relaxation"]
+    fe = t["heat"] + t["assembly"] + t["linear"] + t["data"] + t["output"]
+    assert dem > fe and dem > t["homogenisation"], t
+    assert t["dem_relaxation"] > 0 and t["dem_ramp"] > 0
+    steps = b["dem_steps"]
+    assert steps["ramp"] > 0 and steps["relaxation"] > 0
+    assert steps["ramp"] + steps["relaxation"] == case["dem_steps_total"]
+    assert b["memory_bytes"]["dem_state"] == case["dem_state_bytes"] > 0
+    assert len(b["scenes"]) == 1 and b["scenes"][0]["dem_steps"] == case["dem_steps_total"]
 
 
 def test_bar_dem(tmp_path):
@@ -151,7 +195,11 @@ def test_plots_drawn_later_from_the_run_folder_are_the_same(tmp_path):
 def test_hollow_disk_without_thermal_load_gives_null_with_reason(tmp_path):
     """T0 = 0: the relative errors are undefined; they are null with a reason, never NaN,
     and the absolute errors are given."""
-    case = run_demo("hollow_disk.py", tmp_path, "--material", "elastic", "--T0", "0")["cases"][0]
+    s = run_demo("hollow_disk.py", tmp_path, "--material", "elastic", "--T0", "0")
+    case = s["cases"][0]
+    b = check_breakdown(s)                          # no DEM: nothing in its parts
+    assert b["time_s"]["dem_ramp"] == b["time_s"]["dem_relaxation"] == 0.0
+    assert b["memory_bytes"]["dem_state"] == 0
     for key in ("error_T_max_rel", "error_sigma_r_ring", "error_sigma_theta_ring",
                 "error_sigma_r_ring_outer90", "error_sigma_theta_ring_outer90"):
         assert case[key] is None

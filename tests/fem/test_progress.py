@@ -16,7 +16,7 @@ def test_estimate_from_the_computed_steps(monkeypatch):
     clock = iter([0.0, 2.0, 4.0, 6.0])
     monkeypatch.setattr("fe2dem.progress.time.perf_counter", lambda: next(clock))
     lines = []
-    p = Progress(10, every_s=0.0, printer=lines.append)      # t = 0
+    p = Progress(10, every_s=0.0, printer=lines.append, timers=False)      # t = 0
     p.done(4)                                                # t = 2: resumed, not timed
     p.step("A", 5, 6)                                        # t = 4: 2 s for one step
     assert p.rate() == pytest.approx(2.0)
@@ -30,7 +30,7 @@ def test_lines_are_rate_limited_but_a_case_end_always_prints(monkeypatch):
     t = [0.0]
     monkeypatch.setattr("fe2dem.progress.time.perf_counter", lambda: t[0])
     lines = []
-    p = Progress(5, every_s=100.0, printer=lines.append)
+    p = Progress(5, every_s=100.0, printer=lines.append, timers=False)
     for k in range(1, 6):
         t[0] += 1.0
         p.step("B", k, 5)

@@ -17,10 +17,11 @@ DEMOS = ROOT / "demos"
 
 
 def run_demo(options: list[str], ranks: int = 1, threads: int | None = None,
-             timeout: float = 3600, demo: str = "hollow_disk.py") -> dict:
-    """Run ``demos/<demo>`` (``--no-plots``) and return its summary, plus the process
-    wall time as ``process_wall_s``."""
-    env = dict(os.environ)
+             timeout: float = 3600, demo: str = "hollow_disk.py",
+             env: dict | None = None) -> dict:
+    """Run ``demos/<demo>`` (``--no-plots``; ``env``: more environment variables) and
+    return its summary, plus the process wall time as ``process_wall_s``."""
+    env = {**os.environ, **(env or {})}
     if threads is not None:
         env["NUMBA_NUM_THREADS"] = str(threads)
     with tempfile.TemporaryDirectory(dir=ROOT.parent) as out:

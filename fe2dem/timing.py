@@ -44,6 +44,8 @@ every ``Scene.close``), the time after a rank's last report is its ``rest``.
 
 from __future__ import annotations
 
+import contextlib
+import os
 import resource
 import time
 
@@ -92,6 +94,7 @@ class Timers:
         self.started = clock()
         self._stack: list = []          # open (name, absorb); None: inside an absorbing one
         self._absorbing = False
+        self.entries = 0                # sections entered (for the timers' own cost)
         self._since = self.started      # time the innermost open section was resumed
         self._sections = {(n, a): _Section(self, n, a) for n in SECTIONS for a in (0, 1)}
         self._ranks = None              # rows of every rank at the last sync (rank 0)
@@ -105,6 +108,7 @@ class Timers:
         return self._sections[name, bool(absorb)]
 
     def _enter(self, name: str, absorb: bool) -> None:
+        self.entries += 1
         if self._absorbing:             # inside an absorbing section: its time
             self._stack.append(None)
             return
@@ -197,7 +201,7 @@ class Timers:
                "time_s": {k: float(rows[:, 1 + i].max()) for i, k in enumerate(PARTS)},
                "dem_steps": {k.replace("dem_", "").replace("_steps", ""):
                              int(rows[:, 1 + n_p + i].sum()) for i, k in enumerate(COUNTS)},
-               "memory_bytes": mem, "ranks": len(rows)}
+               "memory_bytes": mem, "ranks": len(rows), "sections_entered": self.entries}
         if len(rows) > 1:
             out["per_rank_time_s"] = per_rank
         out["scenes"] = self._scenes()
@@ -230,8 +234,23 @@ class Timers:
                 f"{pc['heat']:.0f}% out {pc['output']:.0f}% rest {pc['rest']:.0f}%")
 
 
-#: the run's timers: every Scene's by default, and the DEM batches' (dem_kernel)
-RUN = Timers()
+class NoTimers(Timers):
+    """Timers that time nothing (sections are no-ops, steps are not counted): the
+    breakdown then has the whole wall time in ``rest``. For measuring the timers'
+    own overhead (``FE2DEM_TIMERS=off``, benchmarks/timer_overhead.py)."""
+
+    _none = contextlib.nullcontext()
+
+    def __call__(self, name: str, absorb: bool = False):
+        return self._none
+
+    def count(self, name: str, n: int) -> None:
+        pass
+
+
+#: the run's timers: every Scene's by default, and the DEM batches' (dem_kernel);
+#: ``FE2DEM_TIMERS=off`` in the environment: :class:`NoTimers`
+RUN = NoTimers() if os.environ.get("FE2DEM_TIMERS", "").lower() in ("off", "0") else Timers()
 
 
 def rss_bytes() -> int:

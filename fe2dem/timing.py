@@ -204,6 +204,8 @@ class Timers:
                "memory_bytes": mem, "ranks": len(rows), "sections_entered": self.entries}
         if len(rows) > 1:
             out["per_rank_time_s"] = per_rank
+            out["per_rank_dem_steps"] = rows[:, 1 + n_p:1 + n_p + n_c].sum(axis=1).astype(
+                int).tolist()
         out["scenes"] = self._scenes()
         return out
 

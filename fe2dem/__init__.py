@@ -19,7 +19,8 @@ choices), ``elastic`` (thermo-elastic material), ``coupling``
 (the staggered Scene), ``io`` (XDMF / HDF5), ``analytical`` (Eqs. 26-30),
 ``dem_material`` (DEM RVEs behind the door), ``checkpoint`` (save / resume a Scene),
 ``runs`` (a run's output folder: lock, summary), ``strict_json`` (summaries without NaN),
-``signals`` (SIGTERM held back during a write), ``provenance`` (version, git commit).
+``signals`` (SIGTERM held back during a write), ``provenance`` (version, git commit),
+``timing`` (where a run's time and memory go: the summary's breakdown).
 
 Example (the hollow disk of §3.2)::
 

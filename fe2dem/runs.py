@@ -41,7 +41,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from . import strict_json
+from . import strict_json, timing
 from .errors import UserError
 
 SUMMARY = "summary.json"
@@ -96,6 +96,7 @@ class RunFolder:
             error = comm.bcast(error, root=0)
         if error is not None:
             raise UserError(error)
+        timing.RUN.restart()            # the summary's breakdown is this run's
         if self.rank == 0:
             atexit.register(self._at_exit)
 

@@ -88,6 +88,13 @@ class Timers:
 
     def __init__(self, clock=time.perf_counter):
         self.clock = clock
+        self.restart()
+
+    def restart(self) -> None:
+        """Start again from zero now (a new run: :class:`fe2dem.runs.RunFolder` restarts
+        :data:`RUN`, so that runs in one process, e.g. demos through ``runpy``, do not
+        add up)."""
+        clock = self.clock
         self.seconds = dict.fromkeys(SECTIONS, 0.0)
         self.counts = dict.fromkeys(COUNTS, 0)
         self.memory = {"baseline": None, "dem_state": 0, "fe_data": 0}
@@ -250,8 +257,8 @@ class NoTimers(Timers):
         pass
 
 
-#: the run's timers: every Scene's by default, and the DEM batches' (dem_kernel);
-#: ``FE2DEM_TIMERS=off`` in the environment: :class:`NoTimers`
+#: the run's timers: every Scene's by default, and the DEM batches' (dem_kernel),
+#: restarted by every RunFolder; ``FE2DEM_TIMERS=off`` in the environment: :class:`NoTimers`
 RUN = NoTimers() if os.environ.get("FE2DEM_TIMERS", "").lower() in ("off", "0") else Timers()
 
 

@@ -79,12 +79,12 @@ PARTS = ("heat", "assembly", "linear", "dem_ramp", "dem_relaxation", "homogenisa
 
 def check_breakdown(s: dict) -> dict:
     """The summary's breakdown: every part named, none negative, the parts adding up to
-    the wall time (one rank), which covers the run's own; returns it."""
+    the wall time (one rank), that of the run since its RunFolder; returns it."""
     b = s["breakdown"]
     assert tuple(b["time_s"]) == PARTS
     assert all(v >= 0 for v in b["time_s"].values()), b["time_s"]
     assert sum(b["time_s"].values()) == pytest.approx(b["wall_s"], rel=1e-9)
-    assert b["wall_s"] >= s["run"]["wall_s"] * 0.99
+    assert 0.9 * s["run"]["wall_s"] <= b["wall_s"] <= s["run"]["wall_s"]   # the run's
     mem = b["memory_bytes"]
     assert mem["baseline"] > 0 and mem["fe_data"] > 0
     assert mem["other"] == mem["peak_rss"] - mem["baseline"] - mem["dem_state"] - mem["fe_data"]
@@ -248,6 +248,13 @@ def test_hollow_disk_two_ranks_share_the_dem_work(tmp_path):
     par = strict_loads((tmp_path / "par" / "summary.json").read_text())
     c, s = par["cases"][0], serial["cases"][0]
     assert par["ranks"] == 2 and c["dem_steps_imbalance"] < 1.1, c["dem_steps_imbalance"]
+    b = par["breakdown"]                  # every rank's DEM steps, the memory summed
+    steps = b["per_rank_dem_steps"]
+    assert b["ranks"] == 2 and sum(steps) == c["dem_steps_total"]
+    assert max(steps) * 2 / sum(steps) == pytest.approx(c["dem_steps_imbalance"])
+    assert b["memory_bytes"]["dem_state"] == c["dem_state_bytes"]
+    for part, seconds in b["time_s"].items():       # each part: the slowest rank's
+        assert seconds == max(r[part] for r in b["per_rank_time_s"]) >= 0
     assert abs(c["dem_steps_total"] - s["dem_steps_total"]) < 0.02 * s["dem_steps_total"]
     assert c["error_T_max_rel"] == pytest.approx(s["error_T_max_rel"], rel=1e-6)
     assert c["r_at_max_compression_sigma_r"] == pytest.approx(

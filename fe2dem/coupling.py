@@ -95,7 +95,7 @@ class Scene:
         newton = _option(newton, NewtonOptions, "newton")
         heat_options = _option(heat_options, HeatOptions, "heat_options")
         self.timers = timing.RUN        # the run's breakdown (fe2dem.timing)
-        self.timers.note_baseline(timing.dem_bytes(material))  # before the scene is built
+        self.timers.note_baseline(timing.material_bytes(material))  # before the scene
         self.spaces = mesh if isinstance(mesh, Spaces) else Spaces(mesh)
         comm = self.comm = self.spaces.mesh.comm
         _bcs.check_tags(facet_tags, [c.tag for c in list(thermal_bcs) + list(mechanical_bcs)],
@@ -252,9 +252,9 @@ class Scene:
         default the run's, :data:`fe2dem.timing.RUN`): the scene, its heat and mechanics
         solvers, its material and the material's DEM batch."""
         self.timers = self.heat.timers = self.mechanics.timers = timers
-        for obj in (self.material, getattr(self.material, "batch", None)):
-            if obj is not None and hasattr(type(obj), "timers"):
-                obj.timers = timers
+        use = optional_method(self.material, "use_timers")
+        if use is not None:
+            use(timers)
 
     def close(self) -> None:
         """Close the output files; collective: the memory of the scene is noted and
@@ -262,7 +262,7 @@ class Scene:
         if self.output is not None:
             with self.timers("output"):
                 self.output.close()
-        self.timers.note_memory(dem_state=timing.dem_bytes(self.material),
+        self.timers.note_memory(dem_state=timing.material_bytes(self.material),
                                 fe_data=timing.fe_bytes(self))
         self.timers.sync(self.comm)
 

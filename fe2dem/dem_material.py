@@ -343,6 +343,14 @@ class DEMMaterial:
         if self.page_out_idle:
             self.batch.page_out()
 
+    def use_timers(self, timers) -> None:
+        """The batch's DEM, homogenisation and tangents are timed by ``timers``."""
+        self.batch.timers = timers
+
+    def memory_bytes(self) -> int:
+        """Bytes of the batch's arrays (``RVEBatch.memory_bytes``)."""
+        return self.batch.memory_bytes()
+
     def save(self, path) -> None:
         """Write the committed RVE states (positions, contacts, histories) to ``path``
         (the door's optional ``save``: checkpoints)."""

@@ -143,10 +143,18 @@ class OptionalMaterialMethods(Protocol):
     def restore(self, snapshot: object) -> None:
         """Return to a :meth:`snapshot`, bit for bit (a failed step is undone)."""
 
+    def use_timers(self, timers) -> None:
+        """Time the material's own work (DEM, homogenisation, tangents) with ``timers``
+        (a :class:`fe2dem.timing.Timers`; the Scene hands over its own)."""
+
+    def memory_bytes(self) -> int:
+        """Bytes of the material's state arrays (the DEM state of the run's memory
+        breakdown, :mod:`fe2dem.timing`)."""
+
 
 #: every optional method of the door
 OPTIONAL_METHODS = ("allocate", "discard", "predict", "state", "set_state", "save", "load",
-                    "snapshot", "restore")
+                    "snapshot", "restore", "use_timers", "memory_bytes")
 
 
 def optional_method(material, name: str):

@@ -32,7 +32,8 @@ The parts (:data:`PARTS`):
                     Newton bookkeeping, MPI waits outside the sections)
 
 Memory (:meth:`Timers.summary`): the peak resident memory split into ``dem_state``
-(bytes of the batch arrays, ``RVEBatch.memory_bytes``, the largest batch of the run),
+(bytes of the batch arrays, the material's ``memory_bytes``: ``RVEBatch.memory_bytes``;
+the largest of the run),
 ``fe_data`` (the DOLFINx Functions and PETSc vectors, matrices and factors of the
 largest scene, :func:`fe_bytes`), ``baseline`` (resident memory before the first scene
 was built, less a DEM batch built before it) and ``other`` (the peak less the three:
@@ -50,6 +51,8 @@ import resource
 import time
 
 import numpy as np
+
+from .material import optional_method
 
 #: the timed sections
 SECTIONS = ("heat", "assembly", "linear", "dem", "homogenisation", "tangent", "data",
@@ -276,10 +279,14 @@ def peak_rss_bytes() -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
-def dem_bytes(material) -> int:
-    """Bytes of the DEM batch arrays behind ``material`` (0 without a batch)."""
-    batch = getattr(material, "batch", None)
-    return int(batch.memory_bytes()) if hasattr(batch, "memory_bytes") else 0
+def material_bytes(material) -> int:
+    """Bytes of the material's state arrays, its optional ``memory_bytes`` (the DEM
+    batch's arrays for :class:`fe2dem.dem_material.DEMMaterial`); 0 without it or for
+    a factory not yet called."""
+    if not hasattr(material, "update"):
+        return 0
+    size = optional_method(material, "memory_bytes")
+    return int(size()) if size is not None else 0
 
 
 def fe_bytes(scene) -> int:

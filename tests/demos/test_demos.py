@@ -93,14 +93,14 @@ def check_breakdown(s: dict) -> dict:
 
 def test_hollow_disk_breakdown(hollow_disk_run):
     """The DEM run's breakdown adds up; the DEM (ramp + relaxation) outweighs all the FE
-    parts together; its steps are the case's DEM steps (the element tests' steps are the
+    parts together (heat, assembly, linear solves, data movement, output); its steps are the case's DEM steps (the element tests' steps are the
     tangent's), split into ramp and relaxation; its DEM state is the batch's bytes."""
     s = hollow_disk_run
     b, case = check_breakdown(s), s["cases"][0]
     t = b["time_s"]
     dem = t["dem_ramp"] + t["dem_relaxation"]
     fe = t["heat"] + t["assembly"] + t["linear"] + t["data"] + t["output"]
-    assert dem > fe and dem > t["homogenisation"], t
+    assert dem > fe, t          # (homogenisation and tangent hold Numba compiles when cold)
     assert t["dem_relaxation"] > 0 and t["dem_ramp"] > 0
     steps = b["dem_steps"]
     assert steps["ramp"] > 0 and steps["relaxation"] > 0

@@ -20,6 +20,15 @@ Hollow disk (§3.2): Eq. 28 for T(r); Eq. 29 for the stresses: its bracketed par
 Timoshenko thin-disk (plane stress) solution, tension positive, depending on E beta only;
 the pressure ``sigma0`` on both surfaces adds ``-sigma0`` to sigma_r and sigma_theta
 (tension positive; the paper's "+ sigma0" is compression positive).
+
+Hollow sphere (3D counterpart, not in the paper): steady radial conduction gives
+``T(r) = T0 r0 (r1 - r) / (r (r1 - r0))`` (T0 at r0, 0 at r1); its thermal stresses with
+free surfaces (Timoshenko & Goodier, Theory of Elasticity, §152), ``I(r) = ∫_r0^r T ρ² dρ``::
+
+    sigma_r = 2 beta E/(1-nu) [ (r³ - r0³)/((r1³ - r0³) r³) I(r1) - I(r)/r³ ]
+    sigma_t = 2 beta E/(1-nu) [ (2r³ + r0³)/(2 (r1³ - r0³) r³) I(r1) + I(r)/(2 r³) - T/2 ]
+
+and a pressure ``sigma0`` on both surfaces adds ``-sigma0`` to both, as for the disk.
 """
 
 from __future__ import annotations
@@ -143,3 +152,38 @@ def ring_average(x, values, r_edges):
     r_mean = np.array([r[idx == i].mean() for i in keep])
     v_mean = np.array([values[idx == i].mean(axis=0) for i in keep])
     return r_mean, v_mean
+
+
+def hollow_sphere_temperature(r, T0: float, r0: float = 0.5, r1: float = 5.0) -> np.ndarray:
+    """Steady radial temperature of the hollow sphere, T(r0) = T0, T(r1) = 0."""
+    r = np.asarray(r, dtype=float)
+    return T0 * r0 * (r1 - r) / (r * (r1 - r0))
+
+
+def _sphere_moment(r, T0, r0, r1):
+    """I(r) = ∫_r0^r T(ρ) ρ² dρ of :func:`hollow_sphere_temperature`."""
+    A = T0 * r0 / (r1 - r0)
+    return A * (0.5 * r1 * (r ** 2 - r0 ** 2) - (r ** 3 - r0 ** 3) / 3.0)
+
+
+def hollow_sphere_stress(r, T0: float, E: float, nu: float, beta: float, r0: float = 0.5,
+                         r1: float = 5.0, sigma0: float = 0.0):
+    """Thermal stresses (sigma_r, sigma_t) of the hollow sphere (module doc), tension
+    positive, with the pressure ``sigma0`` on both surfaces."""
+    r = np.asarray(r, dtype=float)
+    c = 2.0 * beta * E / (1.0 - nu)
+    Ib, Ir = _sphere_moment(r1, T0, r0, r1), _sphere_moment(r, T0, r0, r1)
+    T = hollow_sphere_temperature(r, T0, r0, r1)
+    d3 = r1 ** 3 - r0 ** 3
+    sr = c * ((r ** 3 - r0 ** 3) / (d3 * r ** 3) * Ib - Ir / r ** 3)
+    st = c * ((2 * r ** 3 + r0 ** 3) / (2 * d3 * r ** 3) * Ib + Ir / (2 * r ** 3) - 0.5 * T)
+    return sr - sigma0, st - sigma0
+
+
+def spherical_stress(x, sigma):
+    """Radial and mean hoop stress (sigma_rr, (tr sigma - sigma_rr)/2) of 3D stresses
+    ``sigma`` (n, 3, 3) at points ``x`` (n, 3)."""
+    x = np.asarray(x, dtype=float)
+    n = x / np.linalg.norm(x, axis=1, keepdims=True)
+    srr = np.einsum("ni,nij,nj->n", n, sigma, n)
+    return srr, 0.5 * (np.trace(sigma, axis1=1, axis2=2) - srr)

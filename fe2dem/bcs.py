@@ -1,6 +1,6 @@
 """Boundary conditions and loads, described by boundary tag; values may depend on time.
 
-A value is a number (or a 2-vector for tractions / full displacements) or a callable
+A value is a number (or a d-vector for tractions / full displacements) or a callable
 ``f(t)`` returning one. Every value is checked when evaluated: a NaN or infinite load is
 refused with a :class:`ValueError` naming the boundary and the time.
 
@@ -61,8 +61,8 @@ class HeatFlux:
 
 @dataclass
 class Displacement:
-    """Prescribed displacement on facets ``tag``: component 0 (x) or 1 (y) with a scalar
-    value, or both (``component=None``) with a 2-vector value."""
+    """Prescribed displacement on facets ``tag``: component 0 (x), 1 (y) or 2 (z, 3D) with
+    a scalar value, or all (``component=None``) with a d-vector value."""
     tag: int
     value: Value = 0.0
     component: int | None = None
@@ -77,7 +77,7 @@ class DisplacementField:
 
 
 def Roller(tag: int, component: int) -> Displacement:
-    """Zero displacement of one component (0: x, 1: y) on facets ``tag``."""
+    """Zero displacement of one component (0: x, 1: y, 2: z) on facets ``tag``."""
     return Displacement(tag, 0.0, component)
 
 

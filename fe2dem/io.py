@@ -6,9 +6,9 @@
   Gauss weights): ``sigma_xx, sigma_yy, sigma_xy`` and the material outputs (tensors as
   ``name_xx, name_yy, name_xy``). No 2x2 tensors are written: DOLFINx 0.9 writes them in
   a layout ParaView misreads (ENVIRONMENT.md).
-* ``<path>_gauss.h5`` (h5py, rank 0): ``coordinates`` (N, 2) of all Gauss points
+* ``<path>_gauss.h5`` (h5py, rank 0): ``coordinates`` (N, d) of all Gauss points
   (gathered, rank-major), and a group ``step_000000`` ... per written step with attribute
-  ``t`` and datasets ``stress`` (N, 2, 2), ``temperature`` (N,), and each material output.
+  ``t`` and datasets ``stress`` (N, d, d), ``temperature`` (N,), and each material output.
 
 Both files are closed after every written step and reopened in append mode for the next
 one (DOLFINx's ``XDMFFile(..., "a")`` adds the functions to the existing time series of
@@ -35,11 +35,14 @@ def _components(name: str, value: np.ndarray, n: int) -> dict[str, np.ndarray]:
     v = np.asarray(value, dtype=float)
     if v.shape == (n,):
         return {name: v}
-    if v.shape == (n, 2):
-        return {f"{name}_x": v[:, 0], f"{name}_y": v[:, 1]}
-    if v.shape == (n, 2, 2):
-        return {f"{name}_xx": v[:, 0, 0], f"{name}_yy": v[:, 1, 1],
-                f"{name}_xy": 0.5 * (v[:, 0, 1] + v[:, 1, 0])}
+    if v.ndim == 2 and v.shape[1] in (2, 3):
+        return {f"{name}_{'xyz'[i]}": v[:, i] for i in range(v.shape[1])}
+    if v.ndim == 3 and v.shape[1] == v.shape[2] and v.shape[1] in (2, 3):
+        d = v.shape[1]
+        out = {f"{name}_{'xyz'[i] * 2}": v[:, i, i] for i in range(d)}
+        for i, j in ((0, 1), (1, 2), (0, 2))[: 1 if d == 2 else 3]:
+            out[f"{name}_{'xyz'[i]}{'xyz'[j]}"] = 0.5 * (v[:, i, j] + v[:, j, i])
+        return out
     return {}                                    # other shapes: HDF5 only
 
 
@@ -62,7 +65,7 @@ class Output:
         self.comm = mesh.comm
         gdeg = mesh.geometry.cmap.degree
         self._W = fem.functionspace(mesh, ("Lagrange", gdeg))
-        self._V = fem.functionspace(mesh, ("Lagrange", gdeg, (2,)))
+        self._V = fem.functionspace(mesh, ("Lagrange", gdeg, (mesh.geometry.dim,)))
         self._DG0 = fem.functionspace(mesh, ("DG", 0))
         self._T = fem.Function(self._W, name="T")
         self._u = fem.Function(self._V, name="u")

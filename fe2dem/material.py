@@ -42,8 +42,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from dem_kernel.mandel import (SQRT2, mandel_to_stress, stress_to_mandel,  # noqa: F401
-                               tangent_to_mandel, tensor_to_mandel)
+from dem_kernel.mandel import (MANDEL_INDEX, MANDEL_SIZE, SQRT2,  # noqa: F401
+                               mandel_to_stress, stress_to_mandel, tangent_to_mandel,
+                               tensor_to_mandel)
 
 
 @dataclass
@@ -52,12 +53,12 @@ class MaterialResponse:
 
     Attributes
     ----------
-    stress : (n, 2, 2) ndarray
+    stress : (n, d, d) ndarray
         Cauchy stress [Pa], tension positive (may be slightly non-symmetric for DEM:
         the macro solver uses its symmetric part).
-    tangent : (n, 3, 3) ndarray
-        Consistent (or user-chosen) tangent in Mandel form [Pa].
-    conductivity : (n, 2, 2) ndarray or None
+    tangent : (n, m, m) ndarray
+        Consistent (or user-chosen) tangent in Mandel form [Pa] (m = 3 in 2D, 6 in 3D).
+    conductivity : (n, d, d) ndarray or None
         Thermal conductivity tensor [W/(m K)]; None for a mechanical-only material.
     heat_capacity : (n,) ndarray or None
         Volumetric heat capacity rho*c [J/(m^3 K)]; None for a mechanical-only material.
@@ -90,7 +91,7 @@ class GaussPointMaterial(Protocol):
         of the next heat solve, the tangent of the predictor)."""
 
     def update(self, grad_du: np.ndarray, temperature: np.ndarray) -> MaterialResponse:
-        """Trial response for ``grad_du`` (n, 2, 2) and ``temperature`` (n,) applied to
+        """Trial response for ``grad_du`` (n, d, d) and ``temperature`` (n,) applied to
         the committed state. A material may take further keyword arguments of its own;
         the solvers pass only these two."""
 
@@ -171,7 +172,7 @@ class TrialCommitMaterial:
     A subclass implements the law:
 
     * ``trial_state(committed, grad_du, temperature) -> dict``: the state after
-      ``grad_du`` (n, 2, 2) and ``temperature`` (n,) applied to ``committed`` (a dict
+      ``grad_du`` (n, d, d) and ``temperature`` (n,) applied to ``committed`` (a dict
       of arrays; not to be modified);
     * ``response(state) -> MaterialResponse``;
 
@@ -200,7 +201,12 @@ class TrialCommitMaterial:
         is computed)."""
         self._require()
         n = self.n_points
-        grad_du = np.asarray(grad_du, dtype=float).reshape(n, 2, 2)
+        grad_du = np.asarray(grad_du, dtype=float)
+        d = getattr(self, "dim", 2)
+        if grad_du.size != n * d * d:
+            raise ValueError(f"{type(self).__name__} is a {d}D material: grad_du must be "
+                             f"(n, {d}, {d}), got {grad_du.shape}")
+        grad_du = grad_du.reshape(n, d, d)
         T = np.array(temperature, dtype=float).reshape(n)
         self.trial_state_ = self.trial_state(self.committed_state, grad_du, T)
         return self.response(self.trial_state_)

@@ -25,7 +25,7 @@ from petsc4py import PETSc
 
 from . import bcs as _bcs
 from ._petsc import direct_solver
-from .material import SQRT2, stress_to_mandel
+from .material import MANDEL_INDEX, MANDEL_SIZE, SQRT2, stress_to_mandel
 from .newton import ConvergenceError, NewtonResult, NewtonSolver
 from .scene_options import NewtonOptions
 from .spaces import Spaces, set_values
@@ -37,9 +37,11 @@ _MECHANICAL = (_bcs.Displacement, _bcs.DisplacementField, _bcs.Traction, _bcs.Pr
 
 
 def eps_mandel(v):
-    """Symmetric gradient of ``v`` as a Mandel vector (xx, yy, sqrt2 xy)."""
+    """Symmetric gradient of ``v`` as a Mandel vector: (xx, yy, sqrt2 xy) in 2D,
+    (xx, yy, zz, sqrt2 yz, sqrt2 xz, sqrt2 xy) in 3D."""
     e = ufl.sym(ufl.grad(v))
-    return ufl.as_vector([e[0, 0], e[1, 1], SQRT2 * e[0, 1]])
+    return ufl.as_vector([e[i, j] if i == j else SQRT2 * e[i, j]
+                          for i, j in MANDEL_INDEX[e.ufl_shape[0]]])
 
 
 class MechanicsProblem:
@@ -54,7 +56,7 @@ class MechanicsProblem:
     bcs : sequence of :class:`~fe2dem.bcs.Displacement`,
         :class:`~fe2dem.bcs.DisplacementField`, :class:`~fe2dem.bcs.Traction`,
         :class:`~fe2dem.bcs.Pressure`
-    body_force : 2-vector or callable(t), optional
+    body_force : d-vector or callable(t), optional
         Body force per unit volume rho b [N/m^3].
     options : NewtonOptions, optional
         Tangent, stopping tests, step cutting and linear solver (defaults if None).
@@ -65,7 +67,7 @@ class MechanicsProblem:
     ----------
     u, u_n : Functions
         Current iterate and committed displacement.
-    committed_stress : (n, 2, 2)
+    committed_stress : (n, d, d)
         Stress of the committed state (the material's, symmetric part in ``sigma``).
     newton : NewtonSolver
     broken : str or None
@@ -93,13 +95,18 @@ class MechanicsProblem:
         self.pressures = [c for c in bcs if isinstance(c, _bcs.Pressure)]
         self.facet_tags = facet_tags
         V = spaces.V
+        self.dim = d = spaces.dim
+        m = MANDEL_SIZE[d]
         self.u = fem.Function(V, name="u")
         self.u_n = fem.Function(V, name="u_n")
         self.correction = fem.Function(V)        # the last linear solve's du
-        self.sigma = spaces.quadrature_function((3,), "sigma_mandel")
-        self.D = spaces.quadrature_function((3, 3), "tangent_mandel")
+        self.sigma = spaces.quadrature_function((m,), "sigma_mandel")
+        self.D = spaces.quadrature_function((m, m), "tangent_mandel")
         self.tangent = make_tangent(options.tangent, material)
         resp = material.committed()
+        if np.shape(resp.stress)[1:] != (d, d):
+            raise ValueError(f"the material's stress has shape {np.shape(resp.stress)[1:]} per "
+                             f"point, the mesh is {d}D: it needs ({d}, {d})")
         set_values(spaces, self.sigma, stress_to_mandel(resp.stress))
         set_values(spaces, self.D, resp.tangent)
         self.committed_stress = np.array(resp.stress, copy=True)
@@ -125,14 +132,15 @@ class MechanicsProblem:
         """Dirichlet data as Functions (serendipity dofs are not point values)."""
         V, mesh = self.spaces.V, self.spaces.mesh
         fdim = mesh.topology.dim - 1
+        d = self.dim
         self._unit = []
-        for c in range(2):
+        for c in range(d):
             Vc, _ = V.sub(c).collapse()
             one = fem.Function(Vc)
             one.interpolate(lambda x: np.ones(x.shape[1]))
             e = fem.Function(V)
             e.interpolate(lambda x, c=c: np.vstack([np.full(x.shape[1], float(i == c))
-                                                   for i in range(2)]))
+                                                   for i in range(d)]))
             self._unit.append((Vc, one, e))
         self._dirichlet = []
         for c in self.displacement_bcs:
@@ -141,13 +149,14 @@ class MechanicsProblem:
                 g = fem.Function(V)
                 dofs = fem.locate_dofs_topological(V, fdim, facets)
                 bc = fem.dirichletbc(g, dofs)
-            elif c.component in (0, 1):
+            elif c.component in range(d):
                 Vc = self._unit[c.component][0]
                 g = fem.Function(Vc)
                 dofs = fem.locate_dofs_topological((V.sub(c.component), Vc), fdim, facets)
                 bc = fem.dirichletbc(g, dofs, V.sub(c.component))
             else:
-                raise ValueError(f"displacement component must be 0, 1 or None, got {c.component}")
+                raise ValueError(f"displacement component must be one of "
+                                 f"{list(range(d))} or None, got {c.component}")
             self._dirichlet.append((c, g, bc))
         self.dirichlet_bcs = [bc for _, _, bc in self._dirichlet]
 
@@ -162,12 +171,12 @@ class MechanicsProblem:
         self._fint = fem.form(F)
         self._body = None
         if body_force is not None:
-            bconst = fem.Constant(mesh, np.zeros(2))
+            bconst = fem.Constant(mesh, np.zeros(self.dim))
             self._body = (body_force, bconst)
             F -= ufl.inner(v, bconst) * dx
         self._trac = []
         for c in self.tractions:
-            tc = fem.Constant(mesh, np.zeros(2))
+            tc = fem.Constant(mesh, np.zeros(self.dim))
             self._trac.append((c, tc))
             F -= ufl.inner(v, tc) * ds(c.tag)
         self._pres = []
@@ -188,7 +197,7 @@ class MechanicsProblem:
         # A body held by tractions only (no Dirichlet condition anywhere) has rigid body
         # modes: let MUMPS detect the null pivots and remove the modes from each update.
         n_dir = comm.allreduce(sum(len(bc.dof_indices()[0]) for bc in self.dirichlet_bcs))
-        self.rigid_body_modes = [] if n_dir else _rigid_body_modes(V)
+        self.rigid_body_modes = [] if n_dir else _rigid_body_modes(V, self.dim)
         self.ksp = direct_solver(comm, "fe2dem_mech_", self.options.petsc_options)
         self.ksp.setOperators(self._A)
         if self.rigid_body_modes:
@@ -207,22 +216,23 @@ class MechanicsProblem:
     # -- loads ---------------------------------------------------------------------
     def set_loads(self, t: float) -> None:
         """Evaluate every boundary/body load at time ``t`` (refusing NaN/inf)."""
+        d = (self.dim,)
         for c, g, _ in self._dirichlet:
             if isinstance(c, _bcs.DisplacementField):
                 _bcs.interpolate_field(g, c, t, "displacement")
             elif c.component is None:
-                v = _bcs.evaluate(c.value, t, f"displacement on tag {c.tag}", (2,))
-                g.x.array[:] = v[0] * self._unit[0][2].x.array + v[1] * self._unit[1][2].x.array
+                v = _bcs.evaluate(c.value, t, f"displacement on tag {c.tag}", d)
+                g.x.array[:] = sum(v[i] * self._unit[i][2].x.array for i in range(d[0]))
             else:
-                v = _bcs.evaluate(c.value, t, f"displacement u_{'xy'[c.component]} on tag {c.tag}")
+                v = _bcs.evaluate(c.value, t, f"displacement u_{'xyz'[c.component]} on tag {c.tag}")
                 g.x.array[:] = v * self._unit[c.component][1].x.array
         for c, tc in self._trac:
-            tc.value = _bcs.evaluate(c.value, t, f"traction on tag {c.tag}", (2,))
+            tc.value = _bcs.evaluate(c.value, t, f"traction on tag {c.tag}", d)
         for c, pc in self._pres:
             pc.value = _bcs.evaluate(c.value, t, f"pressure on tag {c.tag}")
         if self._body is not None:
             f, bc = self._body
-            bc.value = _bcs.evaluate(f, t, "body force", (2,))
+            bc.value = _bcs.evaluate(f, t, "body force", d)
 
     # -- assembly ------------------------------------------------------------------
     def material_update(self, T: np.ndarray, predict: bool = False):
@@ -278,8 +288,8 @@ class MechanicsProblem:
         on the boundary (``f_int = ∫ eps_m(v) . sigma_q dx``); at equilibrium
         ``∫_tag (sigma n) . w ds``, supports and applied tractions alike.
 
-        ``weight=None``: the force vector (2,) (w = e_x, e_y). ``weight`` = callable
-        ``w(x) -> (2, m)``: the scalar ``∫ (sigma n) . w ds`` (e.g. w = n for the normal
+        ``weight=None``: the force vector (d,) (w = e_x, e_y[, e_z]). ``weight`` = callable
+        ``w(x) -> (d, m)``: the scalar ``∫ (sigma n) . w ds`` (e.g. w = n for the normal
         force on a curved boundary)."""
         mesh, V = self.spaces.mesh, self.spaces.V
         fdim = mesh.topology.dim - 1
@@ -292,7 +302,7 @@ class MechanicsProblem:
         dofs = (dofs[:, None] * bs + np.arange(bs)).ravel()
         dofs = dofs[dofs < n_owned]
         if weight is None:
-            ws = [self._unit[c][2].x.array for c in range(2)]
+            ws = [self._unit[c][2].x.array for c in range(self.dim)]
         else:
             w = fem.Function(V)
             w.interpolate(weight)
@@ -357,12 +367,22 @@ class MechanicsProblem:
 
 
 
-def _rigid_body_modes(V) -> list:
-    """Orthonormal (l2 of the dof vector) translations and rotation of V (2D)."""
+def _rigid_body_modes(V, d: int = 2) -> list:
+    """Orthonormal (l2 of the dof vector) translations and rotations of V: 3 in 2D,
+    6 in 3D."""
+    def translation(c):
+        return lambda x: np.vstack([np.full(x.shape[1], float(i == c)) for i in range(d)])
+
+    def rotation(a, b):       # the rotation in the (a, b) plane: u_a = -x_b, u_b = x_a
+        def f(x):
+            u = np.zeros((d, x.shape[1]))
+            u[a], u[b] = -x[b], x[a]
+            return u
+        return f
+
+    planes = [(0, 1)] if d == 2 else [(0, 1), (1, 2), (2, 0)]
     modes = []
-    for f in (lambda x: np.vstack([np.ones(x.shape[1]), np.zeros(x.shape[1])]),
-              lambda x: np.vstack([np.zeros(x.shape[1]), np.ones(x.shape[1])]),
-              lambda x: np.vstack([-x[1], x[0]])):
+    for f in [translation(c) for c in range(d)] + [rotation(a, b) for a, b in planes]:
         g = fem.Function(V)
         g.interpolate(f)
         modes.append(g.x.petsc_vec.copy())

@@ -2,7 +2,8 @@
 
 The displacement ``V`` (vector) and the temperature ``W`` (scalar) live on the same mesh
 and use the same element family; the default is the paper's 8-node serendipity
-quadrilateral (``("S", 2)``) with 2x2 Gauss points. Every material quantity lives at the
+quadrilateral (``("S", 2)``) with 2x2 Gauss points, and in 3D the 20-node serendipity
+hexahedron with 2x2x2 points (Lagrange on tetrahedra and hexahedra as options). Every material quantity lives at the
 Gauss points, in quadrature-space Functions built with
 :func:`basix.ufl.quadrature_element` of the same degree and scheme as the measure
 ``dx`` used in every form that touches them.
@@ -31,6 +32,13 @@ _DEFAULT_QDEG = {
     ("quadrilateral", "Q", 1): 2, ("quadrilateral", "Q", 2): 4,
     ("triangle", "Lagrange", 1): 2, ("triangle", "Lagrange", 2): 2,
     ("triangle", "P", 1): 2, ("triangle", "P", 2): 2,
+    # 3D: serendipity 2 on hexahedra with 2x2x2 points (as C3D20R), Lagrange 2 (27
+    # nodes) with 3x3x3; tetrahedra: the exact rule of the stiffness
+    ("hexahedron", "S", 1): 2, ("hexahedron", "S", 2): 2,
+    ("hexahedron", "Lagrange", 1): 2, ("hexahedron", "Lagrange", 2): 4,
+    ("hexahedron", "Q", 1): 2, ("hexahedron", "Q", 2): 4,
+    ("tetrahedron", "Lagrange", 1): 2, ("tetrahedron", "Lagrange", 2): 2,
+    ("tetrahedron", "P", 1): 2, ("tetrahedron", "P", 2): 2,
 }
 
 
@@ -48,9 +56,10 @@ class Spaces:
     Parameters
     ----------
     mesh : dolfinx.mesh.Mesh
-        2D mesh of quadrilaterals or triangles (any geometry order).
+        2D mesh of quadrilaterals or triangles, or 3D mesh of hexahedra or tetrahedra
+        (any geometry order).
     family : str
-        ``"S"`` (serendipity, quadrilaterals only) or ``"Lagrange"``.
+        ``"S"`` (serendipity, quadrilaterals and hexahedra only) or ``"Lagrange"``.
     degree : int
         Polynomial degree of ``u`` and ``T``.
     quadrature_degree : int, optional
@@ -58,6 +67,8 @@ class Spaces:
 
     Attributes
     ----------
+    dim : int
+        Geometric (and topological) dimension, 2 or 3.
     V, W : dolfinx.fem.FunctionSpace
         Displacement (vector) and temperature (scalar) spaces.
     dx : ufl.Measure
@@ -70,12 +81,14 @@ class Spaces:
                  quadrature_degree: int | None = None):
         self.mesh = mesh
         cell = mesh.topology.cell_name()
-        if family == "S" and cell != "quadrilateral":
-            raise ValueError("serendipity elements need a quadrilateral mesh")
+        if family == "S" and cell not in ("quadrilateral", "hexahedron"):
+            raise ValueError("serendipity elements need a quadrilateral or hexahedral mesh")
         self.family, self.degree, self.cell = family, degree, cell
         gdim = mesh.geometry.dim
-        if gdim != 2:
-            raise ValueError(f"fe2dem is 2D: mesh geometry dimension is {gdim}")
+        if gdim not in (2, 3) or gdim != mesh.topology.dim:
+            raise ValueError(f"fe2dem needs a 2D or 3D mesh whose geometric and topological "
+                             f"dimensions agree, got {gdim} and {mesh.topology.dim}")
+        self.dim = gdim
         self.V = fem.functionspace(mesh, (family, degree, (gdim,)))
         self.W = fem.functionspace(mesh, (family, degree))
         self.quadrature_degree = (default_quadrature_degree(cell, family, degree)
@@ -126,14 +139,15 @@ class Spaces:
         return GaussExpression(self, expr)
 
     def gauss_points(self) -> np.ndarray:
-        """Physical coordinates of the owned Gauss points, (n_points, 2) (computed once;
+        """Physical coordinates of the owned Gauss points, (n_points, d) (computed once;
         the mesh geometry must not move afterwards)."""
         if self._x is None:
             self._x = self.evaluate(ufl.SpatialCoordinate(self.mesh))
         return self._x.copy()
 
     def gauss_weights(self) -> np.ndarray:
-        """Quadrature weight times |det J| at the owned Gauss points (area), (n_points,)."""
+        """Quadrature weight times |det J| at the owned Gauss points (area in 2D, volume
+        in 3D), (n_points,)."""
         detJ = self.evaluate(abs(ufl.JacobianDeterminant(self.mesh)))
         return detJ * np.tile(self.weights, self.n_cells)
 
@@ -147,13 +161,15 @@ class Spaces:
 
 
 def evaluate_at_points(f: fem.Function, points: np.ndarray) -> np.ndarray:
-    """Values of ``f`` at physical ``points`` (m, 2) (collective; each point evaluated
+    """Values of ``f`` at physical ``points`` (m, d) (collective; each point evaluated
     in one cell of the process that finds it first, results shared): (m, *value_shape).
     Points outside the mesh give NaN."""
     from dolfinx import geometry
     mesh = f.function_space.mesh
+    d = mesh.geometry.dim
+    points = np.asarray(points, dtype=float).reshape(-1, d)
     pts = np.zeros((len(points), 3))
-    pts[:, :2] = np.asarray(points, dtype=float).reshape(-1, 2)
+    pts[:, :d] = points
     tree = geometry.bb_tree(mesh, mesh.topology.dim,
                             np.arange(mesh.topology.index_map(mesh.topology.dim).size_local,
                                       dtype=np.int32))

@@ -1,26 +1,27 @@
 """Tangent operators handed to Newton's Jacobian, chosen by the user.
 
 ``make_tangent(choice, material)`` returns a callable
-``tangent(response, grad_du, temperature) -> (n, 3, 3)`` (Mandel):
+``tangent(response, grad_du, temperature) -> (n, m, m)`` (Mandel, m = 3 in 2D, 6 in 3D):
 
 * ``"material"``: the material's own tangent (Eq. 18 for the DEM: its stiffness tensor);
 * ``"initial"``: the first tangent seen, frozen (modified Newton);
-* ``"fd"``: finite differences of the material's stress, 3 extra ``material.update``
+* ``"fd"``: finite differences of the material's stress, m extra ``material.update``
   calls per evaluation (perturbing each Mandel strain component by ``h``), then the
   base state again so that the trial state is the unperturbed one;
-* a callable ``f(grad_du, temperature) -> (n, 3, 3)`` or a fixed (3, 3) / (n, 3, 3) array.
+* a callable ``f(grad_du, temperature) -> (n, m, m)`` or a fixed (m, m) / (n, m, m) array.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .material import SQRT2, stress_to_mandel
+from .material import MANDEL_INDEX, MANDEL_SIZE, mandel_to_stress, stress_to_mandel
 
-#: symmetric unit strains for the Mandel components (xx, yy, sqrt2 xy)
-_E_MANDEL = np.array([[[1.0, 0.0], [0.0, 0.0]],
-                      [[0.0, 0.0], [0.0, 1.0]],
-                      [[0.0, 1.0 / SQRT2], [1.0 / SQRT2, 0.0]]])
+
+def unit_strains(dim: int) -> np.ndarray:
+    """Symmetric unit strains of the Mandel components, (m, d, d): in 2D (xx, yy,
+    sqrt2 xy) -> e_xy = 1/sqrt2."""
+    return mandel_to_stress(np.eye(MANDEL_SIZE[dim]))
 
 
 class MaterialTangent:
@@ -44,9 +45,11 @@ class FiniteDifferenceTangent:
 
     def __call__(self, response, grad_du, temperature):
         base = stress_to_mandel(response.stress)
-        D = np.empty(base.shape[:-1] + (3, 3))
-        for a in range(3):
-            r = self.material.update(grad_du + self.h * _E_MANDEL[a], temperature)
+        m = base.shape[-1]
+        E = unit_strains(grad_du.shape[-1])
+        D = np.empty(base.shape[:-1] + (m, m))
+        for a in range(m):
+            r = self.material.update(grad_du + self.h * E[a], temperature)
             D[..., :, a] = (stress_to_mandel(r.stress) - base) / self.h
         self.material.update(grad_du, temperature)   # trial state = base state again
         return 0.5 * (D + D.swapaxes(-1, -2))
@@ -61,7 +64,8 @@ class UserTangent:
             D = np.asarray(self.f(grad_du, temperature), dtype=float)
         else:
             D = np.asarray(self.f, dtype=float)
-        return np.broadcast_to(D, (grad_du.shape[0], 3, 3))
+        m = MANDEL_SIZE[grad_du.shape[-1]]
+        return np.broadcast_to(D, (grad_du.shape[0], m, m))
 
 
 def make_tangent(choice, material=None, h: float = 1e-7):
@@ -76,7 +80,7 @@ def make_tangent(choice, material=None, h: float = 1e-7):
                 raise ValueError("the 'fd' tangent needs the material")
             return FiniteDifferenceTangent(material, h)
         raise ValueError(f"unknown tangent {choice!r}: 'material', 'initial', 'fd', "
-                         "a callable (grad_du, T) -> (n, 3, 3) or an array")
+                         "a callable (grad_du, T) -> (n, m, m) or an array")
     if callable(choice) and not isinstance(choice, np.ndarray):
         if isinstance(choice, (MaterialTangent, InitialTangent, FiniteDifferenceTangent,
                                UserTangent)):
@@ -85,12 +89,19 @@ def make_tangent(choice, material=None, h: float = 1e-7):
     return UserTangent(np.asarray(choice, dtype=float))
 
 
-def isotropic_mandel(K: float, G: float) -> np.ndarray:
-    """2D isotropic stiffness ``K 1⊗1 + 2G (I - ½ 1⊗1)`` as a Mandel matrix (3, 3).
+def isotropic_mandel(K: float, G: float, dim: int = 2) -> np.ndarray:
+    """Isotropic stiffness ``K 1⊗1 + 2G (I - 1⊗1 / d)`` as a Mandel matrix, (3, 3) in
+    2D, (6, 6) in 3D (``K`` the bulk modulus of that dimension).
 
     With ``K`` and ``G`` from element tests on an RVE (relaxed, non-affine response) this
     is a user-supplied tangent that is much closer to the DEM's real small-strain
     response than the affine stiffness of Eq. 18, which over-estimates the shear
     stiffness of disordered packings several times.
     """
-    return np.array([[K + G, K - G, 0.0], [K - G, K + G, 0.0], [0.0, 0.0, 2.0 * G]])
+    if dim == 2:
+        return np.array([[K + G, K - G, 0.0], [K - G, K + G, 0.0], [0.0, 0.0, 2.0 * G]])
+    if dim != 3:
+        raise ValueError(f"isotropic_mandel: dim must be 2 or 3, got {dim!r}")
+    D = 2.0 * G * np.eye(6)
+    D[:3, :3] += K - 2.0 * G / 3.0
+    return D

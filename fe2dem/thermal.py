@@ -43,7 +43,7 @@ class HeatProblem:
         Volumetric heat source Q [W/m^3].
     T_init : float or callable(x) -> (n,) array
         Initial temperature field.
-    conductivity : float, (2, 2) or (n_points, 2, 2) array
+    conductivity : float, (d, d) or (n_points, d, d) array
         Initial conductivity [W/(m K)] (replace with :meth:`set_material`).
     heat_capacity : float or (n_points,) array
         Initial volumetric heat capacity rho c [J/(m^3 K)].
@@ -86,7 +86,8 @@ class HeatProblem:
         self.T.x.array[:] = self.T_n.x.array
         self.t = 0.0
 
-        self.conductivity = spaces.quadrature_function((2, 2), "conductivity")
+        d = spaces.dim
+        self.conductivity = spaces.quadrature_function((d, d), "conductivity")
         self.heat_capacity = spaces.quadrature_function((), "heat_capacity")
         self._version = 0
         self.set_material(conductivity, heat_capacity)
@@ -134,13 +135,16 @@ class HeatProblem:
 
     # -- material ------------------------------------------------------------------
     def set_material(self, conductivity, heat_capacity) -> None:
-        """Set k (n_points, 2, 2) [or (2, 2) / scalar] and rho c (n_points,) [or scalar]
+        """Set k (n_points, d, d) [or (d, d) / scalar] and rho c (n_points,) [or scalar]
         at the Gauss points; the matrix is re-assembled only if they changed."""
-        n = self.spaces.n_points
+        n, d = self.spaces.n_points, self.spaces.dim
         k = np.asarray(conductivity, dtype=float)
         if k.ndim == 0:
-            k = k * np.eye(2)
-        k = np.broadcast_to(k, (n, 2, 2))
+            k = k * np.eye(d)
+        if k.shape[-2:] != (d, d):
+            raise ValueError(f"conductivity must be ({d}, {d}) per Gauss point on a {d}D "
+                             f"mesh, got shape {k.shape}")
+        k = np.broadcast_to(k, (n, d, d))
         rc = np.broadcast_to(np.asarray(heat_capacity, dtype=float), (n,))
         finite = bool(np.all(np.isfinite(k)) and np.all(np.isfinite(rc)))
         if not self.spaces.mesh.comm.allreduce(finite, op=MPI.LAND):
@@ -161,7 +165,7 @@ class HeatProblem:
         the diagonal of k_ij; the most restrictive Gauss point of the mesh is used."""
         s = self.spaces
         k = get_values(s, self.conductivity)
-        k_mean = 0.5 * (k[:, 0, 0] + k[:, 1, 1])
+        k_mean = np.trace(k, axis1=1, axis2=2) / s.dim
         rc = get_values(s, self.heat_capacity)
         with np.errstate(divide="ignore"):
             ratio = np.where(k_mean > 0, rc / np.where(k_mean > 0, k_mean, 1.0), np.inf)

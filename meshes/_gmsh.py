@@ -29,8 +29,9 @@ def gmsh_model(name: str, comm: MPI.Comm, verbose: bool = False):
                 gmsh.finalize()
 
 
-def to_dolfinx(comm: MPI.Comm, partition=None):
-    """Distribute the current gmsh model (built on rank 0) as a 2D DOLFINx mesh.
+def to_dolfinx(comm: MPI.Comm, partition=None, gdim: int = 2):
+    """Distribute the current gmsh model (built on rank 0) as a DOLFINx mesh of
+    dimension ``gdim``.
 
     ``partition``: ``None`` (DOLFINx's graph partitioner) or a factory
     ``partition(nodes) -> partitioner`` from :mod:`meshes.partition`; ``nodes`` are the
@@ -42,7 +43,7 @@ def to_dolfinx(comm: MPI.Comm, partition=None):
     if partition is not None:
         nodes = gmshio.extract_geometry(model) if comm.rank == 0 else None
         partitioner = partition(nodes)
-    mesh, cell_tags, facet_tags = gmshio.model_to_mesh(model, comm, 0, gdim=2,
+    mesh, cell_tags, facet_tags = gmshio.model_to_mesh(model, comm, 0, gdim=gdim,
                                                        partitioner=partitioner)
     mesh.topology.create_connectivity(mesh.topology.dim - 1, mesh.topology.dim)
     return mesh, cell_tags, facet_tags

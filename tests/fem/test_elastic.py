@@ -67,7 +67,7 @@ def test_trial_and_commit():
     (dict(beta=np.nan), "beta"), (dict(T_ref=np.inf), "T_ref"),
     (dict(conductivity=-2.4), "conductivity"),
     (dict(conductivity=np.diag([1.0, -1.0])), "conductivity"),
-    (dict(heat_capacity=-1.0), "heat_capacity"), (dict(plane="3d"), "plane")])
+    (dict(heat_capacity=-1.0), "heat_capacity"), (dict(plane="1d"), "plane")])
 def test_constants_out_of_range_are_refused_at_construction(kwargs, name):
     """One line naming the constant (a UserError, i.e. a ValueError): E = -1 'converged'."""
     from fe2dem.errors import UserError

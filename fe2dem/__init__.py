@@ -56,6 +56,7 @@ _WHERE = {
     "bcs": "Temperature TemperatureField HeatFlux Displacement DisplacementField Roller "
            "Traction Pressure square_wave",
     "dem_material": "DEMMaterial",
+    "regions": "by_region MaterialsByRegion",
     "checkpoint": "save_checkpoint load_checkpoint",
     # what a user scene needs besides the Scene: a tagged rectangle and its tag names,
     # the run-folder helper and the one-line error

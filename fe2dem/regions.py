@@ -24,7 +24,7 @@ from typing import Callable, Mapping
 import numpy as np
 
 from .errors import UserError
-from .material import MaterialResponse, optional_method
+from .material import GaussPointMaterial, MaterialResponse, optional_method
 
 #: optional methods joined over the regions (``save``/``load`` write one file per region)
 _JOINED = ("discard", "predict", "state", "set_state", "save", "load", "snapshot",
@@ -165,7 +165,7 @@ class MaterialsByRegion:
 
 def _sized(material, n: int, tag: int):
     """The material of a region, built or allocated for its ``n`` points."""
-    if callable(material) and not hasattr(material, "committed"):
+    if callable(material) and not isinstance(material, GaussPointMaterial):
         material = material(n)
     elif getattr(material, "n_points", None) is None:
         allocate = optional_method(material, "allocate")

@@ -284,8 +284,33 @@ def anisotropy(out: Path, summary: dict, constants: dict, data: list[dict]) -> N
     _save(fig, out / "aniso_orientation.png", 100)
 
 
+def hollow_sphere(out: Path, summary: dict, constants: dict, data: list[dict]) -> None:
+    """``profiles.png``: T, σ_r and the mean hoop stress against r at the Gauss points,
+    with the closed form (fe2dem.analytical.hollow_sphere_*)."""
+    plt = _pyplot()
+    r0, r1 = constants["r0"], constants["r1"]
+    E, nu, beta, sigma0 = summary["E"], summary["nu"], summary["beta"], summary["sigma0"]
+    rr = np.linspace(r0, r1, 400)
+    fig, ax = plt.subplots(1, 3, figsize=(14, 4.2))
+    for case, p in zip(summary["cases"], data):
+        T0 = case["T0"]
+        er, et = an.hollow_sphere_stress(rr, T0, E, nu, beta, r0, r1, sigma0=sigma0)
+        exact = (an.hollow_sphere_temperature(rr, T0, r0, r1), -er / 1e3, -et / 1e3)
+        for a, ex, sim in zip(ax, exact, (p["T"], -p["srr"] / 1e3, -p["stt"] / 1e3)):
+            line = a.plot(rr / r0, ex, label=f"exact, T0={T0:g}")[0]
+            a.plot(p["r"] / r0, sim, ".", ms=2, color=line.get_color())
+    for a, lab in zip(ax, ("T [°C]", "σ_r [kPa] (compression +)",
+                           "σ_t [kPa] (compression +)")):
+        a.set_xlabel("r / r0")
+        a.set_ylabel(lab)
+        a.legend(fontsize=7)
+    fig.suptitle(f"hollow sphere (octant), {summary['material']}: dots Gauss points, "
+                 "lines Timoshenko & Goodier")
+    _save(fig, out / "profiles.png", 120)
+
+
 FIGURES = {"hollow_disk": hollow_disk, "bar_1d": bar_1d, "granular_column": granular_column,
-           "anisotropy": anisotropy}
+           "anisotropy": anisotropy, "hollow_sphere": hollow_sphere}
 
 
 def draw(out, summary: dict | None = None) -> list[str]:

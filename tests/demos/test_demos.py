@@ -259,3 +259,25 @@ def test_hollow_disk_two_ranks_share_the_dem_work(tmp_path):
     assert c["error_T_max_rel"] == pytest.approx(s["error_T_max_rel"], rel=1e-6)
     assert c["r_at_max_compression_sigma_r"] == pytest.approx(
         s["r_at_max_compression_sigma_r"], rel=1e-6)
+
+
+@pytest.mark.mpi
+def test_hollow_sphere_matches_the_closed_form_on_1_and_2_ranks(tmp_path):
+    """The 3D demo: T and the thermal stresses of the octant against Timoshenko &
+    Goodier (targets of the 3D issue: T to 1e-3, stress within 0.5 % of the largest
+    thermal stress), the same errors to round-off on two ranks, and its picture."""
+    import shutil
+    serial = run_demo("hollow_sphere.py", tmp_path / "serial", "--plots")
+    c = serial["cases"][0]
+    assert c["error_T_l2_rel"] <= 1e-3 and c["error_sigma_max_rel"] <= 5e-3, c
+    assert c["newton_iterations"] == 1                  # a linear law: one iteration
+    assert (tmp_path / "serial" / "profiles.png").is_file()
+    if shutil.which("mpirun") is None:
+        pytest.skip("mpirun not available")
+    cmd = ["mpirun", "-n", "2", sys.executable, str(DEMOS / "hollow_sphere.py"),
+           "--out", str(tmp_path / "par"), "--no-plots"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=DEMOS.parent)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    p = strict_loads((tmp_path / "par" / "summary.json").read_text())["cases"][0]
+    for key in ("error_T_l2_rel", "error_sigma_max_rel", "error_sigma_outer90_rel"):
+        assert p[key] == pytest.approx(c[key], rel=1e-6), key

@@ -1,0 +1,151 @@
+# # Thermally induced stress in a thick-walled hollow sphere (3D)
+#
+# The 3D counterpart of the paper's hollow disk (§3.2): a sphere of inner radius
+# r0 = 0.5 m and outer radius r1 = 5 m, confined by a pressure sigma0 = 20 kPa on both
+# surfaces, is heated to T0 on its inner surface and kept at 0 °C on its outer one. At
+# steady state ``T(r) = T0 r0 (r1 - r) / (r (r1 - r0))`` and the thermal stresses are
+# the closed form of Timoshenko & Goodier (§152), in ``fe2dem.analytical``.
+#
+# This demo illustrates how to
+#
+# - mesh an octant of the sphere with curved 20-node serendipity hexahedra (2x2x2 Gauss
+#   points) and hold its three symmetry planes with rollers,
+# - run the same staggered scheme as in 2D (heat solve, Newton on the mechanics,
+#   commit) on a 3D mesh, with the isotropic thermo-elastic law,
+# - compare with the closed form and write XDMF (ParaView), a picture and a summary.
+#
+# Run it with ``python demos/hollow_sphere.py`` (576 hexahedra, seconds) or under
+# ``mpirun -n N``. DEM RVEs of spheres in 3D are the next step (``dem_kernel``'s sphere
+# RVEs): ``--material dem`` is refused until they are in.
+
+# +
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import numpy as np
+from mpi4py import MPI
+
+from fe2dem import (HeatOptions, Pressure, Roller, Scene, Temperature, ThermoElastic,
+                    TimeStepping, cli, demo, options)
+from fe2dem import analytical as an
+from fe2dem.demo import gather, rank0, say, total
+from fe2dem.runs import RunFolder
+from fe2dem.strict_json import ratio
+from meshes import hollow_sphere as hs
+
+r0, r1, sigma0 = 0.5, 5.0, 20e3        # m, m, Pa (confining pressure on both surfaces)
+E, nu, beta = 8.8e6, 0.3, 1e-4          # Pa, -, 1/K (3D constants of the law)
+# -
+
+# ## The scene: octant, rollers on the symmetry planes, pressure on both surfaces
+#
+# The initial stress -sigma0 1 balances the pressures, so the first residual is zero
+# and the step's whole response is thermal.
+
+# +
+def solve(T0: float, mesh, facets):
+    material = ThermoElastic(E, nu, beta, plane="3d", conductivity=2.4, heat_capacity=2.12e6,
+                             initial_stress=-sigma0)
+    scene = Scene(mesh, facets, material, heat_options=HeatOptions(mode="steady"),
+                  thermal_bcs=[Temperature(hs.INNER, T0), Temperature(hs.OUTER, 0.0)],
+                  mechanical_bcs=[Pressure(hs.INNER, sigma0), Pressure(hs.OUTER, sigma0),
+                                  Roller(hs.X0, 0), Roller(hs.Y0, 1), Roller(hs.Z0, 2)],
+                  newton=options.newton_options(args, tangent="material"),
+                  output=str(out / f"hollow_sphere_T{T0:g}"),
+                  stepping=TimeStepping(verbose=rank0))
+    info = scene.step()
+    scene.close()
+    return scene, info
+# -
+
+# ## Compare with the closed form
+#
+# Radial and mean hoop stress at every Gauss point; errors relative to T0 and to the
+# largest thermal stress (the hoop stress at r0), also outside the inner 10 % of the wall.
+
+# +
+def compare(T0: float, X, S, T) -> dict:
+    r = np.linalg.norm(X, axis=1)
+    srr, stt = an.spherical_stress(X, S)
+    er, et = an.hollow_sphere_stress(r, T0, E, nu, beta, r0, r1, sigma0=sigma0)
+    scale = abs(an.hollow_sphere_stress(r0, T0, E, nu, beta, r0, r1)[1])
+    T_ex = an.hollow_sphere_temperature(r, T0, r0, r1)
+    away = r > r0 + 0.1 * (r1 - r0)
+    no_load = f"T0 = {T0:g}: no thermal load, relative error undefined"
+    err = np.maximum(np.abs(srr - er), np.abs(stt - et))
+    order = np.argsort(r)
+    return {"T0": T0,
+            "error_T_max_rel": ratio(np.abs(T - T_ex).max(), T0, no_load),
+            "error_T_l2_rel": ratio(np.linalg.norm(T - T_ex), np.linalg.norm(T_ex), no_load),
+            "error_sigma_max_rel": ratio(err.max(), scale, no_load),
+            "error_sigma_outer90_rel": ratio(err[away].max(), scale, no_load),
+            "thermal_stress_scale_Pa": float(scale),
+            "_plot": {"r": r[order], "srr": srr[order], "stt": stt[order], "T": T[order]}}
+
+
+def run_case(T0: float, mesh, facets) -> dict:
+    t0 = time.perf_counter()
+    scene, info = solve(T0, mesh, facets)
+    X, S, T = (gather(a) for a in (scene.gauss_points(), scene.stress, scene.T_gauss))
+    n = total(scene.spaces.n_points)
+    if not rank0:
+        return {}
+    return {**compare(T0, X, S, T), "gauss_points": n, "wall_s": time.perf_counter() - t0,
+            "newton_iterations": info.newton.iterations}
+# -
+
+# ## Command line, run, summary
+
+# +
+def command_line():
+    parser = cli.DemoParser(description="Hollow sphere (3D counterpart of the paper's §3.2): "
+                            "steady heat conduction and thermal stresses on an octant of "
+                            "hexahedra, against the closed form of Timoshenko & Goodier.")
+    parser.add_argument("--T0", type=cli.finite_float, nargs="+", default=[50.0],
+                        help="inner-surface temperatures [°C] (default 50); |T0| <= 500")
+    parser.add_argument("--material", choices=("elastic", "dem"), default="elastic",
+                        help="the isotropic thermo-elastic law (default); dem: not yet "
+                             "(3D sphere RVEs)")
+    parser.add_argument("--n-radial", type=cli.positive_int, default=12,
+                        help="cells through the wall, >= 1 (default 12)")
+    parser.add_argument("--n-circ", type=cli.positive_int, default=4,
+                        help="cells along each edge of the three patches of the octant, "
+                             ">= 1 (default 4: 3 x 4 x 4 x 12 = 576 hexahedra)")
+    options.add_newton(parser)
+    parser.add_argument("--out", default="output/hollow_sphere", help="output folder")
+    options.add_plots(parser)
+    return parser
+
+
+parser = command_line()
+args = parser.parse_args()
+cli.install_error_handler(args)
+cli.check_thermal_strain(parser, "--T0", args.T0, beta, f"beta = {beta:g} 1/K")
+if args.material == "dem":
+    parser.error("--material dem: DEM RVEs of spheres are not available yet; use "
+                 "--material elastic")
+folder = RunFolder(args.out, args, MPI.COMM_WORLD, demo="hollow_sphere")
+out = folder.path
+wall_start = time.perf_counter()
+mesh, _, facets = hs.build(args.n_radial, args.n_circ, r0=r0, r1=r1)
+n_cells = total(mesh.topology.index_map(3).size_local)
+say(f"mesh: {n_cells} hexahedra (octant), {MPI.COMM_WORLD.size} rank(s)")
+results = [run_case(T0, mesh, facets) for T0 in args.T0]
+if rank0:
+    for res in results:
+        say(f"T0 = {res['T0']:g} °C: Newton {res['newton_iterations']} its, relative L2 |T - "
+            f"exact| = {res['error_T_l2_rel']:.2e}, max |sigma - exact| = "
+            f"{100 * res['error_sigma_max_rel']:.2f} % of the largest thermal stress "
+            f"({100 * res['error_sigma_outer90_rel']:.2f} % outside the inner 10 %)")
+    summary = {"material": args.material, "E": E, "nu": nu, "beta": beta, "sigma0": sigma0,
+               "cells": n_cells, "ranks": MPI.COMM_WORLD.size,
+               "wall_time_s": time.perf_counter() - wall_start, "cases": demo.public(results)}
+    demo.finish(folder, "hollow_sphere", summary, results, args.plots,
+                constants={"r0": r0, "r1": r1})
+    say(f"wrote {out}/summary.json and XDMF files")
+# -

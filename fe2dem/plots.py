@@ -309,7 +309,25 @@ def hollow_sphere(out: Path, summary: dict, constants: dict, data: list[dict]) -
     _save(fig, out / "profiles.png", 120)
 
 
-FIGURES = {"hollow_disk": hollow_disk, "bar_1d": bar_1d, "granular_column": granular_column,
+def energy_pile(out: Path, summary: dict, constants: dict, data: list[dict]) -> None:
+    """``cycles.png``: pile temperature, head settlement and the radial stress in the soil
+    at the shaft against time."""
+    plt = _pyplot()
+    p = data[0]
+    fig, ax = plt.subplots(1, 3, figsize=(14, 4))
+    for a, key, scale, lab in ((ax[0], "T_pile", 1.0, "mean pile temperature [°C]"),
+                               (ax[1], "settlement_m", 1e3, "head settlement [mm]"),
+                               (ax[2], "radial_stress_Pa", 1e-3,
+                                "radial stress at the shaft [kPa] (compression +)")):
+        a.plot(p["t_h"], scale * p[key], "o-", ms=3)
+        a.set_xlabel("t [h]")
+        a.set_ylabel(lab)
+    fig.suptitle(f"energy pile, {summary['soil']} soil, {summary['cycles']} cycles of "
+                 f"dT = {summary['dT']:g} K")
+    _save(fig, out / "cycles.png", 120)
+
+
+FIGURES = {"energy_pile": energy_pile, "hollow_disk": hollow_disk, "bar_1d": bar_1d, "granular_column": granular_column,
            "anisotropy": anisotropy, "hollow_sphere": hollow_sphere}
 
 

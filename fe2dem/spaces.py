@@ -155,6 +155,7 @@ class Spaces:
         """Global minimum edge length (chord between vertices) of the mesh [m]."""
         m = self.mesh
         m.topology.create_entities(1)
+        m.topology.create_connectivity(1, m.topology.dim)
         n_edges = m.topology.index_map(1).size_local
         h = m.h(1, np.arange(n_edges, dtype=np.int32)) if n_edges else np.array([np.inf])
         return float(m.comm.allreduce(np.min(h), op=MPI.MIN))

@@ -281,3 +281,24 @@ def test_hollow_sphere_matches_the_closed_form_on_1_and_2_ranks(tmp_path):
     p = strict_loads((tmp_path / "par" / "summary.json").read_text())["cases"][0]
     for key in ("error_T_l2_rel", "error_sigma_max_rel", "error_sigma_outer90_rel"):
         assert p[key] == pytest.approx(c[key], rel=1e-6), key
+
+
+def test_energy_pile_elastic_heave_and_shaft_stress(tmp_path):
+    """The energy pile with thermo-elastic soil: heating lifts the head by less than the
+    free expansion of the whole pile (beta dT L) and more than nothing, the horizontal
+    stress at the shaft rises on heating and falls on cooling, and an elastic soil does
+    not ratchet: the settlement at the end of each cycle changes by far less than the
+    thermal heave."""
+    s = run_demo("energy_pile.py", tmp_path, "--cycles", "2", "--steps-per-phase", "3",
+                 "--no-plots")
+    import numpy as np
+    h = s["history"]
+    settle, srr = np.array(h["settlement_m"]), np.array(h["radial_stress_Pa"])
+    per = 6
+    heave = settle[1] - settle[1 + per // 2]          # over the first heating
+    free = 1e-5 * 15.0 * 10.0                         # beta_concrete dT L
+    assert 0.2 * free < heave < free, (heave, free)
+    assert s["radial_stress_rise_first_heating_Pa"] > 0
+    assert srr[1 + per] < srr[1 + per // 2]            # cooling relaxes it
+    ends = s["settlement_end_of_cycle_m"]
+    assert abs(ends[1] - ends[0]) < 0.05 * heave, (ends, heave)

@@ -149,14 +149,12 @@ def command_line():
                    help="width of the soil band next to the shaft that is recorded [m]")
     options.add_newton(p)
     p.add_argument("--verbose", action="store_true", help="the scene's line per step too")
-    p.add_argument("--out", default="output/energy_pile", help="output folder")
-    options.add_plots(p)
+    options.add_output(p, "output/energy_pile")
     return p
 
 
 parser = command_line()
-args = parser.parse_args()
-cli.install_error_handler(args)
+args = options.parse(parser)
 if args.soil == "dem":
     parser.error("--soil dem: DEM RVEs in 3D scenes are not available yet; use --soil elastic")
 folder = RunFolder(args.out, args, MPI.COMM_WORLD, demo="energy_pile")

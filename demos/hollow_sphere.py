@@ -117,14 +117,12 @@ def command_line():
                         help="cells along each edge of the three patches of the octant, "
                              ">= 1 (default 4: 3 x 4 x 4 x 12 = 576 hexahedra)")
     options.add_newton(parser)
-    parser.add_argument("--out", default="output/hollow_sphere", help="output folder")
-    options.add_plots(parser)
+    options.add_output(parser, "output/hollow_sphere")
     return parser
 
 
 parser = command_line()
-args = parser.parse_args()
-cli.install_error_handler(args)
+args = options.parse(parser)
 cli.check_thermal_strain(parser, "--T0", args.T0, beta, f"beta = {beta:g} 1/K")
 if args.material == "dem":
     parser.error("--material dem: DEM RVEs of spheres are not available yet; use "

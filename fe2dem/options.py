@@ -83,6 +83,20 @@ def add_plots(parser: argparse.ArgumentParser) -> None:
                         help="write the PNG pictures (a run makes none unless asked)")
 
 
+def add_output(parser: argparse.ArgumentParser, default: str) -> None:
+    """``--out`` (the run folder, ``default`` unless given) and ``--plots``."""
+    parser.add_argument("--out", default=default, help="output folder")
+    add_plots(parser)
+
+
+def parse(parser: argparse.ArgumentParser) -> argparse.Namespace:
+    """Parse the command line; from then on a user error ends in one line
+    (:func:`fe2dem.cli.install_error_handler`; ``--debug``: tracebacks)."""
+    args = parser.parse_args()
+    cli.install_error_handler(args)
+    return args
+
+
 def add_resume(parser: argparse.ArgumentParser, every_default_text: str) -> None:
     """``--resume`` and ``--checkpoint-every`` (see :mod:`fe2dem.resume`)."""
     parser.add_argument("--resume", action="store_true",

@@ -34,9 +34,8 @@ from .probes import BatchProbes
 from .shapes import areas, polar_moment_per_mass
 from .store import DiskStore, runs
 from .superellipse import bounding_radii
-from .tables import (ContactLaw, GrainTable, LoadTable, Motion, RelaxOut, RelaxParams,
-                     Workspace)
-from .state import MechState, copy_rves, move_pair_slots, zero_velocities
+from .tables import ContactLaw, GrainTable, LoadTable, RelaxOut, RelaxParams, Workspace
+from .state import MechState, copy_rves, move_pair_slots, pair_dtype
 
 _MAX_BINS_SIDE = 64
 _CHUNK = 256        # RVEs per set-up chunk of a file-backed batch
@@ -156,8 +155,11 @@ class RVEBatch(BatchIO, BatchProbes):
         # ---- states
         self.store = DiskStore(storage) if storage is not None else None
         self._zeros = self.store.zeros if self.store is not None else np.zeros
-        self.committed = MechState(N, 0, n_rve, with_velocity=False, alloc=self._zeros)
-        self.trial = MechState(N, 0, n_rve, with_velocity=True, alloc=self._zeros)
+        self.pair_dtype = pair_dtype(int(sizes.max()))
+        self.committed = MechState(N, 0, n_rve, with_velocity=False, alloc=self._zeros,
+                                   pairs=self.pair_dtype)
+        self.trial = MechState(N, 0, n_rve, with_velocity=False, alloc=self._zeros,
+                               pairs=self.pair_dtype)
         frac = {}                               # fractional positions per distinct packing
         for r, p in enumerate(packings):
             sl = slice(self.poff[r], self.poff[r + 1])
@@ -287,8 +289,8 @@ class RVEBatch(BatchIO, BatchProbes):
         self.coff[1:] = np.cumsum(caps)
         C = int(self.coff[-1])
         for st in (self.committed, self.trial):
-            st.pi = self._zeros(C, np.int32)
-            st.pj = self._zeros(C, np.int32)
+            st.pi = self._zeros(C, self.pair_dtype)
+            st.pj = self._zeros(C, self.pair_dtype)
             st.ft = self._zeros(C, np.float64)
         for r, (oi, oj, ft, _) in enumerate(lists):
             c0 = self.coff[r]
@@ -325,8 +327,8 @@ class RVEBatch(BatchIO, BatchProbes):
         new_off[1:] = np.cumsum(new_caps)
         C = int(new_off[-1])
         for st in (self.committed, self.trial):
-            pi = self._zeros(C, np.int32)
-            pj = self._zeros(C, np.int32)
+            pi = self._zeros(C, self.pair_dtype)
+            pj = self._zeros(C, self.pair_dtype)
             ft = self._zeros(C, np.float64)
             move_pair_slots(self.coff, new_off, st.npair, st.pi, st.pj, st.ft, pi, pj, ft)
             st.pi, st.pj, st.ft = pi, pj, ft
@@ -344,7 +346,8 @@ class RVEBatch(BatchIO, BatchProbes):
             tj=np.zeros((nw, cmax), np.int32), tft=np.zeros((nw, cmax)),
             head=np.zeros((nw, _MAX_BINS_SIDE ** 2), np.int32),
             nxt=np.zeros((nw, nmax), np.int32), mats=np.zeros((nw, 10, 2, 2)),
-            psi=np.zeros((nw, cmax if self.kind != KIND_DISK else 1, 2)))
+            psi=np.zeros((nw, cmax if self.kind != KIND_DISK else 1, 2)),
+            v=np.zeros((nw, nmax, 2)), om=np.zeros((nw, nmax)))
 
     def _alloc_load(self):
         """Per-RVE load and result buffers of ``apply`` (allocated once)."""
@@ -465,13 +468,11 @@ class RVEBatch(BatchIO, BatchProbes):
         for attempt in range(8):
             self._copy(np.flatnonzero(act & ~cont).astype(np.int64), self.committed,
                        self.trial)
-            zero_velocities(rves, self.poff, self.trial.v, self.trial.om)
             if numba.get_num_threads() != self._nw:
                 self._alloc_work()
             tr = self.trial
             self._status[rves] = 0
             relax_batch(rves, self._nw, self.grain_table(), tr.arrays(),
-                        Motion(tr.v, tr.om),
                         LoadTable(self._h_start, self._theta, self._U, self._a0, self._a1,
                                   self._nramp),
                         RelaxParams(float(p.kn), float(p.kt), float(p.mu), float(p.damping),
@@ -736,7 +737,7 @@ class RVEBatch(BatchIO, BatchProbes):
                 or any(np.any(a[src] != a[dst]) for a in (self.dt, self.z_p, self.skin))):
             raise ValueError("cannot copy the trial between RVEs of different grains")
         tr = self.trial
-        for a in (tr.s, tr.th, tr.v, tr.om):
+        for a in (tr.s, tr.th):
             a[pd] = a[ps]
         m = tr.npair[src]
         cs = span(self.coff, src, m)

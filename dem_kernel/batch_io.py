@@ -71,8 +71,8 @@ class BatchIO:
         b.coff = coff.astype(np.int64)
         C = int(b.coff[-1])
         for st in (b.committed, b.trial):
-            st.pi = b._zeros(C, np.int32)
-            st.pj = b._zeros(C, np.int32)
+            st.pi = b._zeros(C, b.pair_dtype)
+            st.pj = b._zeros(C, b.pair_dtype)
             st.ft = b._zeros(C, np.float64)
         for name, arr in c.items():
             getattr(b.committed, name)[...] = arr

@@ -388,14 +388,15 @@ WarmScratch = namedtuple("WarmScratch", "cs keep_i keep_j keep_psi wp")
 
 
 @njit(cache=True, inline="always")
-def rve_view(r, grains, st, motion):
-    """Views of RVE ``r`` of the grain table, the trial state and its velocities."""
+def rve_view(r, grains, st, v, om):
+    """Views of RVE ``r`` of the grain table and the trial state, with the velocities
+    ``v`` (n, 2), ``om`` (n,) of its worker."""
     p0 = grains.poff[r]
     p1 = grains.poff[r + 1]
     c0 = grains.coff[r]
     c1 = grains.coff[r + 1]
     ry_r, ep_r = shape_slices(grains.kind, grains.ry, grains.ep, p0, p1)
-    return RVEView(st.s[p0:p1], motion.v[p0:p1], st.th[p0:p1], motion.om[p0:p1],
+    return RVEView(st.s[p0:p1], v, st.th[p0:p1], om,
                    grains.rx[p0:p1], ry_r, ep_r, grains.reach_ref[p0:p1],
                    grains.invm[p0:p1], grains.invI[p0:p1], st.pi[c0:c1], st.pj[c0:c1],
                    st.ft[c0:c1])
@@ -556,7 +557,7 @@ def step_status(step, n, sum_f, sum_fc, n_c, max_pen, n_ramp, min_steps, ftol):
 
 
 @njit(cache=True, error_model="numpy")
-def relax_rve(r, w, grains, st, motion, load, ctl, work):
+def relax_rve(r, w, grains, st, load, ctl, work):
     """Ramp the load ``load`` of RVE ``r`` onto it and relax it to equilibrium, with the
     scratch of worker ``w`` (the tables of :func:`relax_batch`).
 
@@ -571,8 +572,11 @@ def relax_rve(r, w, grains, st, motion, load, ctl, work):
     (status, steps, npair, ratio)
     """
     kind = grains.kind
-    g = rve_view(r, grains, st, motion)
-    n = g.s.shape[0]
+    n = grains.poff[r + 1] - grains.poff[r]
+    v, om = work.v[w, :n], work.om[w, :n]       # every relaxation starts at rest
+    v[:, :] = 0.0
+    om[:] = 0.0
+    g = rve_view(r, grains, st, v, om)
     ws = worker_view(w, n, g.pi.shape[0], work)
     f, tq, disp, reach = ws[0], ws[1], ws[2], ws[3]
     mats = ws[9]
@@ -636,17 +640,17 @@ def relax_rve(r, w, grains, st, motion, load, ctl, work):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def relax_batch(rve_list, nworkers, grains, st, motion, load, ctl, work, out):
+def relax_batch(rve_list, nworkers, grains, st, load, ctl, work, out):
     """Relax the RVEs listed in ``rve_list`` over ``nworkers`` threads (cyclic split).
 
     Parameters
     ----------
     grains : GrainTable     the batch's grains (dem_kernel.tables)
     st : StateArrays        trial state, relaxed in place (``st.h``: the final cells)
-    motion : Motion         its velocities
     load : LoadTable        per-RVE ramp
     ctl : RelaxParams       contact law, damping, convergence, scheme
-    work : Workspace        scratch; worker ``w`` owns ``work.*[w]``
+    work : Workspace        scratch; worker ``w`` owns ``work.*[w]`` (also the velocities
+                            of the RVE it relaxes: a relaxation starts at rest)
     out : RelaxOut          status, steps, ratio per RVE (written for the listed ones)
     """
     # unpacked before the prange: Numba 0.61 loses writes to a tuple's arrays indexed
@@ -657,7 +661,7 @@ def relax_batch(rve_list, nworkers, grains, st, motion, load, ctl, work, out):
     for w in prange(nworkers):
         for q in range(w, m, nworkers):
             r = rve_list[q]
-            status, steps, npr, ratio = relax_rve(r, w, grains, st, motion, load, ctl, work)
+            status, steps, npr, ratio = relax_rve(r, w, grains, st, load, ctl, work)
             out_status[r] = status
             out_steps[r] = steps
             out_ratio[r] = ratio

@@ -14,6 +14,12 @@ from numba import njit, prange
 from .tables import StateArrays
 
 
+def pair_dtype(n_max: int):
+    """Integer type of the pair lists (local grain indices): uint16 for RVEs of at most
+    65 535 grains (4 bytes a pair instead of 8), int32 beyond."""
+    return np.uint16 if n_max <= np.iinfo(np.uint16).max else np.int32
+
+
 class MechState:
     """One copy of the evolving state of a batch.
 
@@ -21,8 +27,8 @@ class MechState:
     ----------
     s : (N, 2) float64       fractional coordinates in [0, 1)
     th : (N,) float64        orientations, rad
-    v, om : (N, 2), (N,)     translational / angular velocities (trial only; size 0 otherwise)
-    pi, pj : (C,) int32      pair lists (local indices, sorted, i < j)
+    v, om : (N, 2), (N,)     velocities (size 0 in 2D: the workers' scratch holds them)
+    pi, pj : (C,) uint16     pair lists (local indices, sorted, i < j; :func:`pair_dtype`)
     ft : (C,) float64        tangential contact forces, N (along t = e_z x n)
     npair : (n_rve,) int64   pairs in use per RVE
     h : (n_rve, 2, 2)        cell matrices, m (columns: cell vectors)
@@ -30,15 +36,15 @@ class MechState:
     """
 
     def __init__(self, n_particles: int, n_slots: int, n_rve: int, with_velocity: bool,
-                 alloc=np.zeros):
+                 alloc=np.zeros, pairs=np.int32):
         # ``alloc(shape, dtype)``: np.zeros, or file-backed arrays (dem_kernel.store)
         self.s = alloc((n_particles, 2), np.float64)
         self.th = alloc(n_particles, np.float64)
         nv = n_particles if with_velocity else 0
         self.v = alloc((nv, 2), np.float64)
         self.om = alloc(nv, np.float64)
-        self.pi = alloc(n_slots, np.int32)
-        self.pj = alloc(n_slots, np.int32)
+        self.pi = alloc(n_slots, pairs)
+        self.pj = alloc(n_slots, pairs)
         self.ft = alloc(n_slots, np.float64)
         self.npair = np.zeros(n_rve, dtype=np.int64)
         self.h = np.zeros((n_rve, 2, 2))

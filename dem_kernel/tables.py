@@ -29,7 +29,8 @@ GrainTable = namedtuple("GrainTable", "kind poff coff rx ry ep reach_ref invm in
 #: kn, kt (N/m), mu, eta (K/(W m)), rho_c (J/(m^3 K)) as floats
 ContactLaw = namedtuple("ContactLaw", "kn kt mu eta rho_c")
 
-#: v (N, 2), om (N,): velocities of the trial state (``MechState.v``, ``.om``)
+#: v (N, 2), om (N,): velocities (the 3D kernels' trial state; the 2D kernels keep
+#: them in their workers' scratch, ``Workspace.v``, ``.om``)
 Motion = namedtuple("Motion", "v om")
 
 #: per-RVE load of ``relax_batch``: h_start (n_rve, 2, 2) start cells; theta, U
@@ -44,8 +45,9 @@ RelaxParams = namedtuple("RelaxParams", "kn kt mu damp ftol min_steps max_steps 
 
 #: per-worker scratch of ``relax_batch`` (first axis = worker): f (nw, nmax, 2), tq, disp,
 #: reach, nxt (nw, nmax); ti, tj, tft (nw, cmax); head (nw, bins); mats (nw, 10, 2, 2);
-#: psi (nw, cmax or 1, 2)
-Workspace = namedtuple("Workspace", "f tq disp reach ti tj tft head nxt mats psi")
+#: psi (nw, cmax or 1, 2); v (nw, nmax, 2), om (nw, nmax) the velocities of the RVE the
+#: worker relaxes (zeroed at its start: trial states keep no velocities)
+Workspace = namedtuple("Workspace", "f tq disp reach ti tj tft head nxt mats psi v om")
 
 #: results of ``relax_batch`` per RVE: status, steps (int64), ratio (float)
 RelaxOut = namedtuple("RelaxOut", "status steps ratio")

@@ -13,8 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .cell import check_cell
+from .cell3d import check_cell3
 
-KINDS = ("disk", "superellipse")
+KINDS = ("disk", "superellipse", "sphere")
 
 
 @dataclass(repr=False)
@@ -40,6 +41,11 @@ class Packing:
         Contact pairs (i < j) with tangential history ``ft`` (m,) N.
     meta : dict
         Provenance: target stress, friction of preparation, seed, kn, kt, ...
+    dim : {2, 3} or None
+        Dimension; ``None``: from the shape of ``cell`` (files without it are 2D).
+        3D packings hold spheres (``kind="sphere"``): ``cell`` (3, 3), ``positions``
+        (n, 3), ``orientation`` (n, 3) rotation vectors (unused by the forces),
+        ``ft`` (m, 3); ``z_p`` is unused.
     """
 
     cell: np.ndarray
@@ -53,14 +59,20 @@ class Packing:
     pairs: np.ndarray | None = None
     ft: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
+    dim: int | None = None
 
     def __post_init__(self):
         self.cell = np.array(self.cell, dtype=float)
         self.positions = np.array(self.positions, dtype=float)
         self.radius = np.array(self.radius, dtype=float)
+        if self.dim is None:
+            self.dim = 3 if self.cell.shape == (3, 3) else 2
+        self.dim = int(self.dim)
+        if self.dim == 3 and self.kind == "disk":
+            self.kind = "sphere"
         n = self.radius.shape[0] if self.radius.ndim == 1 else -1
         if self.orientation is None:
-            self.orientation = np.zeros(max(n, 0))
+            self.orientation = np.zeros((max(n, 0), 3) if self.dim == 3 else max(n, 0))
         self.orientation = np.array(self.orientation, dtype=float)
         if self.kind == "superellipse":
             if self.ry is None:
@@ -71,9 +83,12 @@ class Packing:
             self.eps = np.array(self.eps, dtype=float)
         if self.pairs is None:
             self.pairs = np.zeros((0, 2), dtype=np.int64)
-            self.ft = np.zeros(0)
+            self.ft = None
         self.pairs = np.array(self.pairs, dtype=np.int64).reshape(-1, 2)
-        self.ft = np.zeros(len(self.pairs)) if self.ft is None else np.array(self.ft, float)
+        ft_shape = (len(self.pairs), 3) if self.dim == 3 else len(self.pairs)
+        self.ft = np.zeros(ft_shape) if self.ft is None else np.array(self.ft, float)
+        if self.dim == 3:
+            self.ft = self.ft.reshape(-1, 3)
         self.validate()
 
     # ------------------------------------------------------------------ checks
@@ -81,16 +96,21 @@ class Packing:
         """Raise ``ValueError`` on an inconsistent or non-physical packing."""
         if self.kind not in KINDS:
             raise ValueError(f"kind must be one of {KINDS}, got {self.kind!r}")
-        check_cell(self.cell)
-        if self.cell.shape != (2, 2):
-            raise ValueError(f"cell must have shape (2, 2), got {self.cell.shape}")
+        d = self.dim
+        if d not in (2, 3) or (d == 3) != (self.kind == "sphere"):
+            raise ValueError(f"dim must be 2 (disks, superellipses) or 3 (spheres), got "
+                             f"dim={d!r} with kind={self.kind!r}")
+        if self.cell.shape != (d, d):
+            raise ValueError(f"cell must have shape ({d}, {d}), got {self.cell.shape}")
+        (check_cell3 if d == 3 else check_cell)(self.cell)
         if self.radius.ndim != 1 or self.radius.size == 0:
             raise ValueError("radius must be a non-empty 1D array")
         n = self.radius.size
-        if self.positions.shape != (n, 2):
-            raise ValueError(f"positions must have shape ({n}, 2), got {self.positions.shape}")
-        if self.orientation.shape != (n,):
-            raise ValueError(f"orientation must have shape ({n},)")
+        if self.positions.shape != (n, d):
+            raise ValueError(f"positions must have shape ({n}, {d}), got {self.positions.shape}")
+        o_shape = (n, 3) if d == 3 else (n,)
+        if self.orientation.shape != o_shape:
+            raise ValueError(f"orientation must have shape {o_shape}")
         for name in ("positions", "radius", "orientation"):
             if not np.all(np.isfinite(getattr(self, name))):
                 raise ValueError(f"{name} contains NaN or inf")
@@ -108,8 +128,8 @@ class Packing:
         if len(self.pairs):
             if self.pairs.min() < 0 or self.pairs.max() >= n or np.any(self.pairs[:, 0] >= self.pairs[:, 1]):
                 raise ValueError("pairs must hold particle indices with i < j")
-        if self.ft.shape != (len(self.pairs),):
-            raise ValueError("ft must have one entry per pair")
+        if self.ft.shape != ((len(self.pairs), 3) if d == 3 else (len(self.pairs),)):
+            raise ValueError("ft must have one entry (3D: one vector) per pair")
 
     def __repr__(self) -> str:
         src = self.meta.get("generator", "user")
@@ -137,7 +157,9 @@ class Packing:
         return self.radius, self.ry
 
     def solid_area(self) -> float:
-        """Sum of grain areas at the reference temperature, m^2."""
+        """Sum of grain areas (3D: volumes) at the reference temperature, m^2 (m^3)."""
+        if self.kind == "sphere":
+            return float(4.0 / 3.0 * np.pi * np.sum(self.radius ** 3))
         if self.kind == "disk":
             return float(np.pi * np.sum(self.radius ** 2))
         from .shapes import areas
@@ -153,6 +175,7 @@ class Packing:
         with h5py.File(path, "w") as f:
             f.attrs["format"] = "dem_kernel.Packing/1"
             f.attrs["kind"] = self.kind
+            f.attrs["dim"] = self.dim
             f.attrs["z_p"] = self.z_p
             f.attrs["meta"] = json.dumps(self.meta)
             f["cell"] = self.cell
@@ -179,7 +202,8 @@ class Packing:
                            ry=f["ry"][()] if "ry" in f else None,
                            eps=f["eps"][()] if "eps" in f else None,
                            pairs=f["pairs"][()], ft=f["ft"][()],
-                           meta=json.loads(f.attrs["meta"]))
+                           meta=json.loads(f.attrs["meta"]),
+                           dim=int(f.attrs["dim"]) if "dim" in f.attrs else 2)
         except FileNotFoundError:
             raise PackingFileError(f"packing file {str(path)!r} not found") from None
         except KeyError as e:

@@ -1,0 +1,132 @@
+"""Broad phase and contact history of one 3D RVE: Verlet pair lists from a cell list.
+
+As :mod:`dem_kernel.contacts`, in 3D: pairs ``(i, j)``, ``i < j``, sorted, each with a
+tangential force vector ``ft`` (3,) kept in the contact plane. Bins are cut in fractional
+coordinates, ``n_a = floor(w_a / cut)`` along axis ``a`` (``w_a`` the perpendicular
+width of the cell): two spheres closer than the cut-off differ by at most ``1 / n_a`` in
+``s_a`` whatever the shear of the cell, so the 27 neighbouring bins hold every partner
+and the cost stays linear in the number of spheres. Minimum image is exact while the
+cut-off is below half of every perpendicular width (status -2 otherwise).
+"""
+from __future__ import annotations
+
+from numba import njit
+
+from .cell3d import min_image3, perpendicular_widths3
+from .contacts import STATUS_CELL_TOO_SMALL, STATUS_PAIR_OVERFLOW, _sort_partners
+
+
+@njit(cache=True, inline="always")
+def _bin3(s, i, nb):
+    b0 = min(int(s[i, 0] * nb[0]), nb[0] - 1)
+    b1 = min(int(s[i, 1] * nb[1]), nb[1] - 1)
+    b2 = min(int(s[i, 2] * nb[2]), nb[2] - 1)
+    return b0, b1, b2
+
+
+@njit(cache=True, error_model="numpy")
+def _grid(reach, h, skin, nbins):
+    """Cut-off and bins per axis (capped so that their product fits ``nbins``);
+    ``nb[0]`` = 0 when the cell is too small for the cut-off."""
+    rmax = 0.0
+    for i in range(reach.shape[0]):
+        if reach[i] > rmax:
+            rmax = reach[i]
+    cut = 2.0 * rmax + skin
+    w = perpendicular_widths3(h)
+    nb = [0, 0, 0]
+    if cut >= 0.5 * w[0] or cut >= 0.5 * w[1] or cut >= 0.5 * w[2]:
+        return cut, nb
+    nside = int(round(nbins ** (1.0 / 3.0)))
+    while nside ** 3 > nbins:
+        nside -= 1
+    for a in range(3):
+        nb[a] = min(int(w[a] / cut), nside)
+        if nb[a] < 3:
+            nb[a] = 1
+    return cut, nb
+
+
+@njit(cache=True, error_model="numpy")
+def build_pairs3(s, reach, h, skin, out_i, out_j, head, nxt):
+    """All pairs closer than ``reach_i + reach_j + skin`` (Verlet list), sorted by (i, j).
+
+    ``s`` (n, 3) fractional coordinates, ``reach`` (n,) current radii, ``h`` (3, 3),
+    ``out_i, out_j`` (cap,) int32 outputs, ``head`` (nb,) / ``nxt`` (n,) int32 scratch.
+    Returns the number of pairs, or STATUS_PAIR_OVERFLOW / STATUS_CELL_TOO_SMALL.
+    """
+    n = s.shape[0]
+    cap = out_i.shape[0]
+    cut, nb = _grid(reach, h, skin, head.shape[0])
+    if nb[0] == 0:
+        return STATUS_CELL_TOO_SMALL
+    for b in range(nb[0] * nb[1] * nb[2]):
+        head[b] = -1
+    for i in range(n - 1, -1, -1):          # reverse: each bin's list in increasing order
+        b0, b1, b2 = _bin3(s, i, nb)
+        b = (b0 * nb[1] + b1) * nb[2] + b2
+        nxt[i] = head[b]
+        head[b] = i
+    d0 = 1 if nb[0] >= 3 else 0
+    d1 = 1 if nb[1] >= 3 else 0
+    d2 = 1 if nb[2] >= 3 else 0
+    npair = 0
+    for i in range(n):
+        b0, b1, b2 = _bin3(s, i, nb)
+        start = npair
+        for e0 in range(-d0, d0 + 1):
+            c0 = (b0 + e0) % nb[0]
+            for e1 in range(-d1, d1 + 1):
+                c1 = (b1 + e1) % nb[1]
+                for e2 in range(-d2, d2 + 1):
+                    c2 = (b2 + e2) % nb[2]
+                    j = head[(c0 * nb[1] + c1) * nb[2] + c2]
+                    while j >= 0:
+                        if j > i:
+                            lx, ly, lz = min_image3(s, i, j, h)
+                            rr = reach[i] + reach[j] + skin
+                            if lx * lx + ly * ly + lz * lz < rr * rr:
+                                if npair >= cap:
+                                    return STATUS_PAIR_OVERFLOW
+                                out_i[npair] = i
+                                out_j[npair] = j
+                                npair += 1
+                        j = nxt[j]
+        _sort_partners(out_j, start, npair)
+    return npair
+
+
+@njit(cache=True, error_model="numpy")
+def transfer_history3(old_i, old_j, old_ft, nold, new_i, new_j, new_ft, nnew):
+    """Carry the tangential force vectors from an old sorted pair list to a new one."""
+    a = 0
+    for k in range(nnew):
+        new_ft[k, 0] = 0.0
+        new_ft[k, 1] = 0.0
+        new_ft[k, 2] = 0.0
+        key_i = new_i[k]
+        key_j = new_j[k]
+        while a < nold and (old_i[a] < key_i or (old_i[a] == key_i and old_j[a] < key_j)):
+            a += 1
+        if a < nold and old_i[a] == key_i and old_j[a] == key_j:
+            new_ft[k, 0] = old_ft[a, 0]
+            new_ft[k, 1] = old_ft[a, 1]
+            new_ft[k, 2] = old_ft[a, 2]
+
+
+@njit(cache=True, error_model="numpy")
+def rebuild_pairs3(s, reach, h, skin, pi, pj, ft, npair, tmp_i, tmp_j, tmp_ft, head, nxt):
+    """Rebuild an RVE's pair list in place, keeping the tangential history; returns the
+    new pair count or a negative status."""
+    cap = pi.shape[0]
+    nnew = build_pairs3(s, reach, h, skin, tmp_i[:cap], tmp_j[:cap], head, nxt)
+    if nnew < 0:
+        return nnew
+    transfer_history3(pi, pj, ft, npair, tmp_i, tmp_j, tmp_ft, nnew)
+    for k in range(nnew):
+        pi[k] = tmp_i[k]
+        pj[k] = tmp_j[k]
+        ft[k, 0] = tmp_ft[k, 0]
+        ft[k, 1] = tmp_ft[k, 1]
+        ft[k, 2] = tmp_ft[k, 2]
+    return nnew

@@ -1,0 +1,413 @@
+"""Explicit quasi-static relaxation of 3D sphere RVEs (the 3D :mod:`dem_kernel.integrate`).
+
+One DEM step of an RVE:
+
+1. (ramp steps only) cell ``h = F_k h0`` with ``F_k = R(k/n w) (I + k/n (U - I))``,
+   radii scaled by ``a_k = a0 + k/n (a1 - a0)`` (Eq. 16), the tangential forces of all
+   pairs turned by the rigid rotation of the step (polar factor of ``F_k F_{k-1}^-1``);
+2. contact forces: linear normal spring ``fn = kn overlap``; tangential spring kept in the
+   contact plane and turned with it as YADE's ScGeom does (projected onto the new plane
+   with its magnitude kept, then twisted by the mean spin of the two spheres about the
+   normal), incremented by ``-kt du_t`` and clipped to the Coulomb limit ``mu fn``;
+3. local (Cundall) damping and leapfrog, or FIRE after the ramp; positions advanced in
+   fractional coordinates ``s += h^-1 v dt``.
+
+Equilibrium: unbalanced-force ratio mean|net force| / mean|contact force| < ftol after
+the ramp (:func:`dem_kernel.integrate.step_status`).
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+from .cell3d import inv3_into, matmul3_into, min_image3, polar3_into, ramp_F3
+from .contacts import STATUS_NOT_CONVERGED
+from .contacts3d import rebuild_pairs3
+from .integrate import step_status
+
+_FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
+# rows of the per-worker matrices ``mats`` (14, 3, 3)
+M_H, M_HINV, M_FK, M_FPINV, M_G, M_US, M_DU, M_HRB, M_HRBINV, M_M, M_DR, M_RK = range(12)
+M_TMP = 12          # rows 12, 13: scratch of polar3_into
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def compute_forces3(s, v, om, rad, pi, pj, ft, npair, h, dU, a, ctl, dt, f, tq):
+    """Contact forces of one RVE into ``f``, torques into ``tq`` (n, 3) (zeroed here).
+
+    ``a`` grain length factor (Eq. 16), ``ctl`` :class:`~dem_kernel.tables.RelaxParams`
+    (kn, kt, mu), ``dU`` stretch increment of the step minus I (affine slip; the rigid
+    spin gives none), ``dt`` the step of the current velocities. Arms to the contact
+    point (middle of the overlap): ``r_i = (a R_i - delta/2) n``, ``r_j = -(a R_j -
+    delta/2) n``. Returns (sum |contact force|, touching contacts, max overlap/distance).
+    """
+    kn = ctl.kn
+    kt = ctl.kt
+    mu = ctl.mu
+    for p in range(s.shape[0]):
+        for c in range(3):
+            f[p, c] = 0.0
+            tq[p, c] = 0.0
+    sum_fc = 0.0
+    n_c = 0
+    max_pen = 0.0
+    for k in range(npair):
+        i = pi[k]
+        j = pj[k]
+        lx, ly, lz = min_image3(s, i, j, h)
+        ri = a * rad[i]
+        rj = a * rad[j]
+        rs = ri + rj
+        d2 = lx * lx + ly * ly + lz * lz
+        if d2 >= rs * rs:
+            ft[k, 0] = 0.0
+            ft[k, 1] = 0.0
+            ft[k, 2] = 0.0
+            continue
+        d = math.sqrt(d2)
+        nx = lx / d
+        ny = ly / d
+        nz = lz / d
+        delta = rs - d
+        ai = ri - 0.5 * delta
+        aj = rj - 0.5 * delta
+        fn = kn * delta
+        px, py, pz = turn_history(ft[k, 0], ft[k, 1], ft[k, 2], nx, ny, nz,
+                                  0.5 * dt * ((om[i, 0] + om[j, 0]) * nx
+                                              + (om[i, 1] + om[j, 1]) * ny
+                                              + (om[i, 2] + om[j, 2]) * nz))
+        # relative displacement of the contact point of j w.r.t. that of i:
+        # dU l + (v_j - v_i - (a_i om_i + a_j om_j) x n) dt
+        wx = ai * om[i, 0] + aj * om[j, 0]
+        wy = ai * om[i, 1] + aj * om[j, 1]
+        wz = ai * om[i, 2] + aj * om[j, 2]
+        ux = dU[0, 0] * lx + dU[0, 1] * ly + dU[0, 2] * lz + (v[j, 0] - v[i, 0] - (wy * nz - wz * ny)) * dt
+        uy = dU[1, 0] * lx + dU[1, 1] * ly + dU[1, 2] * lz + (v[j, 1] - v[i, 1] - (wz * nx - wx * nz)) * dt
+        uz = dU[2, 0] * lx + dU[2, 1] * ly + dU[2, 2] * lz + (v[j, 2] - v[i, 2] - (wx * ny - wy * nx)) * dt
+        un = ux * nx + uy * ny + uz * nz
+        px -= kt * (ux - un * nx)
+        py -= kt * (uy - un * ny)
+        pz -= kt * (uz - un * nz)
+        q2 = px * px + py * py + pz * pz
+        fmax = mu * fn
+        if q2 > fmax * fmax:                        # Coulomb slider
+            sc = fmax / math.sqrt(q2)
+            px *= sc
+            py *= sc
+            pz *= sc
+            q2 = fmax * fmax
+        ft[k, 0] = px
+        ft[k, 1] = py
+        ft[k, 2] = pz
+        # force on j from i; torques r x F reduce to -a (n x ft) on both spheres
+        f[j, 0] += fn * nx + px
+        f[j, 1] += fn * ny + py
+        f[j, 2] += fn * nz + pz
+        f[i, 0] -= fn * nx + px
+        f[i, 1] -= fn * ny + py
+        f[i, 2] -= fn * nz + pz
+        cx = ny * pz - nz * py
+        cy = nz * px - nx * pz
+        cz = nx * py - ny * px
+        tq[j, 0] -= aj * cx
+        tq[j, 1] -= aj * cy
+        tq[j, 2] -= aj * cz
+        tq[i, 0] -= ai * cx
+        tq[i, 1] -= ai * cy
+        tq[i, 2] -= ai * cz
+        sum_fc += math.sqrt(fn * fn + q2)
+        n_c += 1
+        if delta * delta > max_pen * d2:
+            max_pen = delta * delta / d2
+    return sum_fc, n_c, math.sqrt(max_pen)
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
+def turn_history(fx, fy, fz, nx, ny, nz, twist):
+    """Tangential force of the last step in the new contact plane (normal n): projected
+    with its magnitude kept (the turn of the normal), then turned by ``twist`` rad about
+    n (mean spin x dt), first order as YADE's ScGeom::rotate."""
+    fo = fx * nx + fy * ny + fz * nz
+    px = fx - fo * nx
+    py = fy - fo * ny
+    pz = fz - fo * nz
+    p2 = px * px + py * py + pz * pz
+    if p2 > 0.0:
+        sc = math.sqrt((fx * fx + fy * fy + fz * fz) / p2)
+        px *= sc
+        py *= sc
+        pz *= sc
+    # p -= p x (twist n)
+    cx = py * nz - pz * ny
+    cy = pz * nx - px * nz
+    cz = px * ny - py * nx
+    return px - twist * cx, py - twist * cy, pz - twist * cz
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def move3(p, s, v, hinv, dt, disp):
+    """Advance sphere p by its velocity over dt (fractional coordinates, wrapped);
+    returns its displacement since the last pair-list rebuild."""
+    dx = v[p, 0] * dt
+    dy = v[p, 1] * dt
+    dz = v[p, 2] * dt
+    for c in range(3):
+        x = s[p, c] + hinv[c, 0] * dx + hinv[c, 1] * dy + hinv[c, 2] * dz
+        s[p, c] = x - math.floor(x)
+    disp[p] += math.sqrt(dx * dx + dy * dy + dz * dz)
+    return disp[p]
+
+
+@njit(cache=True, inline="always")
+def _damped(x, vel, damp):
+    """Local non-viscous damping of one component: x - damp |x| sign(vel)."""
+    if vel > 0.0:
+        return x - damp * abs(x)
+    if vel < 0.0:
+        return x + damp * abs(x)
+    return x
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def leapfrog3(s, v, om, invm, invI, f, tq, hinv, damp, dt, disp):
+    """Damped leapfrog update of one RVE (spheres: isotropic inertia, so the spin needs
+    no orientation); returns (sum |f|, max accumulated displacement)."""
+    sum_f = 0.0
+    dmax = 0.0
+    for p in range(s.shape[0]):
+        sum_f += math.sqrt(f[p, 0] ** 2 + f[p, 1] ** 2 + f[p, 2] ** 2)
+        for c in range(3):
+            v[p, c] += _damped(f[p, c], v[p, c], damp) * invm[p] * dt
+            om[p, c] += _damped(tq[p, c], om[p, c], damp) * invI[p] * dt
+        dmax = max(dmax, move3(p, s, v, hinv, dt, disp))
+    return sum_f, dmax
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def fire_update3(s, v, om, invm, invI, f, tq, hinv, dt, alpha, mix, disp):
+    """One FIRE step (semi-implicit Euler, velocity mixing in the kinetic-energy metric
+    when ``mix``), as :func:`dem_kernel.integrate.fire_update`; returns (sum |f|, max
+    displacement)."""
+    n = s.shape[0]
+    sum_f = 0.0
+    vn2 = 0.0
+    fn2 = 0.0
+    for p in range(n):
+        sum_f += math.sqrt(f[p, 0] ** 2 + f[p, 1] ** 2 + f[p, 2] ** 2)
+        for c in range(3):
+            v[p, c] += f[p, c] * invm[p] * dt
+            om[p, c] += tq[p, c] * invI[p] * dt
+            if mix:
+                vn2 += v[p, c] * v[p, c] / invm[p]
+                fn2 += f[p, c] * f[p, c] * invm[p] + tq[p, c] * tq[p, c] * invI[p]
+                if invI[p] > 0.0:
+                    vn2 += om[p, c] * om[p, c] / invI[p]
+    cv = 1.0
+    cf = 0.0
+    if mix and fn2 > 0.0:
+        cv = 1.0 - alpha
+        cf = alpha * math.sqrt(vn2 / fn2)
+    dmax = 0.0
+    for p in range(n):
+        for c in range(3):
+            v[p, c] = cv * v[p, c] + cf * f[p, c] * invm[p]
+            om[p, c] = cv * om[p, c] + cf * tq[p, c] * invI[p]
+        dmax = max(dmax, move3(p, s, v, hinv, dt, disp))
+    return sum_f, dmax
+
+
+@njit(cache=True, error_model="numpy")
+def fire_step3(s, v, om, invm, invI, f, tq, hinv, disp, dt, fire):
+    """One FIRE update of an RVE; ``fire`` = (dt_c, dt_max, alpha, n_pos) (step adapted
+    between dt/50 and dt_max, velocities zeroed when the power F.v turns negative).
+    Returns (sum |f|, max displacement, dt_c, alpha, n_pos)."""
+    dt_c, dt_max, alpha, n_pos = fire
+    P = 0.0
+    for p in range(s.shape[0]):
+        for c in range(3):
+            P += f[p, c] * v[p, c] + tq[p, c] * om[p, c]
+    if P > 0.0:
+        n_pos += 1
+        if n_pos > 5:
+            dt_c = min(1.1 * dt_c, dt_max)
+            alpha *= 0.99
+    else:
+        n_pos = 0
+        dt_c = max(0.5 * dt_c, 0.02 * dt)
+        alpha = 0.1
+        v[:, :] = 0.0
+        om[:, :] = 0.0
+    sum_f, dmax = fire_update3(s, v, om, invm, invI, f, tq, hinv, dt_c, alpha, P > 0.0,
+                               disp)
+    return sum_f, dmax, dt_c, alpha, n_pos
+
+
+@njit(cache=True, error_model="numpy")
+def ramp_step3(step, n_ramp, w, U, h0, a0, a1, mats, ft, npair, reach, rad):
+    """Ramp step ``step`` (< n_ramp): cell ``h = F_k h0`` and its inverse, the stretch
+    increment ``dU`` of the step, reach, and the tangential forces turned by the step's
+    rigid rotation; returns the grain length factor ``a_k``."""
+    Fk = mats[M_FK]
+    Fprev_inv = mats[M_FPINV]
+    G = mats[M_G]
+    dR = mats[M_DR]
+    dU = mats[M_DU]
+    frac = (step + 1.0) / n_ramp
+    ramp_F3(w, U, frac, mats[M_RK], Fk)
+    matmul3_into(Fk, Fprev_inv, G)          # step increment G = F_k F_{k-1}^-1 = dR Us
+    polar3_into(G, dR, mats[M_US], mats[M_TMP:M_TMP + 2])
+    dU[:, :] = mats[M_US]
+    for c in range(3):
+        dU[c, c] -= 1.0
+    inv3_into(Fk, Fprev_inv)
+    matmul3_into(Fk, h0, mats[M_H])
+    inv3_into(mats[M_H], mats[M_HINV])
+    a = a0 + frac * (a1 - a0)
+    for p in range(reach.shape[0]):
+        reach[p] = a * rad[p]
+    for k in range(npair):                  # contact history turns with the rigid spin
+        x = ft[k, 0]
+        y = ft[k, 1]
+        z = ft[k, 2]
+        for c in range(3):
+            ft[k, c] = dR[c, 0] * x + dR[c, 1] * y + dR[c, 2] * z
+    return a
+
+
+@njit(cache=True, error_model="numpy")
+def pairs_stale3(mats, dmax, a, a_rb, rmax_ref, skin):
+    """Verlet list validity (fluctuations, affine change of the cell since the rebuild,
+    growth of the grains); True when it must be rebuilt."""
+    M = mats[M_M]
+    matmul3_into(mats[M_H], mats[M_HRBINV], M)
+    defo = 0.0
+    for r in range(3):
+        for c in range(3):
+            defo += (M[r, c] - (1.0 if r == c else 0.0)) ** 2
+    defo = math.sqrt(defo)
+    cut = 2.0 * a * rmax_ref + skin
+    return 2.0 * dmax + defo * (cut + skin) + 2.0 * abs(a - a_rb) * rmax_ref > skin
+
+
+@njit(cache=True, error_model="numpy")
+def rebuild3(s, rad, pi, pj, ft, npair, ws, a, skin):
+    """Rebuild the Verlet list at grain factor ``a`` (``ws`` worker scratch); remembers
+    the cell of the rebuild and clears the displacements. Returns the pair count
+    (negative: a status)."""
+    f, tq, disp, reach, ti, tj, tft, head, nxt, mats = ws
+    for p in range(s.shape[0]):
+        reach[p] = a * rad[p]
+        disp[p] = 0.0
+    npair = rebuild_pairs3(s, reach, mats[M_H], skin, pi, pj, ft, npair, ti, tj, tft,
+                           head, nxt)
+    mats[M_HRB][:, :] = mats[M_H]
+    inv3_into(mats[M_HRB], mats[M_HRBINV])
+    return npair
+
+
+@njit(cache=True, inline="always")
+def worker_view3(w, n, cap, work):
+    """Scratch of worker ``w`` cut to an RVE of ``n`` spheres and ``cap`` pair slots."""
+    return (work.f[w, :n], work.tq[w, :n], work.disp[w, :n], work.reach[w, :n],
+            work.ti[w, :cap], work.tj[w, :cap], work.tft[w, :cap], work.head[w],
+            work.nxt[w, :n], work.mats[w])
+
+
+@njit(cache=True, error_model="numpy")
+def start_rve3(ws, h0, a0, s, rad, pi, pj, ft, npair, skin):
+    """Cell, inverse, zero stretch increment, F_prev^-1 = I and the pair list of an RVE
+    before its first step; returns the pair count (negative: a status)."""
+    mats = ws[9]
+    mats[M_H][:, :] = h0
+    inv3_into(mats[M_H], mats[M_HINV])
+    mats[M_DU][:, :] = 0.0
+    mats[M_FPINV][:, :] = 0.0
+    for c in range(3):
+        mats[M_FPINV][c, c] = 1.0
+    return rebuild3(s, rad, pi, pj, ft, npair, ws, a0, skin)
+
+
+@njit(cache=True, error_model="numpy")
+def relax_rve3(r, w, grains, st, motion, load, ctl, work):
+    """Ramp the load of RVE ``r`` onto it and relax it to equilibrium with the scratch of
+    worker ``w`` (tables of :func:`relax_batch3`); the ramp uses the damped leapfrog,
+    the relaxation ``ctl.scheme`` (0 leapfrog, 1 FIRE). Writes the final cell to
+    ``st.h[r]``. Returns (status, steps, npair, ratio)."""
+    p0, p1 = grains.poff[r], grains.poff[r + 1]
+    c0, c1 = grains.coff[r], grains.coff[r + 1]
+    s, rad, invm, invI = st.s[p0:p1], grains.rad[p0:p1], grains.invm[p0:p1], grains.invI[p0:p1]
+    v, om = motion.v[p0:p1], motion.om[p0:p1]
+    pi, pj, ft = st.pi[c0:c1], st.pj[c0:c1], st.ft[c0:c1]
+    n = p1 - p0
+    ws = worker_view3(w, n, c1 - c0, work)
+    f, tq, disp, reach, mats = ws[0], ws[1], ws[2], ws[3], ws[9]
+    n_ramp = load.n_ramp[r]
+    dt = grains.dt[r]
+    skin = grains.skin[r]
+    a = load.a0[r]
+    npair = start_rve3(ws, load.h_start[r], a, s, rad, pi, pj, ft, st.npair[r], skin)
+    if npair < 0:
+        return npair, 0, 0, 0.0
+    a_rb = a
+    rmax_ref = 0.0
+    for p in range(n):
+        rmax_ref = max(rmax_ref, rad[p])
+    dmax = 0.0
+    ratio = 0.0
+    steps = 0
+    status = STATUS_NOT_CONVERGED
+    dt_prev = dt
+    fire = (dt, ctl.dt_max_factor * dt, 0.1, 0)     # FIRE: dt_c, dt_max, alpha, n_pos
+    for step in range(ctl.max_steps):
+        if step < n_ramp:
+            a = ramp_step3(step, n_ramp, load.w[r], load.U[r], load.h_start[r],
+                           load.a0[r], load.a1[r], mats, ft, npair, reach, rad)
+        elif step == n_ramp:
+            mats[M_DU][:, :] = 0.0
+        if pairs_stale3(mats, dmax, a, a_rb, rmax_ref, skin):
+            npair = rebuild3(s, rad, pi, pj, ft, npair, ws, a, skin)
+            if npair < 0:
+                return npair, steps, 0, ratio
+            dmax = 0.0
+            a_rb = a
+        sum_fc, n_c, max_pen = compute_forces3(s, v, om, rad, pi, pj, ft, npair,
+                                               mats[M_H], mats[M_DU], a, ctl, dt_prev, f, tq)
+        if ctl.scheme == 0 or step < n_ramp:
+            sum_f, dmax = leapfrog3(s, v, om, invm, invI, f, tq, mats[M_HINV], ctl.damp,
+                                    dt, disp)
+            dt_prev = dt
+        else:
+            sum_f, dmax, dt_c, alpha, n_pos = fire_step3(s, v, om, invm, invI, f, tq,
+                                                         mats[M_HINV], disp, dt, fire)
+            fire = (dt_c, fire[1], alpha, n_pos)
+            dt_prev = dt_c
+        steps += 1
+        status, ratio = step_status(step, n, sum_f, sum_fc, n_c, max_pen, n_ramp,
+                                    ctl.min_steps, ctl.ftol)
+        if status != STATUS_NOT_CONVERGED:
+            break
+    st.h[r][:, :] = mats[M_H]
+    return status, steps, npair, ratio
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def relax_batch3(rve_list, nworkers, grains, st, motion, load, ctl, work, out):
+    """Relax the RVEs listed in ``rve_list`` over ``nworkers`` threads (cyclic split);
+    the 3D :func:`dem_kernel.integrate.relax_batch` (``grains``
+    :class:`~dem_kernel.tables3d.GrainTable3`, ``st`` StateArrays3, ``load``
+    LoadTable3, ``work`` Workspace3)."""
+    # unpacked before the prange (Numba 0.61 loses writes to a tuple's arrays there)
+    out_status, out_steps, out_ratio = out
+    npair = st.npair
+    m = rve_list.shape[0]
+    for w in prange(nworkers):
+        for q in range(w, m, nworkers):
+            r = rve_list[q]
+            status, steps, npr, ratio = relax_rve3(r, w, grains, st, motion, load, ctl, work)
+            out_status[r] = status
+            out_steps[r] = steps
+            out_ratio[r] = ratio
+            if npr >= 0:
+                npair[r] = npr

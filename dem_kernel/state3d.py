@@ -1,0 +1,96 @@
+"""Struct-of-arrays storage of a batch of 3D sphere RVEs and its copy kernels (the 3D
+:mod:`dem_kernel.state`): RVE ``r`` owns spheres ``poff[r]:poff[r+1]`` and pair slots
+``coff[r]:coff[r+1]``; a committed and a trial copy, velocities in the trial only.
+Spheres carry no orientation: their forces do not depend on it."""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from .tables3d import StateArrays3
+
+
+class MechState3:
+    """One copy of the evolving state of a 3D batch.
+
+    Attributes
+    ----------
+    s : (N, 3) float64        fractional coordinates in [0, 1)
+    v, om : (N, 3)            velocities and spins (trial only; size 0 otherwise)
+    pi, pj : (C,) int32       pair lists (local indices, sorted, i < j)
+    ft : (C, 3) float64       tangential contact forces on j from i, N (in the contact plane)
+    npair : (n_rve,) int64    pairs in use per RVE
+    h : (n_rve, 3, 3)         cell matrices, m (columns: cell vectors)
+    T : (n_rve,)              temperatures
+    """
+
+    def __init__(self, n_particles: int, n_slots: int, n_rve: int, with_velocity: bool):
+        self.s = np.zeros((n_particles, 3))
+        nv = n_particles if with_velocity else 0
+        self.v = np.zeros((nv, 3))
+        self.om = np.zeros((nv, 3))
+        self.alloc_pairs(n_slots)
+        self.npair = np.zeros(n_rve, dtype=np.int64)
+        self.h = np.zeros((n_rve, 3, 3))
+        self.T = np.zeros(n_rve)
+
+    def alloc_pairs(self, n_slots: int) -> None:
+        self.pi = np.zeros(n_slots, np.int32)
+        self.pj = np.zeros(n_slots, np.int32)
+        self.ft = np.zeros((n_slots, 3))
+
+    def arrays(self) -> StateArrays3:
+        """The arrays the kernels read (all but the velocities)."""
+        return StateArrays3(self.s, self.pi, self.pj, self.ft, self.npair, self.h, self.T)
+
+    def nbytes(self) -> int:
+        return sum(a.nbytes for a in (self.s, self.v, self.om, self.pi, self.pj, self.ft,
+                                      self.npair, self.h, self.T))
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def copy_rves3(rve_list, poff, coff, src, dst):
+    """Copy the listed RVEs from state ``src`` to ``dst`` (StateArrays3; used pair slots
+    only)."""
+    s0, pi0, pj0, ft0, np0, h0, T0 = src      # unpacked before the prange (tables.py)
+    s1, pi1, pj1, ft1, np1, h1, T1 = dst
+    for q in prange(rve_list.shape[0]):
+        r = rve_list[q]
+        for p in range(poff[r], poff[r + 1]):
+            for c in range(3):
+                s1[p, c] = s0[p, c]
+        c0 = coff[r]
+        for k in range(c0, c0 + np0[r]):
+            pi1[k] = pi0[k]
+            pj1[k] = pj0[k]
+            for c in range(3):
+                ft1[k, c] = ft0[k, c]
+        np1[r] = np0[r]
+        h1[r, :, :] = h0[r]
+        T1[r] = T0[r]
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def zero_velocities3(rve_list, poff, v, om):
+    for q in prange(rve_list.shape[0]):
+        r = rve_list[q]
+        for p in range(poff[r], poff[r + 1]):
+            for c in range(3):
+                v[p, c] = 0.0
+                om[p, c] = 0.0
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def move_pair_slots3(old_off, new_off, npair, old, new):
+    """Copy the used pair slots of every RVE from layout ``old_off`` to ``new_off``;
+    ``old``, ``new`` = (pi, pj, ft)."""
+    pi0, pj0, ft0 = old
+    pi1, pj1, ft1 = new
+    for r in prange(npair.shape[0]):
+        a = old_off[r]
+        b = new_off[r]
+        for k in range(npair[r]):
+            pi1[b + k] = pi0[a + k]
+            pj1[b + k] = pj0[a + k]
+            for c in range(3):
+                ft1[b + k, c] = ft0[a + k, c]

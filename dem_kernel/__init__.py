@@ -1,14 +1,18 @@
-"""dem_kernel: batched periodic 2D DEM RVEs for FEM x DEM thermo-mechanics.
+"""dem_kernel: batched periodic 2D (disks, superellipses) and 3D (spheres) DEM RVEs for
+FEM x DEM thermo-mechanics.
 
 Pure NumPy + Numba + h5py (no DOLFINx). Public API::
 
     from dem_kernel import Packing, DEMParams, RVEBatch, calibrate_eta
     from dem_kernel import square_packing, random_disk_packing   # (dem_kernel.generate)
+    from dem_kernel import RVEBatch3D, make_batch, fcc_packing, random_sphere_packing  # 3D
 """
 from .params import DEMParams
 from .packing import Packing, PackingFileError
 from .generate import square_packing, random_disk_packing, random_ellipse_packing
 from .batch import RVEBatch, Response, stress_to_mandel, tangent_to_mandel
+from .batch3d import RVEBatch3D, make_batch
+from .generate3d import fcc_packing, random_sphere_packing
 from .calibration import calibrate_eta
 from .threads import set_default_threads
 
@@ -25,6 +29,7 @@ def packing_path(name: str) -> str:
     return _os.path.join(PACKING_DIR, name)
 
 
-__all__ = ["DEMParams", "Packing", "PackingFileError", "RVEBatch", "Response", "calibrate_eta",
+__all__ = ["DEMParams", "Packing", "PackingFileError", "RVEBatch", "RVEBatch3D", "make_batch",
+           "fcc_packing", "random_sphere_packing", "Response", "calibrate_eta",
            "square_packing", "random_disk_packing", "random_ellipse_packing",
            "stress_to_mandel", "tangent_to_mandel", "packing_path", "PACKING_DIR"]

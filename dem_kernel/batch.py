@@ -113,6 +113,9 @@ class RVEBatch(BatchIO, BatchProbes):
         if len(packings) == 0:
             raise ValueError("need at least one packing")
         kinds = {p.kind for p in packings}
+        if "sphere" in kinds:
+            raise ValueError("RVEBatch holds 2D packings; 3D (sphere) packings go to "
+                             "dem_kernel.RVEBatch3D (or dem_kernel.make_batch)")
         if len(kinds) != 1:
             raise ValueError("all packings of a batch must have the same grain kind")
         for p in {id(p): p for p in packings}.values():     # each distinct packing once

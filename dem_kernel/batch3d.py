@@ -22,7 +22,7 @@ import warnings
 import numba
 import numpy as np
 
-from .batch import Response
+from .batch import Response, RVEBatch
 from .cell3d import polar3, rotation_vector
 from .contacts import (STATUS_CELL_TOO_SMALL, STATUS_NOT_CONVERGED, STATUS_PAIR_OVERFLOW,
                        STATUS_UNSTABLE)
@@ -416,3 +416,10 @@ class RVEBatch3D:
         keep = np.any(ft != 0.0, axis=1)
         return Packing(cell=h, positions=st.s[sl] @ h.T, radius=self.rad[sl].copy(),
                        kind="sphere", dim=3, pairs=pairs[keep], ft=ft[keep])
+
+
+def make_batch(packing: Packing, n_rve: int, params: DEMParams | None = None, **kw):
+    """Batch of ``n_rve`` copies of ``packing``: an :class:`~dem_kernel.batch.RVEBatch`
+    for a 2D packing, an :class:`RVEBatch3D` for a 3D one (same methods)."""
+    cls = RVEBatch3D if packing.dim == 3 else RVEBatch
+    return cls.from_packing(packing, n_rve, params, **kw)

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from .batch import RVEBatch
+from .batch3d import make_batch
 from .packing import Packing
 from .params import DEMParams
 
@@ -13,7 +13,7 @@ from .params import DEMParams
 def calibrate_eta(packing: Packing, target_conductivity: float,
                   params: DEMParams | None = None) -> float:
     """Thermal resistance eta (K/(W m)) giving a mean bulk conductivity
-    ``0.5 tr k = target_conductivity`` (W/(m K)) for this packing.
+    ``tr k / d = target_conductivity`` (W/(m K)) for this packing (d = 2 or 3).
 
     k is proportional to 1/eta (Eq. 13 rebuilt), so one evaluation suffices:
     ``eta = eta_0 * k(eta_0) / target``.
@@ -21,9 +21,9 @@ def calibrate_eta(packing: Packing, target_conductivity: float,
     if not (target_conductivity > 0 and math.isfinite(target_conductivity)):
         raise ValueError("target_conductivity must be positive")
     params = DEMParams() if params is None else params
-    b = RVEBatch.from_packing(packing, 1, params)
+    b = make_batch(packing, 1, params)
     k = b.committed_response().conductivity[0]
-    kmean = 0.5 * np.trace(k)
+    kmean = np.trace(k) / packing.dim
     if kmean <= 0:
         raise ValueError("packing has no contacts: conductivity is zero")
     return float(params.eta * kmean / target_conductivity)

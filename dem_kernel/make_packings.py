@@ -12,6 +12,10 @@ each file is meant for:
 * ``disks_random_400_20kPa_mu05.h5``: mu_prep = mu_test = 0.5 (granular column, §4.1).
 * ``ellipses_{horizontal,vertical,random}_400_20kPa.h5``: aspect 1.5, mu_prep = 0.5,
   rotations locked up to 10 kPa (anisotropy study, §4.2; mu_test = 0.5).
+* ``spheres_random_{500,1000}_20kPa.h5``, ``spheres_random_500_100kPa.h5``,
+  ``spheres_random_500_20kPa_mu05.h5``: 3D, polydisperse spheres (radii uniform in
+  [2.5, 5] mm) consolidated isotropically (mu_prep 0, or 0.5 for ``_mu05``).
+  The FCC lattice (closed-form stress) is built in code: ``generate3d.fcc_packing``.
 """
 from __future__ import annotations
 
@@ -20,6 +24,7 @@ import sys
 import time
 
 from .generate import random_disk_packing, random_ellipse_packing, square_packing
+from .generate3d import random_sphere_packing
 
 HERE = os.path.join(os.path.dirname(__file__), "packings")
 
@@ -49,6 +54,15 @@ def _ellipses(orientation, seed):
     return make
 
 
+def _spheres(n, stress, seed, mu_prep=0.0, mu_test=0.001):
+    def make():
+        p = random_sphere_packing(n=n, r_min=2.5e-3, r_max=5.0e-3, stress=stress,
+                                  mu_prep=mu_prep, seed=seed)
+        p.meta["mu_test"] = mu_test
+        return p
+    return make
+
+
 RECIPES = {
     "disks_random_100_20kPa.h5": _disks(100, 20e3, seed=100),
     "disks_random_400_20kPa.h5": _disks(400, 20e3, seed=400),
@@ -58,6 +72,11 @@ RECIPES = {
     "ellipses_horizontal_400_20kPa.h5": _ellipses("horizontal", 401),
     "ellipses_vertical_400_20kPa.h5": _ellipses("vertical", 402),
     "ellipses_random_400_20kPa.h5": _ellipses("random", 403),
+    "spheres_random_500_20kPa.h5": _spheres(500, 20e3, seed=500),
+    "spheres_random_1000_20kPa.h5": _spheres(1000, 20e3, seed=1000),
+    "spheres_random_500_100kPa.h5": _spheres(500, 100e3, seed=510),
+    "spheres_random_500_20kPa_mu05.h5": _spheres(500, 20e3, seed=505, mu_prep=0.5,
+                                                 mu_test=0.5),
 }
 
 

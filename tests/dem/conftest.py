@@ -26,3 +26,8 @@ def random400():
 def square400():
     return _load("square_400_100kPa.h5")
 
+
+
+@pytest.fixture(scope="session")
+def spheres500():
+    return _load("spheres_random_500_20kPa.h5")

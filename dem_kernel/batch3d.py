@@ -280,7 +280,9 @@ class RVEBatch3D:
         a1 = self._a(T[rves])
         strain = np.abs(U - _EYE).max(axis=(1, 2))
         thermal = np.abs(a1 / a0 - 1.0)
-        nramp = np.maximum(1, np.ceil(np.maximum(strain, thermal) / p.strain_per_step))
+        # (1 - 1e-9): a load whose rotated copy differs by round-off gets the same ramp
+        nramp = np.maximum(1, np.ceil(np.maximum(strain, thermal) / p.strain_per_step
+                                      * (1.0 - 1e-9)))
         self._w_rot[rves] = rotation_vector(R)
         self._U[rves] = U
         self._a0[rves] = a0

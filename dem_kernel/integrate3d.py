@@ -245,10 +245,12 @@ def fire_step3(s, v, om, invm, invI, f, tq, hinv, disp, dt, fire):
 
 
 @njit(cache=True, error_model="numpy")
-def ramp_step3(step, n_ramp, w, U, h0, a0, a1, mats, ft, npair, reach, rad):
+def ramp_step3(step, n_ramp, w, U, h0, a0, a1, mats, ft, npair, reach, rad, v, om):
     """Ramp step ``step`` (< n_ramp): cell ``h = F_k h0`` and its inverse, the stretch
-    increment ``dU`` of the step, reach, and the tangential forces turned by the step's
-    rigid rotation; returns the grain length factor ``a_k``."""
+    increment ``dU`` of the step (left stretch minus I), reach, and the tangential forces, fluctuating
+    velocities and spins turned by the step's rigid rotation (they live in the turning
+    RVE: a rigid rotation of a moving packing is then objective to round-off); returns
+    the grain length factor ``a_k``."""
     Fk = mats[M_FK]
     Fprev_inv = mats[M_FPINV]
     G = mats[M_G]
@@ -258,22 +260,36 @@ def ramp_step3(step, n_ramp, w, U, h0, a0, a1, mats, ft, npair, reach, rad):
     ramp_F3(w, U, frac, mats[M_RK], Fk)
     matmul3_into(Fk, Fprev_inv, G)          # step increment G = F_k F_{k-1}^-1 = dR Us
     polar3_into(G, dR, mats[M_US], mats[M_TMP:M_TMP + 2])
-    dU[:, :] = mats[M_US]
-    for c in range(3):
-        dU[c, c] -= 1.0
+    # slip of the step in the current frame: left stretch V = dR Us dR^T acting on the
+    # current branch vectors (l_k - dR l_{k-1} = (V - I) l_k to first order); the right
+    # stretch Us would mix the step's rotation into the slip, an error ~ dtheta per step
+    M = mats[M_M]
+    matmul3_into(dR, mats[M_US], M)
+    for r in range(3):
+        for c in range(3):
+            dU[r, c] = M[r, 0] * dR[c, 0] + M[r, 1] * dR[c, 1] + M[r, 2] * dR[c, 2]
+        dU[r, r] -= 1.0
     inv3_into(Fk, Fprev_inv)
     matmul3_into(Fk, h0, mats[M_H])
     inv3_into(mats[M_H], mats[M_HINV])
     a = a0 + frac * (a1 - a0)
     for p in range(reach.shape[0]):
         reach[p] = a * rad[p]
-    for k in range(npair):                  # contact history turns with the rigid spin
-        x = ft[k, 0]
-        y = ft[k, 1]
-        z = ft[k, 2]
-        for c in range(3):
-            ft[k, c] = dR[c, 0] * x + dR[c, 1] * y + dR[c, 2] * z
+    turn_rows(dR, ft, npair)                # contact history turns with the rigid spin
+    turn_rows(dR, v, v.shape[0])
+    turn_rows(dR, om, om.shape[0])
     return a
+
+
+@njit(cache=True, inline="always")
+def turn_rows(Q, x, m):
+    """x[k] <- Q x[k] for the first m rows of x (m, 3)."""
+    for k in range(m):
+        a = x[k, 0]
+        b = x[k, 1]
+        c = x[k, 2]
+        for r in range(3):
+            x[k, r] = Q[r, 0] * a + Q[r, 1] * b + Q[r, 2] * c
 
 
 @njit(cache=True, error_model="numpy")
@@ -363,7 +379,7 @@ def relax_rve3(r, w, grains, st, motion, load, ctl, work):
     for step in range(ctl.max_steps):
         if step < n_ramp:
             a = ramp_step3(step, n_ramp, load.w[r], load.U[r], load.h_start[r],
-                           load.a0[r], load.a1[r], mats, ft, npair, reach, rad)
+                           load.a0[r], load.a1[r], mats, ft, npair, reach, rad, v, om)
         elif step == n_ramp:
             mats[M_DU][:, :] = 0.0
         if pairs_stale3(mats, dmax, a, a_rb, rmax_ref, skin):

@@ -31,8 +31,8 @@ from .homogenise3d import homogenise_batch3
 from .integrate3d import relax_batch3
 from .packing import Packing
 from .params import DEMParams
-from .state3d import MechState3, copy_rves3, move_pair_slots3, zero_velocities3
-from .tables import ContactLaw, Motion, RelaxOut, RelaxParams
+from .state3d import MAX_SPHERES, PAIR_INDEX, MechState3, copy_rves3, move_pair_slots3
+from .tables import ContactLaw, RelaxOut, RelaxParams
 from .tables3d import GrainTable3, LoadTable3, Outputs3, Workspace3
 
 _MAX_BINS = 16 ** 3
@@ -65,6 +65,8 @@ class RVEBatch3D:
             raise ValueError("need at least one packing")
         if any(p.dim != 3 for p in packings):
             raise ValueError("RVEBatch3D needs 3D (sphere) packings; use RVEBatch for 2D")
+        if max(p.n for p in packings) > MAX_SPHERES:
+            raise ValueError(f"an RVE holds at most {MAX_SPHERES} spheres")
         self.params = params
         self.kind_name = "sphere"
         self.n_rve = n_rve = len(packings)
@@ -73,8 +75,8 @@ class RVEBatch3D:
         self.poff[1:] = np.cumsum(sizes)
         self.n_particles = N = int(self.poff[-1])
         self._set_grains(packings, sizes, lock_rotation)
-        self.committed = MechState3(N, 0, n_rve, with_velocity=False)
-        self.trial = MechState3(N, 0, n_rve, with_velocity=True)
+        self.committed = MechState3(N, 0, n_rve)
+        self.trial = MechState3(N, 0, n_rve)
         for r, p in enumerate(packings):
             s = p.positions @ np.linalg.inv(p.cell).T
             self.committed.s[self.poff[r]:self.poff[r + 1]] = s - np.floor(s)
@@ -136,8 +138,8 @@ class RVEBatch3D:
         reach = np.ascontiguousarray(self.rad[self.poff[r]:self.poff[r + 1]]
                                      * self._a(self.params.T_ref))
         while True:
-            oi = np.zeros(cap, np.int32)
-            oj = np.zeros(cap, np.int32)
+            oi = np.zeros(cap, PAIR_INDEX)
+            oj = np.zeros(cap, PAIR_INDEX)
             m = build_pairs3(np.ascontiguousarray(s), reach, cell, self.skin[r], oi, oj,
                              np.zeros(_MAX_BINS, np.int32), np.zeros(len(s), np.int32))
             if m == STATUS_PAIR_OVERFLOW:
@@ -157,12 +159,12 @@ class RVEBatch3D:
                 s = self.committed.s[self.poff[r]:self.poff[r + 1]]
                 oi, oj, m = self._build(r, s, p.cell, int(self.params.pair_capacity * p.n) + 16)
                 order = np.lexsort((p.pairs[:, 1], p.pairs[:, 0]))
-                pp = p.pairs[order].astype(np.int32)
+                pp = p.pairs[order].astype(PAIR_INDEX)
                 ft = np.zeros((m, 3))
                 transfer_history3(np.ascontiguousarray(pp[:, 0]),
                                   np.ascontiguousarray(pp[:, 1]),
                                   np.ascontiguousarray(p.ft[order]), len(pp), oi, oj, ft, m)
-                cache[id(p)] = (oi, oj, ft, max(int(1.2 * m) + 16, p.n))
+                cache[id(p)] = (oi, oj, ft, max(int(1.1 * m) + 16, p.n))
             lists.append(cache[id(p)])
         self.coff = np.zeros(self.n_rve + 1, dtype=np.int64)
         self.coff[1:] = np.cumsum([c[3] for c in lists])
@@ -196,9 +198,10 @@ class RVEBatch3D:
         self._nw = nw
         self._w = dict(f=np.zeros((nw, nmax, 3)), tq=np.zeros((nw, nmax, 3)),
                        disp=np.zeros((nw, nmax)), reach=np.zeros((nw, nmax)),
-                       ti=np.zeros((nw, cmax), np.int32), tj=np.zeros((nw, cmax), np.int32),
+                       ti=np.zeros((nw, cmax), PAIR_INDEX), tj=np.zeros((nw, cmax), PAIR_INDEX),
                        tft=np.zeros((nw, cmax, 3)), head=np.zeros((nw, _MAX_BINS), np.int32),
-                       nxt=np.zeros((nw, nmax), np.int32), mats=np.zeros((nw, 14, 3, 3)))
+                       nxt=np.zeros((nw, nmax), np.int32), mats=np.zeros((nw, 14, 3, 3)),
+                       v=np.zeros((nw, nmax, 3)), om=np.zeros((nw, nmax, 3)))
 
     def _alloc_load(self):
         n = self.n_rve
@@ -301,12 +304,11 @@ class RVEBatch3D:
         for attempt in range(12):
             self._copy(np.flatnonzero(act & ~cont).astype(np.int64), self.committed,
                        self.trial)
-            zero_velocities3(rves, self.poff, self.trial.v, self.trial.om)
             if numba.get_num_threads() != self._nw:
                 self._alloc_work()
             tr = self.trial
             self._status[rves] = 0
-            relax_batch3(rves, self._nw, self.grain_table(), tr.arrays(), Motion(tr.v, tr.om),
+            relax_batch3(rves, self._nw, self.grain_table(), tr.arrays(),
                          LoadTable3(self._h_start, self._w_rot, self._U, self._a0, self._a1,
                                     self._nramp),
                          ctl, Workspace3(**self._w),

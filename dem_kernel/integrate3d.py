@@ -325,7 +325,8 @@ def rebuild3(s, rad, pi, pj, ft, npair, ws, a, skin):
 
 @njit(cache=True, inline="always")
 def worker_view3(w, n, cap, work):
-    """Scratch of worker ``w`` cut to an RVE of ``n`` spheres and ``cap`` pair slots."""
+    """Scratch of worker ``w`` cut to an RVE of ``n`` spheres and ``cap`` pair slots
+    (the first ten fields of :class:`~dem_kernel.tables3d.Workspace3`)."""
     return (work.f[w, :n], work.tq[w, :n], work.disp[w, :n], work.reach[w, :n],
             work.ti[w, :cap], work.tj[w, :cap], work.tft[w, :cap], work.head[w],
             work.nxt[w, :n], work.mats[w])
@@ -346,7 +347,7 @@ def start_rve3(ws, h0, a0, s, rad, pi, pj, ft, npair, skin):
 
 
 @njit(cache=True, error_model="numpy")
-def relax_rve3(r, w, grains, st, motion, load, ctl, work):
+def relax_rve3(r, w, grains, st, load, ctl, work):
     """Ramp the load of RVE ``r`` onto it and relax it to equilibrium with the scratch of
     worker ``w`` (tables of :func:`relax_batch3`); the ramp uses the damped leapfrog,
     the relaxation ``ctl.scheme`` (0 leapfrog, 1 FIRE). Writes the final cell to
@@ -354,7 +355,9 @@ def relax_rve3(r, w, grains, st, motion, load, ctl, work):
     p0, p1 = grains.poff[r], grains.poff[r + 1]
     c0, c1 = grains.coff[r], grains.coff[r + 1]
     s, rad, invm, invI = st.s[p0:p1], grains.rad[p0:p1], grains.invm[p0:p1], grains.invI[p0:p1]
-    v, om = motion.v[p0:p1], motion.om[p0:p1]
+    v, om = work.v[w, :p1 - p0], work.om[w, :p1 - p0]
+    v[:, :] = 0.0                        # an apply starts at rest
+    om[:, :] = 0.0
     pi, pj, ft = st.pi[c0:c1], st.pj[c0:c1], st.ft[c0:c1]
     n = p1 - p0
     ws = worker_view3(w, n, c1 - c0, work)
@@ -409,7 +412,7 @@ def relax_rve3(r, w, grains, st, motion, load, ctl, work):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def relax_batch3(rve_list, nworkers, grains, st, motion, load, ctl, work, out):
+def relax_batch3(rve_list, nworkers, grains, st, load, ctl, work, out):
     """Relax the RVEs listed in ``rve_list`` over ``nworkers`` threads (cyclic split);
     the 3D :func:`dem_kernel.integrate.relax_batch` (``grains``
     :class:`~dem_kernel.tables3d.GrainTable3`, ``st`` StateArrays3, ``load``
@@ -421,7 +424,7 @@ def relax_batch3(rve_list, nworkers, grains, st, motion, load, ctl, work, out):
     for w in prange(nworkers):
         for q in range(w, m, nworkers):
             r = rve_list[q]
-            status, steps, npr, ratio = relax_rve3(r, w, grains, st, motion, load, ctl, work)
+            status, steps, npr, ratio = relax_rve3(r, w, grains, st, load, ctl, work)
             out_status[r] = status
             out_steps[r] = steps
             out_ratio[r] = ratio

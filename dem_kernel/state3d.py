@@ -1,13 +1,18 @@
 """Struct-of-arrays storage of a batch of 3D sphere RVEs and its copy kernels (the 3D
 :mod:`dem_kernel.state`): RVE ``r`` owns spheres ``poff[r]:poff[r+1]`` and pair slots
 ``coff[r]:coff[r+1]``; a committed and a trial copy, velocities in the trial only.
-Spheres carry no orientation: their forces do not depend on it."""
+Spheres carry no orientation: their forces do not depend on it; velocities live in the
+worker scratch of the relaxation (an ``apply`` starts at rest)."""
 from __future__ import annotations
 
 import numpy as np
 from numba import njit, prange
 
 from .tables3d import StateArrays3
+
+#: dtype of the local sphere indices of the pair lists (RVEs of <= 65535 spheres)
+PAIR_INDEX = np.uint16
+MAX_SPHERES = int(np.iinfo(PAIR_INDEX).max)
 
 
 class MechState3:
@@ -16,27 +21,23 @@ class MechState3:
     Attributes
     ----------
     s : (N, 3) float64        fractional coordinates in [0, 1)
-    v, om : (N, 3)            velocities and spins (trial only; size 0 otherwise)
-    pi, pj : (C,) int32       pair lists (local indices, sorted, i < j)
+    pi, pj : (C,) uint16      pair lists (local indices, sorted, i < j)
     ft : (C, 3) float64       tangential contact forces on j from i, N (in the contact plane)
     npair : (n_rve,) int64    pairs in use per RVE
     h : (n_rve, 3, 3)         cell matrices, m (columns: cell vectors)
     T : (n_rve,)              temperatures
     """
 
-    def __init__(self, n_particles: int, n_slots: int, n_rve: int, with_velocity: bool):
+    def __init__(self, n_particles: int, n_slots: int, n_rve: int):
         self.s = np.zeros((n_particles, 3))
-        nv = n_particles if with_velocity else 0
-        self.v = np.zeros((nv, 3))
-        self.om = np.zeros((nv, 3))
         self.alloc_pairs(n_slots)
         self.npair = np.zeros(n_rve, dtype=np.int64)
         self.h = np.zeros((n_rve, 3, 3))
         self.T = np.zeros(n_rve)
 
     def alloc_pairs(self, n_slots: int) -> None:
-        self.pi = np.zeros(n_slots, np.int32)
-        self.pj = np.zeros(n_slots, np.int32)
+        self.pi = np.zeros(n_slots, PAIR_INDEX)
+        self.pj = np.zeros(n_slots, PAIR_INDEX)
         self.ft = np.zeros((n_slots, 3))
 
     def arrays(self) -> StateArrays3:
@@ -44,7 +45,7 @@ class MechState3:
         return StateArrays3(self.s, self.pi, self.pj, self.ft, self.npair, self.h, self.T)
 
     def nbytes(self) -> int:
-        return sum(a.nbytes for a in (self.s, self.v, self.om, self.pi, self.pj, self.ft,
+        return sum(a.nbytes for a in (self.s, self.pi, self.pj, self.ft,
                                       self.npair, self.h, self.T))
 
 
@@ -69,15 +70,6 @@ def copy_rves3(rve_list, poff, coff, src, dst):
         h1[r, :, :] = h0[r]
         T1[r] = T0[r]
 
-
-@njit(cache=True, parallel=True, error_model="numpy")
-def zero_velocities3(rve_list, poff, v, om):
-    for q in prange(rve_list.shape[0]):
-        r = rve_list[q]
-        for p in range(poff[r], poff[r + 1]):
-            for c in range(3):
-                v[p, c] = 0.0
-                om[p, c] = 0.0
 
 
 @njit(cache=True, parallel=True, error_model="numpy")

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections import namedtuple
 
-#: s (N, 3) fractional coordinates; pi, pj (C,) int32; ft (C, 3) tangential forces, N;
+#: s (N, 3) fractional coordinates; pi, pj (C,) uint16 (RVEs of at most 65535 spheres); ft (C, 3) tangential forces, N;
 #: npair (n_rve,) int64; h (n_rve, 3, 3) cells, m; T (n_rve,) temperatures
 StateArrays3 = namedtuple("StateArrays3", "s pi pj ft npair h T")
 
@@ -23,9 +23,10 @@ GrainTable3 = namedtuple("GrainTable3", "poff coff rad invm invI solid_ref dt sk
 LoadTable3 = namedtuple("LoadTable3", "h_start w U a0 a1 n_ramp")
 
 #: per-worker scratch (first axis = worker): f, tq (nw, nmax, 3); disp, reach (nw, nmax);
-#: ti, tj (nw, cmax) int32; tft (nw, cmax, 3); head (nw, bins), nxt (nw, nmax) int32;
-#: mats (nw, 14, 3, 3)
-Workspace3 = namedtuple("Workspace3", "f tq disp reach ti tj tft head nxt mats")
+#: ti, tj (nw, cmax) uint16; tft (nw, cmax, 3); head (nw, bins), nxt (nw, nmax) int32;
+#: mats (nw, 14, 3, 3); v, om (nw, nmax, 3) velocities and spins of the RVE being
+#: relaxed (an ``apply`` starts at rest, so they need no per-RVE storage)
+Workspace3 = namedtuple("Workspace3", "f tq disp reach ti tj tft head nxt mats v om")
 
 #: homogenised outputs of :func:`dem_kernel.homogenise3d.homogenise_batch3`, first axis
 #: n_rve: stress (3, 3), tangent (3, 3, 3, 3), cond (3, 3), heatcap, fabric (3, 3),

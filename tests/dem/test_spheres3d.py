@@ -177,8 +177,10 @@ def _energy(b, trial):
     st = b.trial if trial else b.committed
     h, rad = st.h[0], b.rad
     e = 0.0
-    if trial:
-        e += 0.5 * np.sum(st.v ** 2 / b.invm[:, None]) + 0.5 * np.sum(st.om ** 2 / b.invI[:, None])
+    if trial:                # velocities: in the scratch of worker 0, which ran RVE 0
+        n = b.n_particles
+        v, om = b._w["v"][0, :n], b._w["om"][0, :n]
+        e += 0.5 * np.sum(v ** 2 / b.invm[:, None]) + 0.5 * np.sum(om ** 2 / b.invI[:, None])
     m = st.npair[0]
     i, j = st.pi[:m], st.pj[:m]
     ds = st.s[j] - st.s[i]

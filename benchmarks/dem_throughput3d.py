@@ -9,7 +9,8 @@ Every RVE gets a small shear-compression increment and runs a fixed number of DE
 (ftol = 1e-300, so none stops early). Reported as in benchmarks/dem_throughput.py:
 contact (Verlet-pair) evaluations per second per core, touching contacts per second,
 particle-steps per second (best of two runs), the 2-thread speed-up and the bytes per
-particle of the batch (both states, pair lists, grains, scratch, responses).
+particle of the batch (both states, pair lists, grains, scratch, responses) after the
+frictional (mu = 0.3) trial is committed.
 
 Writes benchmarks/results/dem_throughput3d.csv and ends with one summary line.
 """
@@ -70,17 +71,20 @@ def main(argv=None):
     steps = args.steps or (300 if args.quick else 1000)
     p = Packing.load(args.packing)
     batch = RVEBatch3D.from_packing(p, n_rve, DEMParams(mu=0.3, ftol=1e-300, max_steps=steps))
-    bpp = batch.memory_bytes() / batch.n_particles
     rows = []
     for threads in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
-        row = run(batch, steps, threads)
-        row["bytes_per_particle"] = bpp
-        rows.append(row)
+        rows.append(run(batch, steps, threads))
         print(f"threads={threads}: {row['pair_evals_per_s']:.3e} pair evals/s "
               f"({row['pair_evals_per_s_per_core']:.3e} per core), "
               f"{row['touching_contacts_per_s']:.3e} touching contacts/s, "
               f"{row['particle_steps_per_s']:.3e} particle-steps/s, wall {row['wall_s']:.2f} s, "
               f"{row['pairs_per_particle']:.2f} pairs/particle", flush=True)
+    # memory with the frictional trial committed (the committed state keeps the pairs
+    # that carry a tangential history: more of them than in the frictionless packing)
+    batch.commit()
+    bpp = batch.memory_bytes() / batch.n_particles
+    for row in rows:
+        row["bytes_per_particle"] = bpp
     out_dir = os.path.join(os.path.dirname(__file__), "results")
     os.makedirs(out_dir, exist_ok=True)
     path = os.path.join(out_dir, "dem_throughput3d.csv")

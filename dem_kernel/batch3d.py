@@ -31,7 +31,8 @@ from .homogenise3d import homogenise_batch3
 from .integrate3d import relax_batch3
 from .packing import Packing
 from .params import DEMParams
-from .state3d import MAX_SPHERES, PAIR_INDEX, MechState3, copy_rves3, move_pair_slots3
+from .state3d import (MAX_SPHERES, PAIR_INDEX, MechState3, copy_rves3, history_counts3,
+                      move_pair_slots3)
 from .tables import ContactLaw, RelaxOut, RelaxParams
 from .tables3d import GrainTable3, LoadTable3, Outputs3, Workspace3
 
@@ -91,7 +92,7 @@ class RVEBatch3D:
         self.history_label = np.array([first.setdefault(id(p), r)
                                        for r, p in enumerate(packings)], dtype=np.int64)
         self._next_label = n_rve
-        self._homogenise(np.arange(n_rve, dtype=np.int64), self.committed, self._resp_c,
+        self._homogenise(np.arange(n_rve, dtype=np.int64), self.trial, self._resp_c,
                          self._out_c)
         self._resp_t = {k: v.copy() for k, v in self._resp_c.items()}
         self._out_t = {k: v.copy() for k, v in self._out_c.items()}
@@ -151,7 +152,9 @@ class RVEBatch3D:
             return oi[:m].copy(), oj[:m].copy(), m
 
     def _init_pairs(self, packings):
-        """Verlet lists of the committed state, with the packings' tangential history."""
+        """Verlet lists of the trial state (layout ``coff``) with the packings'
+        tangential history, the committed state (layout ``coff_c``: its pairs with a
+        history only) copied from it."""
         cache = {}
         lists = []
         for r, p in enumerate(packings):
@@ -168,27 +171,35 @@ class RVEBatch3D:
             lists.append(cache[id(p)])
         self.coff = np.zeros(self.n_rve + 1, dtype=np.int64)
         self.coff[1:] = np.cumsum([c[3] for c in lists])
-        for st in (self.committed, self.trial):
-            st.alloc_pairs(int(self.coff[-1]))
+        tr = self.trial
+        tr.alloc_pairs(int(self.coff[-1]))
         for r, (oi, oj, ft, _) in enumerate(lists):
             c0 = self.coff[r]
             m = len(oi)
-            self.committed.pi[c0:c0 + m] = oi
-            self.committed.pj[c0:c0 + m] = oj
-            self.committed.ft[c0:c0 + m] = ft
-            self.committed.npair[r] = m
-        self._copy(np.arange(self.n_rve, dtype=np.int64), self.committed, self.trial)
+            tr.pi[c0:c0 + m] = oi
+            tr.pj[c0:c0 + m] = oj
+            tr.ft[c0:c0 + m] = ft
+            tr.npair[r] = m
+        for name in ("s", "h", "T"):
+            getattr(tr, name)[...] = getattr(self.committed, name)
+        self.coff_c = np.zeros_like(self.coff)
+        self._copy(np.arange(self.n_rve, dtype=np.int64), tr, self.committed)
+
+    @staticmethod
+    def _regrow(st, off, new_caps):
+        """Move the pair slots of state ``st`` (layout ``off``) into a layout of
+        capacities ``new_caps``; returns the new offsets."""
+        new_off = np.zeros_like(off)
+        new_off[1:] = np.cumsum(new_caps)
+        old = (st.pi, st.pj, st.ft)
+        st.alloc_pairs(int(new_off[-1]))
+        move_pair_slots3(off, new_off, st.npair, old, (st.pi, st.pj, st.ft))
+        return new_off
 
     def _grow_pairs(self, factor=1.5):
-        """Re-allocate the pair slots with more capacity (after an overflow)."""
-        new_caps = (np.diff(self.coff) * factor).astype(np.int64) + 16
-        new_off = np.zeros_like(self.coff)
-        new_off[1:] = np.cumsum(new_caps)
-        for st in (self.committed, self.trial):
-            old = (st.pi, st.pj, st.ft)
-            st.alloc_pairs(int(new_off[-1]))
-            move_pair_slots3(self.coff, new_off, st.npair, old, (st.pi, st.pj, st.ft))
-        self.coff = new_off
+        """More trial pair slots (after an overflow)."""
+        caps = (np.diff(self.coff) * factor).astype(np.int64) + 16
+        self.coff = self._regrow(self.trial, self.coff, caps)
         self._alloc_work()
 
     def _alloc_work(self):
@@ -232,7 +243,20 @@ class RVEBatch3D:
         return 1.0 + self.params.beta * (np.asarray(T, dtype=float) - self.params.T_ref)
 
     def _copy(self, rves, src, dst):
-        copy_rves3(rves, self.poff, self.coff, src.arrays(), dst.arrays())
+        """Copy RVEs between the states: to the committed one, only the pairs with a
+        tangential history (its slots grown first where they would not fit)."""
+        if dst is self.committed:
+            counts = np.zeros(self.n_rve, np.int64)
+            history_counts3(rves, self.coff, src.npair, src.ft, counts)
+            caps = np.diff(self.coff_c)
+            if np.any(counts > caps):
+                caps = np.maximum(caps, (1.1 * counts).astype(np.int64) + 16)
+                self.coff_c = self._regrow(self.committed, self.coff_c, caps)
+            copy_rves3(rves, self.poff, self.coff, self.coff_c, src.arrays(), dst.arrays(),
+                       True)
+        else:
+            copy_rves3(rves, self.poff, self.coff_c, self.coff, src.arrays(), dst.arrays(),
+                       False)
 
     def grain_table(self) -> GrainTable3:
         return GrainTable3(self.poff, self.coff, self.rad, self.invm, self.invI,
@@ -398,7 +422,7 @@ class RVEBatch3D:
 
     def memory_bytes(self) -> int:
         """Bytes held by the batch: both states, grains, per-RVE data, scratch, responses."""
-        arrs = [self.poff, self.coff, self.rad, self.invm, self.invI, self.solid_ref,
+        arrs = [self.poff, self.coff, self.coff_c, self.rad, self.invm, self.invI, self.solid_ref,
                 self.dt, self.dt_crit, self.skin, self._w_rot, self._U, self._a0, self._a1,
                 self._nramp, self._status, self._steps, self._ratio, self._a_arr,
                 self._h_start, self._g_trial, self._dirty, self.history_label]
@@ -413,7 +437,7 @@ class RVEBatch3D:
         st = self.trial if trial else self.committed
         sl = slice(self.poff[r], self.poff[r + 1])
         h = st.h[r].copy()
-        c0 = self.coff[r]
+        c0 = (self.coff if trial else self.coff_c)[r]
         m = int(st.npair[r])
         pairs = np.stack([st.pi[c0:c0 + m], st.pj[c0:c0 + m]], 1).astype(np.int64)
         ft = st.ft[c0:c0 + m].copy()

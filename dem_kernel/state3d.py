@@ -50,9 +50,11 @@ class MechState3:
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def copy_rves3(rve_list, poff, coff, src, dst):
-    """Copy the listed RVEs from state ``src`` to ``dst`` (StateArrays3; used pair slots
-    only)."""
+def copy_rves3(rve_list, poff, coff_src, coff_dst, src, dst, compact):
+    """Copy the listed RVEs from state ``src`` (pair layout ``coff_src``) to ``dst``
+    (layout ``coff_dst``), StateArrays3. ``compact``: copy only the pairs that carry a
+    tangential history (ft != 0; the committed state, whose Verlet list is rebuilt at
+    the start of every apply), else all used slots. ``dst`` must have room."""
     s0, pi0, pj0, ft0, np0, h0, T0 = src      # unpacked before the prange (tables.py)
     s1, pi1, pj1, ft1, np1, h1, T1 = dst
     for q in prange(rve_list.shape[0]):
@@ -60,15 +62,32 @@ def copy_rves3(rve_list, poff, coff, src, dst):
         for p in range(poff[r], poff[r + 1]):
             for c in range(3):
                 s1[p, c] = s0[p, c]
-        c0 = coff[r]
-        for k in range(c0, c0 + np0[r]):
-            pi1[k] = pi0[k]
-            pj1[k] = pj0[k]
+        a = coff_src[r]
+        b = coff_dst[r]
+        m = 0
+        for k in range(a, a + np0[r]):
+            if compact and ft0[k, 0] == 0.0 and ft0[k, 1] == 0.0 and ft0[k, 2] == 0.0:
+                continue
+            pi1[b + m] = pi0[k]
+            pj1[b + m] = pj0[k]
             for c in range(3):
-                ft1[k, c] = ft0[k, c]
-        np1[r] = np0[r]
+                ft1[b + m, c] = ft0[k, c]
+            m += 1
+        np1[r] = m
         h1[r, :, :] = h0[r]
         T1[r] = T0[r]
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def history_counts3(rve_list, coff, npair, ft, out):
+    """Number of pairs with a tangential history (ft != 0) of each listed RVE."""
+    for q in prange(rve_list.shape[0]):
+        r = rve_list[q]
+        m = 0
+        for k in range(coff[r], coff[r] + npair[r]):
+            if ft[k, 0] != 0.0 or ft[k, 1] != 0.0 or ft[k, 2] != 0.0:
+                m += 1
+        out[r] = m
 
 
 

@@ -173,8 +173,9 @@ def test_energy_is_conserved_without_damping():
 
 
 def _energy(b, trial):
-    """Kinetic (half-step velocities) + normal + tangential spring energy of RVE 0."""
-    st = b.trial if trial else b.committed
+    """Kinetic (half-step velocities; ``trial``: after an apply) + normal + tangential
+    spring energy of RVE 0 (the trial state holds the full pair list)."""
+    st = b.trial
     h, rad = st.h[0], b.rad
     e = 0.0
     if trial:                # velocities: in the scratch of worker 0, which ran RVE 0

@@ -2,6 +2,7 @@
 
     python benchmarks/dem_throughput.py            # 1000 RVEs
     python benchmarks/dem_throughput.py --quick    # 64 RVEs, < 1 min
+    python benchmarks/dem_throughput.py --dim 3    # 3D spheres (benchmarks/dem_throughput3d.py)
 
 Every RVE gets a small shear-compression increment and runs a fixed number of DEM steps
 (ftol = 1e-300, so none stops early). Reported:
@@ -33,6 +34,9 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from dem_kernel import DEMParams, Packing, RVEBatch, packing_path  # noqa: E402
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import dem_throughput3d  # noqa: E402
+
 
 def run(batch, steps, threads, repeats=2):
     numba.set_num_threads(threads)
@@ -63,6 +67,15 @@ def run(batch, steps, threads, repeats=2):
 
 
 def main(argv=None):
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if "--dim" in argv:                    # --dim 3: the sphere benchmark (dem_throughput3d)
+        k = argv.index("--dim")
+        dim = argv[k + 1] if k + 1 < len(argv) else ""
+        if dim not in ("2", "3"):
+            raise SystemExit("dem_throughput.py: --dim must be 2 or 3")
+        del argv[k:k + 2]
+        if dim == "3":
+            return dem_throughput3d.main(argv)
     # every RVE runs into max_steps on purpose (ftol = 1e-300): silence that warning
     warnings.filterwarnings("ignore", message="dem_kernel: .* hit max_steps")
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -7,8 +7,9 @@ The 3D sibling of :class:`dem_kernel.batch.RVEBatch`, behind the same methods::
     r.stress, r.tangent, r.conductivity      # (n, 3, 3), (n, 3, 3, 3, 3), (n, 3, 3)
     r.stress_mandel, r.tangent_mandel        # (n, 6), (n, 6, 6)
     batch.commit()
+    batch.save_state(path); RVEBatch3D.load_state(path)   # checkpoint
 
-``RVEBatch.from_packing`` / ``make_batch`` pick the class from ``packing.dim``. Same
+``make_batch`` picks the class from ``packing.dim``. Same
 :class:`~dem_kernel.params.DEMParams` (``z_p`` unused). With ``uniform_mass`` (mass
 scaling of the dynamics) every sphere of an RVE gets the mass ``m`` of its lightest one
 and the moment of inertia ``m R^2`` (2.5 x the solid sphere's): the rotational modes
@@ -23,6 +24,7 @@ import numba
 import numpy as np
 
 from .batch import Response, RVEBatch
+from .batch3d_io import BatchIO3D
 from .cell3d import polar3, rotation_vector
 from .contacts import (STATUS_CELL_TOO_SMALL, STATUS_NOT_CONVERGED, STATUS_PAIR_OVERFLOW,
                        STATUS_UNSTABLE)
@@ -41,7 +43,7 @@ _SCHEMES = {"damped": 0, "fire": 1}
 _EYE = np.eye(3)
 
 
-class RVEBatch3D:
+class RVEBatch3D(BatchIO3D):
     """A batch of periodic 3D sphere RVEs (struct of arrays, per-RVE offsets).
 
     Parameters

@@ -21,7 +21,7 @@ import math
 
 from numba import njit, prange
 
-from .cell3d import inv3_into, matmul3_into, min_image3, polar3_into, ramp_F3
+from .cell3d import inv3_into, matmul3_into, polar3_into, ramp_F3
 from .contacts import STATUS_NOT_CONVERGED
 from .contacts3d import rebuild_pairs3
 from .integrate import step_status
@@ -53,10 +53,12 @@ def compute_forces3(s, v, om, rad, pi, pj, ft, npair, h, dU, a, ctl, dt, f, tq):
     sum_fc = 0.0
     n_c = 0
     max_pen = 0.0
+    hm = cell_scalars(h)                # loop invariants (the stores below may alias)
+    du = cell_scalars(dU)
     for k in range(npair):
         i = pi[k]
         j = pj[k]
-        lx, ly, lz = min_image3(s, i, j, h)
+        lx, ly, lz = branch3(s, i, j, hm)
         ri = a * rad[i]
         rj = a * rad[j]
         rs = ri + rj
@@ -74,54 +76,73 @@ def compute_forces3(s, v, om, rad, pi, pj, ft, npair, h, dU, a, ctl, dt, f, tq):
         ai = ri - 0.5 * delta
         aj = rj - 0.5 * delta
         fn = kn * delta
-        px, py, pz = turn_history(ft[k, 0], ft[k, 1], ft[k, 2], nx, ny, nz,
-                                  0.5 * dt * ((om[i, 0] + om[j, 0]) * nx
-                                              + (om[i, 1] + om[j, 1]) * ny
-                                              + (om[i, 2] + om[j, 2]) * nz))
         # relative displacement of the contact point of j w.r.t. that of i:
         # dU l + (v_j - v_i - (a_i om_i + a_j om_j) x n) dt
         wx = ai * om[i, 0] + aj * om[j, 0]
         wy = ai * om[i, 1] + aj * om[j, 1]
         wz = ai * om[i, 2] + aj * om[j, 2]
-        ux = dU[0, 0] * lx + dU[0, 1] * ly + dU[0, 2] * lz + (v[j, 0] - v[i, 0] - (wy * nz - wz * ny)) * dt
-        uy = dU[1, 0] * lx + dU[1, 1] * ly + dU[1, 2] * lz + (v[j, 1] - v[i, 1] - (wz * nx - wx * nz)) * dt
-        uz = dU[2, 0] * lx + dU[2, 1] * ly + dU[2, 2] * lz + (v[j, 2] - v[i, 2] - (wx * ny - wy * nx)) * dt
-        un = ux * nx + uy * ny + uz * nz
-        px -= kt * (ux - un * nx)
-        py -= kt * (uy - un * ny)
-        pz -= kt * (uz - un * nz)
-        q2 = px * px + py * py + pz * pz
-        fmax = mu * fn
-        if q2 > fmax * fmax:                        # Coulomb slider
-            sc = fmax / math.sqrt(q2)
-            px *= sc
-            py *= sc
-            pz *= sc
-            q2 = fmax * fmax
+        ux = du[0] * lx + du[1] * ly + du[2] * lz + (v[j, 0] - v[i, 0] - (wy * nz - wz * ny)) * dt
+        uy = du[3] * lx + du[4] * ly + du[5] * lz + (v[j, 1] - v[i, 1] - (wz * nx - wx * nz)) * dt
+        uz = du[6] * lx + du[7] * ly + du[8] * lz + (v[j, 2] - v[i, 2] - (wx * ny - wy * nx)) * dt
+        twist = 0.5 * dt * ((om[i, 0] + om[j, 0]) * nx + (om[i, 1] + om[j, 1]) * ny
+                            + (om[i, 2] + om[j, 2]) * nz)
+        px, py, pz, q2 = tangential_force(ft, k, nx, ny, nz, twist, ux, uy, uz, kt, mu * fn)
         ft[k, 0] = px
         ft[k, 1] = py
         ft[k, 2] = pz
-        # force on j from i; torques r x F reduce to -a (n x ft) on both spheres
-        f[j, 0] += fn * nx + px
-        f[j, 1] += fn * ny + py
-        f[j, 2] += fn * nz + pz
-        f[i, 0] -= fn * nx + px
-        f[i, 1] -= fn * ny + py
-        f[i, 2] -= fn * nz + pz
-        cx = ny * pz - nz * py
-        cy = nz * px - nx * pz
-        cz = nx * py - ny * px
-        tq[j, 0] -= aj * cx
-        tq[j, 1] -= aj * cy
-        tq[j, 2] -= aj * cz
-        tq[i, 0] -= ai * cx
-        tq[i, 1] -= ai * cy
-        tq[i, 2] -= ai * cz
+        scatter3(f, tq, i, j, (fn * nx + px, fn * ny + py, fn * nz + pz),
+                 (ny * pz - nz * py, nz * px - nx * pz, nx * py - ny * px), ai, aj)
         sum_fc += math.sqrt(fn * fn + q2)
         n_c += 1
         if delta * delta > max_pen * d2:
             max_pen = delta * delta / d2
     return sum_fc, n_c, math.sqrt(max_pen)
+
+
+@njit(cache=True, inline="always")
+def cell_scalars(h):
+    """The nine entries of a 3x3 matrix, row by row, as a tuple."""
+    return (h[0, 0], h[0, 1], h[0, 2], h[1, 0], h[1, 1], h[1, 2], h[2, 0], h[2, 1], h[2, 2])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def branch3(s, i, j, hm):
+    """Branch vector x_j - x_i (minimum image) with the cell as :func:`cell_scalars`."""
+    d0 = s[j, 0] - s[i, 0]
+    d1 = s[j, 1] - s[i, 1]
+    d2 = s[j, 2] - s[i, 2]
+    d0 -= math.floor(d0 + 0.5)
+    d1 -= math.floor(d1 + 0.5)
+    d2 -= math.floor(d2 + 0.5)
+    return (hm[0] * d0 + hm[1] * d1 + hm[2] * d2, hm[3] * d0 + hm[4] * d1 + hm[5] * d2,
+            hm[6] * d0 + hm[7] * d1 + hm[8] * d2)
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
+def scatter3(f, tq, i, j, F, c, ai, aj):
+    """Force F on j from i (and -F on i); torques r x F = -a (n x ft) = -a c on both."""
+    for q in range(3):
+        f[j, q] += F[q]
+        f[i, q] -= F[q]
+        tq[j, q] -= aj * c[q]
+        tq[i, q] -= ai * c[q]
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
+def tangential_force(ft, k, nx, ny, nz, twist, ux, uy, uz, kt, fmax):
+    """New tangential force of pair k: the last one turned into the contact plane
+    (:func:`turn_history`), minus ``kt`` times the tangential part of the relative
+    displacement u, clipped to the Coulomb limit ``fmax``; returns (px, py, pz, |p|^2)."""
+    px, py, pz = turn_history(ft[k, 0], ft[k, 1], ft[k, 2], nx, ny, nz, twist)
+    un = ux * nx + uy * ny + uz * nz
+    px -= kt * (ux - un * nx)
+    py -= kt * (uy - un * ny)
+    pz -= kt * (uz - un * nz)
+    q2 = px * px + py * py + pz * pz
+    if q2 > fmax * fmax:                        # Coulomb slider
+        sc = fmax / math.sqrt(q2)
+        return px * sc, py * sc, pz * sc, fmax * fmax
+    return px, py, pz, q2
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
@@ -162,12 +183,9 @@ def move3(p, s, v, hinv, dt, disp):
 
 @njit(cache=True, inline="always")
 def _damped(x, vel, damp):
-    """Local non-viscous damping of one component: x - damp |x| sign(vel)."""
-    if vel > 0.0:
-        return x - damp * abs(x)
-    if vel < 0.0:
-        return x + damp * abs(x)
-    return x
+    """Local non-viscous damping of one component: x - damp |x| sign(vel) (branch-free:
+    the signs of the velocities are unpredictable)."""
+    return x - damp * abs(x) * ((vel > 0.0) - (vel < 0.0))
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)

@@ -6,7 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from dem_kernel import DEMParams, Packing, RVEBatch, RVEBatch3D, fcc_packing, make_batch
+from dem_kernel import (DEMParams, Packing, RVEBatch, RVEBatch3D, fcc_packing, make_batch,
+                        packing_path)
 from dem_kernel.generate3d import FCC_DIRECTIONS, fcc_overlap
 from dem_kernel.integrate3d import compute_forces3
 from dem_kernel.mandel import tangent_to_mandel
@@ -233,5 +234,44 @@ def test_packing_round_trip_3d(tmp_path):
     q = Packing.load(tmp_path / "fcc.h5")
     assert q.dim == 3 and np.array_equal(q.positions, p.positions)
     assert q.ft.shape == (0, 3)
+    two_d = Packing.load(packing_path("disks_random_100_20kPa.h5"))    # no "dim" attribute
+    assert two_d.dim == 2 and two_d.cell.shape == (2, 2)
 
 
+
+
+def test_checkpoint_is_bit_identical(tmp_path):
+    fcc = fcc_packing(3, 5e-3, 100e3, 1e6)
+    fcc.positions += np.random.default_rng(1).normal(0, 2e-7, fcc.positions.shape)
+    b = RVEBatch3D.from_packing(fcc, 2, DEMParams(mu=0.3, beta=1e-4))
+    g = np.zeros((2, 3, 3))
+    g[:, 0, 1] = 3e-4
+    b.apply(g, np.array([0.0, 10.0]))
+    b.commit()
+    b.save_state(tmp_path / "ck.h5")
+    c = RVEBatch3D.load_state(tmp_path / "ck.h5")
+    assert np.array_equal(c.committed_response().stress, b.committed_response().stress)
+    g[:, 2, 2] = -2e-4
+    r1 = b.apply(g, np.array([5.0, 10.0]))
+    r2 = c.apply(g, np.array([5.0, 10.0]))
+    assert np.array_equal(r1.stress, r2.stress) and np.array_equal(r1.steps, r2.steps)
+
+
+def test_cell_list_matches_brute_force_in_a_sheared_cell():
+    """Verlet pairs of the binned search = all pairs within the cut-off (minimum image)
+    in a strongly sheared, stretched cell."""
+    from dem_kernel.contacts3d import build_pairs3
+    rng = np.random.default_rng(3)
+    n = 400
+    h = np.array([[0.1, 0.06, -0.03], [0.0, 0.09, 0.04], [0.01, 0.0, 0.11]])
+    s = rng.random((n, 3))
+    reach = rng.uniform(2.5e-3, 5e-3, n)
+    oi = np.zeros(20000, np.uint16)
+    oj = np.zeros(20000, np.uint16)
+    m = build_pairs3(s, reach, h, 1e-3, oi, oj, np.zeros(4096, np.int32), np.zeros(n, np.int32))
+    ds = s[None, :, :] - s[:, None, :]
+    ds -= np.round(ds)
+    d = np.linalg.norm(ds @ h.T, axis=-1)
+    i, j = np.nonzero(np.triu(d < reach[:, None] + reach[None, :] + 1e-3, 1))
+    assert m == len(i) and m > 100
+    assert np.array_equal(oi[:m], i) and np.array_equal(oj[:m], j)

@@ -46,27 +46,31 @@ def compute_forces3(s, v, om, rad, pi, pj, ft, npair, h, dU, a, ctl, dt, f, tq):
     kn = ctl.kn
     kt = ctl.kt
     mu = ctl.mu
-    for p in range(s.shape[0]):
-        for c in range(3):
-            f[p, c] = 0.0
-            tq[p, c] = 0.0
+    f[:, :] = 0.0
+    tq[:, :] = 0.0
     sum_fc = 0.0
     n_c = 0
     max_pen = 0.0
     hm = cell_scalars(h)                # loop invariants (the stores below may alias)
     du = cell_scalars(dU)
+    # pairs are sorted by i: the force and torque on i are summed in registers and
+    # written once per particle (``acc``: the running sums of particle ``cur``)
+    cur = -1
+    acc = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     for k in range(npair):
         i = pi[k]
         j = pj[k]
+        if i != cur:
+            flush3(f, tq, cur, acc)
+            cur = i
+            acc = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         lx, ly, lz = branch3(s, i, j, hm)
         ri = a * rad[i]
         rj = a * rad[j]
         rs = ri + rj
         d2 = lx * lx + ly * ly + lz * lz
         if d2 >= rs * rs:
-            ft[k, 0] = 0.0
-            ft[k, 1] = 0.0
-            ft[k, 2] = 0.0
+            ft[k, :] = 0.0
             continue
         d = math.sqrt(d2)
         nx = lx / d
@@ -76,8 +80,7 @@ def compute_forces3(s, v, om, rad, pi, pj, ft, npair, h, dU, a, ctl, dt, f, tq):
         ai = ri - 0.5 * delta
         aj = rj - 0.5 * delta
         fn = kn * delta
-        # relative displacement of the contact point of j w.r.t. that of i:
-        # dU l + (v_j - v_i - (a_i om_i + a_j om_j) x n) dt
+        # displacement of j's contact point w.r.t. i's: dU l + (v_j - v_i - w x n) dt
         wx = ai * om[i, 0] + aj * om[j, 0]
         wy = ai * om[i, 1] + aj * om[j, 1]
         wz = ai * om[i, 2] + aj * om[j, 2]
@@ -90,12 +93,26 @@ def compute_forces3(s, v, om, rad, pi, pj, ft, npair, h, dU, a, ctl, dt, f, tq):
         ft[k, 0] = px
         ft[k, 1] = py
         ft[k, 2] = pz
-        scatter3(f, tq, i, j, (fn * nx + px, fn * ny + py, fn * nz + pz),
-                 (ny * pz - nz * py, nz * px - nx * pz, nx * py - ny * px), ai, aj)
+        # force F on j from i (-F on i); torques r x F = -a (n x ft) = -a c on both
+        Fx = fn * nx + px
+        Fy = fn * ny + py
+        Fz = fn * nz + pz
+        cx = ny * pz - nz * py
+        cy = nz * px - nx * pz
+        cz = nx * py - ny * px
+        f[j, 0] += Fx
+        f[j, 1] += Fy
+        f[j, 2] += Fz
+        tq[j, 0] -= aj * cx
+        tq[j, 1] -= aj * cy
+        tq[j, 2] -= aj * cz
+        acc = (acc[0] + Fx, acc[1] + Fy, acc[2] + Fz, acc[3] + ai * cx, acc[4] + ai * cy,
+               acc[5] + ai * cz)
         sum_fc += math.sqrt(fn * fn + q2)
         n_c += 1
         if delta * delta > max_pen * d2:
             max_pen = delta * delta / d2
+    flush3(f, tq, cur, acc)
     return sum_fc, n_c, math.sqrt(max_pen)
 
 
@@ -118,14 +135,17 @@ def branch3(s, i, j, hm):
             hm[6] * d0 + hm[7] * d1 + hm[8] * d2)
 
 
-@njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
-def scatter3(f, tq, i, j, F, c, ai, aj):
-    """Force F on j from i (and -F on i); torques r x F = -a (n x ft) = -a c on both."""
-    for q in range(3):
-        f[j, q] += F[q]
-        f[i, q] -= F[q]
-        tq[j, q] -= aj * c[q]
-        tq[i, q] -= ai * c[q]
+@njit(cache=True, inline="always")
+def flush3(f, tq, i, acc):
+    """Subtract the summed force (acc[:3]) and torque (acc[3:]) from particle i (none
+    when i < 0)."""
+    if i >= 0:
+        f[i, 0] -= acc[0]
+        f[i, 1] -= acc[1]
+        f[i, 2] -= acc[2]
+        tq[i, 0] -= acc[3]
+        tq[i, 1] -= acc[4]
+        tq[i, 2] -= acc[5]
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)

@@ -88,7 +88,7 @@ def test_coulomb_limit_and_torques_of_the_kernel():
     f = np.zeros((2, 3))
     tq = np.zeros((2, 3))
     ctl = RelaxParams(kn, kt, mu, 0.0, 1e-4, 0, 1, 0, 1.0)
-    args = (np.array([0], np.int32), np.array([1], np.int32))
+    args = (np.array([0], np.uint16), np.array([1], np.uint16))
     hist = []
     for _ in range(60):
         compute_forces3(s, v, om, rad, *args, ft, 1, h, np.zeros((3, 3)), 1.0, ctl, dt, f, tq)

@@ -3,7 +3,7 @@ rotation, free thermal expansion, element test, conductivity calibration."""
 import numpy as np
 import pytest
 
-from dem_kernel import DEMParams, RVEBatch3D, calibrate_eta
+from dem_kernel import DEMParams, RVEBatch3D, calibrate_eta, random_sphere_packing
 from dem_kernel.cell3d import rotation_matrix
 from dem_kernel.element_test3d import element_test3d
 
@@ -103,3 +103,14 @@ def test_eta_calibration_3d(spheres500):
     k = RVEBatch3D.from_packing(spheres500, 1, prm).committed_response().conductivity[0]
     assert np.trace(k) / 3 == pytest.approx(2.4, rel=1e-12)
     assert np.all(np.linalg.eigvalsh(k) > 0)
+
+
+def test_random_sphere_packing_reaches_the_target_stress():
+    p = random_sphere_packing(n=60, stress=20e3, seed=3)
+    assert p.dim == 3 and p.n == 60
+    r = RVEBatch3D.from_packing(p, 1, DEMParams(mu=0.0)).committed_response()
+    sig = 0.5 * (r.stress[0] + r.stress[0].T)
+    assert np.abs(sig + 20e3 * np.eye(3)).max() < 0.01 * 20e3     # servo tolerance 0.5 %
+    assert 0.3 < 1 - 1 / (1 + p.void_ratio()) < 0.7               # solid fraction
+    q = random_sphere_packing(n=60, stress=20e3, seed=3)
+    assert np.array_equal(p.positions, q.positions)                # deterministic

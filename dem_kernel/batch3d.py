@@ -434,6 +434,40 @@ class RVEBatch3D(BatchIO3D):
             total += sum(a.nbytes for a in d.values())
         return int(total)
 
+    def copy_trial(self, src, dst) -> None:
+        """Give RVEs ``dst`` the trial of RVEs ``src`` (state, response, outputs, load,
+        something to commit), as :meth:`dem_kernel.batch.RVEBatch.copy_trial`: shares
+        one computation between RVEs known to be identical. ``ValueError`` if a pair
+        differs in sphere count, pair capacity or grains."""
+        src = np.asarray(src, dtype=np.int64).reshape(-1)
+        dst = np.asarray(dst, dtype=np.int64).reshape(-1)
+        n = self.n_rve
+        if src.shape != dst.shape or np.any((src < 0) | (src >= n) | (dst < 0) | (dst >= n)):
+            raise ValueError(f"src and dst must be equally long lists of RVEs in [0, {n})")
+        if np.unique(dst).size != dst.size:
+            raise ValueError("dst lists an RVE more than once")
+        if src.size == 0:
+            return
+        npart, caps = np.diff(self.poff), np.diff(self.coff)
+        bad = (npart[src] != npart[dst]) | (caps[src] != caps[dst])
+        if not bad.any():
+            ps, pd = _span(self.poff, src, npart[src]), _span(self.poff, dst, npart[src])
+            bad = bad | np.any([x[ps] != x[pd] for x in (self.rad, self.invm, self.invI)])
+            bad |= (self.dt[src] != self.dt[dst]) | (self.skin[src] != self.skin[dst])
+        if np.any(bad):
+            raise ValueError("cannot copy the trial between RVEs of different spheres or "
+                             "pair capacity")
+        tr = self.trial
+        tr.s[pd] = tr.s[ps]
+        m = tr.npair[src]
+        cs, cd = _span(self.coff, src, m), _span(self.coff, dst, m)
+        for x in (tr.pi, tr.pj, tr.ft):
+            x[cd] = x[cs]
+        for x in (self.trial.npair, self.trial.h, self.trial.T, self._g_trial, self._dirty,
+                  self._status, self._ratio, *self._resp_t.values(), *self._out_t.values()):
+            x[dst] = x[src]
+        self._steps[dst] = 0
+
     def to_packing(self, r: int = 0, trial: bool = False) -> Packing:
         """Packing of RVE ``r`` at its committed (or trial) state, at T_ref radii."""
         st = self.trial if trial else self.committed
@@ -446,6 +480,12 @@ class RVEBatch3D(BatchIO3D):
         keep = np.any(ft != 0.0, axis=1)
         return Packing(cell=h, positions=st.s[sl] @ h.T, radius=self.rad[sl].copy(),
                        kind="sphere", dim=3, pairs=pairs[keep], ft=ft[keep])
+
+
+def _span(off, rves, length):
+    """Flat indices off[r] + 0 .. length[r] - 1 of the listed RVEs, concatenated."""
+    end = np.cumsum(length)
+    return np.repeat(off[rves] - end + length, length) + np.arange(int(end[-1]))
 
 
 def make_batch(packing: Packing, n_rve: int, params: DEMParams | None = None, **kw):

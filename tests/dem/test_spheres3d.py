@@ -275,3 +275,21 @@ def test_cell_list_matches_brute_force_in_a_sheared_cell():
     i, j = np.nonzero(np.triu(d < reach[:, None] + reach[None, :] + 1e-3, 1))
     assert m == len(i) and m > 100
     assert np.array_equal(oi[:m], i) and np.array_equal(oj[:m], j)
+
+
+def test_copy_trial_shares_a_computation():
+    fcc = fcc_packing(3, 5e-3, 100e3, 1e6)
+    fcc.positions += np.random.default_rng(2).normal(0, 2e-7, fcc.positions.shape)
+    b = RVEBatch3D.from_packing(fcc, 3, DEMParams(mu=0.3))
+    g = np.zeros((3, 3, 3))
+    g[:, 0, 1] = 2e-4
+    r = b.apply(g, np.zeros(3), active=np.array([True, False, True]))
+    b.copy_trial([0], [1])
+    b.commit()
+    c = b.committed_response()
+    assert np.array_equal(c.stress[1], r.stress[0]) and np.array_equal(c.stress[1], c.stress[2])
+    g[:, 1, 2] = -1e-4
+    r2 = b.apply(g, np.zeros(3))
+    assert np.array_equal(r2.stress[0], r2.stress[1]) and np.array_equal(r2.stress[1], r2.stress[2])
+    with pytest.raises(ValueError, match="more than once"):
+        b.copy_trial([0, 0], [1, 1])

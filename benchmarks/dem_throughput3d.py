@@ -73,7 +73,8 @@ def main(argv=None):
     batch = RVEBatch3D.from_packing(p, n_rve, DEMParams(mu=0.3, ftol=1e-300, max_steps=steps))
     rows = []
     for threads in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
-        rows.append(run(batch, steps, threads))
+        row = run(batch, steps, threads)
+        rows.append(row)
         print(f"threads={threads}: {row['pair_evals_per_s']:.3e} pair evals/s "
               f"({row['pair_evals_per_s_per_core']:.3e} per core), "
               f"{row['touching_contacts_per_s']:.3e} touching contacts/s, "

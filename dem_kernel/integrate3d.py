@@ -6,9 +6,9 @@ One DEM step of an RVE:
    radii scaled by ``a_k = a0 + k/n (a1 - a0)`` (Eq. 16), the tangential forces of all
    pairs turned by the rigid rotation of the step (polar factor of ``F_k F_{k-1}^-1``);
 2. contact forces: linear normal spring ``fn = kn overlap``; tangential spring kept in the
-   contact plane and turned with it as YADE's ScGeom does (projected onto the new plane
-   with its magnitude kept, then twisted by the mean spin of the two spheres about the
-   normal), incremented by ``-kt du_t`` and clipped to the Coulomb limit ``mu fn``;
+   contact plane and turned with it as YADE's ScGeom does (projected onto the new plane,
+   then twisted by the mean spin of the two spheres about the normal), incremented by
+   ``-kt du_t`` and clipped to the Coulomb limit ``mu fn``;
 3. local (Cundall) damping and leapfrog, or FIRE after the ramp; positions advanced in
    fractional coordinates ``s += h^-1 v dt``.
 
@@ -43,9 +43,7 @@ def compute_forces3(s, v, om, rad, pi, pj, ft, npair, h, dU, a, ctl, dt, f, tq):
     point (middle of the overlap): ``r_i = (a R_i - delta/2) n``, ``r_j = -(a R_j -
     delta/2) n``. Returns (sum |contact force|, touching contacts, max overlap/distance).
     """
-    kn = ctl.kn
-    kt = ctl.kt
-    mu = ctl.mu
+    kn, kt, mu = ctl.kn, ctl.kt, ctl.mu
     f[:, :] = 0.0
     tq[:, :] = 0.0
     sum_fc = 0.0
@@ -70,7 +68,9 @@ def compute_forces3(s, v, om, rad, pi, pj, ft, npair, h, dU, a, ctl, dt, f, tq):
         rs = ri + rj
         d2 = lx * lx + ly * ly + lz * lz
         if d2 >= rs * rs:
-            ft[k, :] = 0.0
+            ft[k, 0] = 0.0          # (three stores: ~8 % faster than ft[k, :] = 0)
+            ft[k, 1] = 0.0
+            ft[k, 2] = 0.0
             continue
         d = math.sqrt(d2)
         nx = lx / d
@@ -168,18 +168,14 @@ def tangential_force(ft, k, nx, ny, nz, twist, ux, uy, uz, kt, fmax):
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
 def turn_history(fx, fy, fz, nx, ny, nz, twist):
     """Tangential force of the last step in the new contact plane (normal n): projected
-    with its magnitude kept (the turn of the normal), then turned by ``twist`` rad about
-    n (mean spin x dt), first order as YADE's ScGeom::rotate."""
+    onto it (the turn of the normal; the magnitude changes at second order in the turn
+    of a step, as with YADE's first-order ScGeom::rotate), then turned by ``twist`` rad
+    about n (mean spin x dt). Rigid rotations of the RVE are applied exactly by the ramp
+    (``ramp_step3``)."""
     fo = fx * nx + fy * ny + fz * nz
     px = fx - fo * nx
     py = fy - fo * ny
     pz = fz - fo * nz
-    p2 = px * px + py * py + pz * pz
-    if p2 > 0.0:
-        sc = math.sqrt((fx * fx + fy * fy + fz * fz) / p2)
-        px *= sc
-        py *= sc
-        pz *= sc
     # p -= p x (twist n)
     cx = py * nz - pz * ny
     cy = pz * nx - px * nz

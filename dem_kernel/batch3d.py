@@ -33,6 +33,7 @@ from .homogenise3d import homogenise_batch3
 from .integrate3d import relax_batch3
 from .packing import Packing
 from .params import DEMParams
+from .store import DiskStore, runs
 from .state3d import (MAX_SPHERES, PAIR_INDEX, MechState3, copy_rves3, history_counts3,
                       move_pair_slots3)
 from .tables import ContactLaw, RelaxOut, RelaxParams
@@ -52,6 +53,9 @@ class RVEBatch3D(BatchIO3D):
     params : DEMParams
     lock_rotation : bool
         Freeze sphere rotations.
+    storage : str or path, optional
+        Folder for file-backed states (:mod:`dem_kernel.store`); :meth:`page_out`
+        releases the memory of idle RVEs. Results are bit for bit those in memory.
 
     Attributes
     ----------
@@ -61,7 +65,8 @@ class RVEBatch3D(BatchIO3D):
 
     dim = 3
 
-    def __init__(self, packings, params: DEMParams | None = None, lock_rotation: bool = False):
+    def __init__(self, packings, params: DEMParams | None = None, lock_rotation: bool = False,
+                 storage=None):
         params = DEMParams() if params is None else params
         params.validate()
         if len(packings) == 0:
@@ -78,8 +83,10 @@ class RVEBatch3D(BatchIO3D):
         self.poff[1:] = np.cumsum(sizes)
         self.n_particles = N = int(self.poff[-1])
         self._set_grains(packings, sizes, lock_rotation)
-        self.committed = MechState3(N, 0, n_rve)
-        self.trial = MechState3(N, 0, n_rve)
+        self.store = DiskStore(storage) if storage is not None else None
+        alloc = self.store.zeros if self.store is not None else np.zeros
+        self.committed = MechState3(N, 0, n_rve, alloc)
+        self.trial = MechState3(N, 0, n_rve, alloc)
         for r, p in enumerate(packings):
             s = p.positions @ np.linalg.inv(p.cell).T
             self.committed.s[self.poff[r]:self.poff[r + 1]] = s - np.floor(s)
@@ -101,11 +108,12 @@ class RVEBatch3D(BatchIO3D):
 
     @classmethod
     def from_packing(cls, packing: Packing, n_rve: int, params: DEMParams | None = None,
-                     lock_rotation: bool = False) -> "RVEBatch3D":
+                     lock_rotation: bool = False, storage=None) -> "RVEBatch3D":
         """Batch of ``n_rve`` identical copies of ``packing``."""
         if int(n_rve) != n_rve or n_rve < 1:
             raise ValueError(f"n_rve must be a positive integer, got {n_rve!r}")
-        return cls([packing] * int(n_rve), params, lock_rotation=lock_rotation)
+        return cls([packing] * int(n_rve), params, lock_rotation=lock_rotation,
+                   storage=storage)
 
     def __repr__(self) -> str:
         return (f"RVEBatch3D(n_rve={self.n_rve}, particles={self.n_particles}, "
@@ -433,6 +441,20 @@ class RVEBatch3D(BatchIO3D):
         for d in (self._resp_c, self._resp_t, self._out_c, self._out_t):
             total += sum(a.nbytes for a in d.values())
         return int(total)
+
+    def page_out(self, rves=None) -> int:
+        """Release the memory of the states of RVEs ``rves`` (default: all) of a batch
+        with ``storage`` (read back on the next access; a no-op without storage).
+        Returns the bytes released."""
+        if self.store is None:
+            return 0
+        rves = np.arange(self.n_rve) if rves is None else np.asarray(rves, np.int64)
+        done = 0
+        for st, coff in ((self.committed, self.coff_c), (self.trial, self.coff)):
+            done += self.store.page_out(st.s, *runs(rves, self.poff))
+            for arr in (st.pi, st.pj, st.ft):
+                done += self.store.page_out(arr, *runs(rves, coff))
+        return done
 
     def copy_trial(self, src, dst) -> None:
         """Give RVEs ``dst`` the trial of RVEs ``src`` (state, response, outputs, load,

@@ -28,17 +28,19 @@ class MechState3:
     T : (n_rve,)              temperatures
     """
 
-    def __init__(self, n_particles: int, n_slots: int, n_rve: int):
-        self.s = np.zeros((n_particles, 3))
+    def __init__(self, n_particles: int, n_slots: int, n_rve: int, alloc=np.zeros):
+        # ``alloc(shape, dtype)``: np.zeros, or file-backed arrays (dem_kernel.store)
+        self._alloc = alloc
+        self.s = alloc((n_particles, 3), np.float64)
         self.alloc_pairs(n_slots)
         self.npair = np.zeros(n_rve, dtype=np.int64)
         self.h = np.zeros((n_rve, 3, 3))
         self.T = np.zeros(n_rve)
 
     def alloc_pairs(self, n_slots: int) -> None:
-        self.pi = np.zeros(n_slots, PAIR_INDEX)
-        self.pj = np.zeros(n_slots, PAIR_INDEX)
-        self.ft = np.zeros((n_slots, 3))
+        self.pi = self._alloc(n_slots, PAIR_INDEX)
+        self.pj = self._alloc(n_slots, PAIR_INDEX)
+        self.ft = self._alloc((n_slots, 3), np.float64)
 
     def arrays(self) -> StateArrays3:
         """The arrays the kernels read (all but the velocities)."""

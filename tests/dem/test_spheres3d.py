@@ -293,3 +293,19 @@ def test_copy_trial_shares_a_computation():
     assert np.array_equal(r2.stress[0], r2.stress[1]) and np.array_equal(r2.stress[1], r2.stress[2])
     with pytest.raises(ValueError, match="more than once"):
         b.copy_trial([0, 0], [1, 1])
+
+
+def test_file_backed_batch_is_bit_identical(tmp_path):
+    fcc = fcc_packing(3, 5e-3, 100e3, 1e6)
+    fcc.positions += np.random.default_rng(4).normal(0, 2e-7, fcc.positions.shape)
+    g = np.zeros((2, 3, 3))
+    g[:, 0, 2] = 2e-4
+    out = []
+    for storage in (None, tmp_path):
+        b = RVEBatch3D.from_packing(fcc, 2, DEMParams(mu=0.3), storage=storage)
+        b.apply(g, np.zeros(2))
+        b.commit()
+        released = b.page_out()
+        assert (released > 0) == (storage is not None)
+        out.append(b.apply(2 * g, np.zeros(2)).stress)
+    assert np.array_equal(out[0], out[1])

@@ -1,4 +1,5 @@
-"""Checkpoints of an ``RVEBatch3D`` (HDF5 ``save_state`` / ``load_state``), the 3D
+"""Checkpoints of an ``RVEBatch3D`` (HDF5 ``save_state`` / ``load_state``, in-memory
+``snapshot`` / ``restore``), the 3D
 counterpart of :mod:`dem_kernel.batch_io` (a mixin of
 :class:`dem_kernel.batch3d.RVEBatch3D`)."""
 from __future__ import annotations
@@ -29,6 +30,30 @@ class BatchIO3D:
                 f[name] = getattr(self, name)
             for name in _COMMITTED:
                 f["committed/" + name] = getattr(st, name)
+
+    def snapshot(self) -> dict:
+        """In-memory copy of the committed state of every RVE; :meth:`restore` puts the
+        batch back bit for bit (as :meth:`dem_kernel.batch.RVEBatch.snapshot`)."""
+        snap = {name: np.array(getattr(self.committed, name), copy=True) for name in _COMMITTED}
+        snap.update(coff_c=self.coff_c.copy(), history_label=self.history_label.copy(),
+                    _next_label=self._next_label,
+                    _resp_c={k: v.copy() for k, v in self._resp_c.items()},
+                    _out_c={k: v.copy() for k, v in self._out_c.items()})
+        return snap
+
+    def restore(self, snap: dict) -> None:
+        """Return to a :meth:`snapshot` (the trial is discarded). The committed pair
+        layout is the snapshot's: the trial slots only grow, so its pairs still fit."""
+        self.coff_c = snap["coff_c"].copy()
+        self.committed.alloc_pairs(int(self.coff_c[-1]))
+        for name in _COMMITTED:
+            getattr(self.committed, name)[...] = snap[name]
+        self.history_label[...] = snap["history_label"]
+        self._next_label = snap["_next_label"]
+        for key in ("_resp_c", "_out_c"):
+            for k, v in getattr(self, key).items():
+                v[...] = snap[key][k]
+        self._dirty[:] = False
 
     @classmethod
     def load_state(cls, path):

@@ -309,3 +309,20 @@ def test_file_backed_batch_is_bit_identical(tmp_path):
         assert (released > 0) == (storage is not None)
         out.append(b.apply(2 * g, np.zeros(2)).stress)
     assert np.array_equal(out[0], out[1])
+
+
+def test_snapshot_restore_is_bit_identical():
+    fcc = fcc_packing(3, 5e-3, 100e3, 1e6)
+    fcc.positions += np.random.default_rng(5).normal(0, 2e-7, fcc.positions.shape)
+    b = RVEBatch3D.from_packing(fcc, 2, DEMParams(mu=0.3))
+    g = np.zeros((2, 3, 3))
+    g[:, 1, 2] = 3e-4
+    snap = b.snapshot()
+    r1 = b.apply(g, np.zeros(2))
+    b.commit()
+    b.apply(g, np.zeros(2))
+    b.commit()
+    b.restore(snap)
+    assert np.array_equal(b.committed_response().stress, RVEBatch3D.from_packing(
+        fcc, 2, DEMParams(mu=0.3)).committed_response().stress)
+    assert np.array_equal(b.apply(g, np.zeros(2)).stress, r1.stress)

@@ -87,7 +87,7 @@ parser.add_argument("--packing", default=None,
                     help="RVE packing file (default: disks_random_400_20kPa_mu05.h5; "
                          "disks_random_100_20kPa_mu05.h5 is generated if asked for)")
 demo.add_tangent(parser)
-options.add_newton(parser, stall_atol_rel=1e-2)
+options.add_newton(parser, stall_atol_rel=1e-2, stall_committed=True, noise_cut=0.5)
 parser.add_argument("--ftol", type=cli.tolerance, default=1e-4,
                     help="DEM equilibrium tolerance (unbalanced-force ratio, in (0, 1)) of "
                          "the RVEs")
@@ -252,6 +252,9 @@ def run_case(case: str, beta: float) -> dict:
         "newton_iterations_mean": float(np.mean(hist["newton"])),
         # steps accepted by the stall test at the DEM noise floor instead of Eq. 22
         "newton_stalled_steps": int(sum(hist["stalled"])),
+        # ... of which accepted by the noise-floor test (RVEs that jumped), and its largest ||R||
+        "newton_noise_floor_steps": int(np.count_nonzero(hist["noise_floor"])),
+        "newton_noise_floor_max": float(max(hist["noise_floor"], default=0.0)),
         "NSR_initial_Pa": float(nsr[0]), "NST_initial_Pa": float(nst[0]),
         # rise of the boundary stresses during the first heating phase
         "NSR_rise_first_heating_Pa": float(nsr[n_phase] - nsr[0]),

@@ -48,7 +48,9 @@ class StepInfo:
         return (f"step {self.step:5d}  t = {self.t:.6g}  heat sub-steps {self.heat_substeps}"
                 f"  Newton its {self.newton.iterations:2d}  cuts {self.newton.cuts}"
                 f"  |R0| = {r0:.3e}  |R|/|R0| = {rel:.2e}"
-                f"{' (stalled)' if self.newton.stalled else ''}  {self.wall:.2f} s")
+                f"{' (stalled)' if self.newton.stalled else ''}"
+                f"{f' (noise floor {self.newton.noise_floor:.3g})' if self.newton.noise_floor else ''}"
+                f"  {self.wall:.2f} s")
 
 
 class Scene:

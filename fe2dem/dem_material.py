@@ -274,6 +274,18 @@ class DEMMaterial:
                           tangent)
         return resp
 
+    def attempt_mark(self):
+        """What an :meth:`update` depends on besides its inputs, within one Newton
+        attempt: the points that ran DEM so far (with ``skip_tol`` they keep running).
+        :meth:`rewind` to it before updating at an earlier iterate again reproduces that
+        iterate's update bit for bit (without ``warm_start``, which continues from the
+        last trial)."""
+        return self._ran.copy()
+
+    def rewind(self, mark) -> None:
+        """Back to an :meth:`attempt_mark` of the current attempt."""
+        self._ran[:] = mark
+
     def discard(self) -> None:
         """Forget the trial: nothing to commit, the next update starts from the committed
         RVE states."""

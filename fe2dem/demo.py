@@ -132,10 +132,12 @@ def finish(folder, demo: str, summary: dict, results: list[dict], plots: bool,
 def boundary_history(scene, sides: dict, corner) -> dict:
     """The history of a column case at its start: time [h], the mean normal stress on
     each of ``sides`` (name -> facet tag; compression positive), the displacement at
-    ``corner`` (1, 2), and the (empty) Newton iterations and stall flags per step."""
+    ``corner`` (1, 2), and the (empty) Newton iterations, stall flags and noise floors
+    (``NewtonResult.noise_floor``) per step."""
     hist = {"t_h": [0.0]}
     hist.update({name: [-scene.mean_normal_stress(tag)] for name, tag in sides.items()})
-    hist.update(corner=[scene.displacement_at(corner)[0].tolist()], newton=[], stalled=[])
+    hist.update(corner=[scene.displacement_at(corner)[0].tolist()], newton=[], stalled=[],
+                noise_floor=[])
     return hist
 
 
@@ -148,6 +150,9 @@ def record_boundary(hist: dict, scene, info, sides: dict, corner) -> None:
     hist["corner"].append(scene.displacement_at(corner)[0].tolist())
     hist["newton"].append(info.newton.iterations)
     hist["stalled"].append(bool(info.newton.stalled))
+    # ||R|| accepted by the noise-floor test (0: none; older checkpoints have no list)
+    hist.setdefault("noise_floor", [0.0] * (len(hist["stalled"]) - 1)).append(
+        float(info.newton.noise_floor))
 
 
 # ------------------------------------------------------------------ resumable cases

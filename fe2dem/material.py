@@ -12,7 +12,7 @@ The door has two parts:
   ``committed()``, ``update(grad_du, temperature)``, ``commit()``, ``outputs()``;
 * :class:`OptionalMaterialMethods`, what the solvers use *if it is there*, each with
   what it is for and what happens without it (``allocate``, ``discard``, ``predict``,
-  ``state``/``set_state``, ``save``/``load``, ``snapshot``/``restore``). The solvers
+  ``attempt_mark``/``rewind``, ``state``/``set_state``, ``save``/``load``, ``snapshot``/``restore``). The solvers
   look these up only through :func:`optional_method`, which refuses any other name, so
   this list is the whole of what they may call.
 
@@ -119,6 +119,16 @@ class OptionalMaterialMethods(Protocol):
         to commit: with ``NewtonOptions(predictor=True)`` the first iterate of every
         increment. Without it, the first iterate is an ``update``."""
 
+    def attempt_mark(self) -> object:
+        """What an ``update`` depends on besides its inputs within one Newton attempt
+        (``DEMMaterial``: the Gauss points that ran DEM so far). Newton takes a mark
+        before every update and, when its stall test goes back to the attempt's best
+        iterate, calls :meth:`rewind` with that iterate's mark first, so the update it
+        commits is the one it measured. Without it, the update is taken as is."""
+
+    def rewind(self, mark: object) -> None:
+        """Back to an :meth:`attempt_mark` of the current attempt."""
+
     def state(self) -> dict[str, np.ndarray]:
         """The committed state as named arrays (copies): checkpoints
         (:mod:`fe2dem.checkpoint`), and the roll-back of a failed step if there is no
@@ -145,8 +155,8 @@ class OptionalMaterialMethods(Protocol):
 
 
 #: every optional method of the door
-OPTIONAL_METHODS = ("allocate", "discard", "predict", "state", "set_state", "save", "load",
-                    "snapshot", "restore")
+OPTIONAL_METHODS = ("allocate", "discard", "predict", "attempt_mark", "rewind", "state",
+                    "set_state", "save", "load", "snapshot", "restore")
 
 
 def optional_method(material, name: str):

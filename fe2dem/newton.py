@@ -7,7 +7,9 @@ only when the (sub-)increment converged. Convergence (Eq. 22): ``||R_k|| <= eps_
 ||R_0||`` or ``||R_k|| <= atol``; ``R_0`` is the residual at the start of the step with
 the Dirichlet increment lifted into it (so a displacement-driven step has a non-zero
 reference). Besides Eq. 22 an attempt may end on the stall test (a DEM noise floor,
-accepted) or the stagnation test (failed). A step that fails (non-finite values,
+accepted), the noise-floor test (no progress, and halving the increment did not lower
+the residual: RVEs that jumped to other equilibria; accepted) or the stagnation test
+(failed). A step that fails (non-finite values,
 ``max_iter`` reached, no progress, growth by ``divergence`` times ``R_0``) is retried
 with half the increment (loads at the intermediate time, Gauss-point temperatures
 interpolated linearly), up to ``max_cuts`` times; then :class:`ConvergenceError` is
@@ -39,6 +41,7 @@ class NewtonResult:
     cuts: int = 0                          # how many times the increment was halved
     increments: int = 0                    # committed sub-increments
     stalled: bool = False                  # accepted by the stall test, not by Eq. 22
+    noise_floor: float = 0.0               # ||R|| accepted by the noise-floor test (0: none)
 
     @property
     def relative_residual(self) -> float:
@@ -54,6 +57,10 @@ class NewtonSolver:
         self.problem, self.options = problem, options
         #: ||R|| at which the committed state was accepted (0: the initial state)
         self.accepted_residual = 0.0
+        #: lowest ||R|| of the last attempt (its best iterate)
+        self.attempt_best = np.inf
+        #: ||R|| at which the last attempt was accepted by the noise-floor test (0: not)
+        self.attempt_noise = 0.0
 
     # -- one load step -----------------------------------------------------------------
     def solve_step(self, t_old: float, t_new: float, T_old: np.ndarray,
@@ -83,12 +90,14 @@ class NewtonSolver:
             return self._hold(t_new, result)
         saved, t_done = None, t_old
         try:
-            s, ds = 0.0, 1.0
+            s, ds, cut_from = 0.0, 1.0, None
             while s < 1.0:
                 s_new = min(1.0, s + ds)
                 t = t_old + s_new * (t_new - t_old)
                 T = T_old + s_new * (T_new - T_old)
-                if self.attempt(t, T, result):
+                if self.attempt(t, T, result, cut_from):
+                    # a floor measured in this step holds for its next sub-increments
+                    cut_from = self.attempt_noise or None
                     if s_new < 1.0 and saved is None:    # the first partial commit
                         saved = self._save_committed()
                     p.commit()
@@ -97,6 +106,7 @@ class NewtonSolver:
                     result.increments += 1
                     continue
                 result.cuts += 1
+                cut_from = self.attempt_best
                 p.u.x.array[:] = p.u_n.x.array
                 if result.cuts > self.options.max_cuts:
                     raise self._give_up(t_old, t_new, ds, result)
@@ -116,9 +126,13 @@ class NewtonSolver:
             f"last failure: {self.problem.last_failure}; last residuals: [{res}]")
 
     # -- one attempt -------------------------------------------------------------------
-    def attempt(self, t: float, T: np.ndarray, result: NewtonResult) -> bool:
+    def attempt(self, t: float, T: np.ndarray, result: NewtonResult,
+                cut_from: float | None = None) -> bool:
         """Newton for the loads at ``t`` and Gauss-point temperatures ``T`` from the
-        committed state; True if converged (material not yet committed)."""
+        committed state; True if converged (material not yet committed). ``cut_from``:
+        the best residual of the attempt at twice this increment that failed just
+        before (the noise-floor test of ``NewtonOptions.noise_cut``); its own best is
+        left in :attr:`attempt_best`."""
         p, o = self.problem, self.options
         p.set_loads(t)
         p.u.x.array[:] = p.u_n.x.array
@@ -128,12 +142,15 @@ class NewtonSolver:
         residuals = []
         result.residuals = residuals
         p.last_failure = None
-        atol, stall_floor = o.atol, 0.0
+        floors = None                        # (atol, stall floor, internal force norm)
         omega, previous = 1.0, None          # Aitken relaxation of the corrections
-        best = (np.inf, None)                # lowest residual so far and its iterate
+        best = (np.inf, None, None)          # lowest residual, its iterate and mark
+        self.attempt_best, self.attempt_noise = np.inf, 0.0
         predictor = o.predictor and optional_method(p.material, "predict") is not None
+        marker = optional_method(p.material, "attempt_mark")
         for it in range(o.max_iter + 1):
             predicted = predictor and it == 0
+            mark = None if (predicted or marker is None) else marker()
             try:
                 p.material_update(T, predict=predicted)
             except ArithmeticError:
@@ -144,29 +161,19 @@ class NewtonSolver:
             if not np.isfinite(nrm):
                 p.last_failure = "non-finite residual"
                 return False
-            if it == 0 and (atol is None or o.stall_atol_rel is not None):
-                fint = max(p.internal_force_norm(), nrm)
-                atol = o.atol_rel * fint if atol is None else atol
-                stall_floor = (o.stall_atol_rel or 0.0) * fint
-            if it == 0 and o.stall_committed:
-                stall_floor = max(stall_floor, self.accepted_residual)
+            if it == 0:
+                floors = self._floors(nrm)
             if predicted:
                 pass            # a prediction is never accepted: always correct it once
-            elif nrm <= atol or (it > 0 and nrm <= o.eps_f * residuals[0]):
+            elif nrm <= floors[0] or (it > 0 and nrm <= o.eps_f * residuals[0]):
                 return True
             elif nrm < best[0]:
-                best = (nrm, p.u.x.array.copy())
-            if self._stalled(residuals, stall_floor):
-                if nrm > best[0]:       # go back to the best iterate (one more update)
-                    p.u.x.array[:] = best[1]
-                    p.material_update(T)
-                    residuals.append(best[0])
-                result.stalled = True
-                return True
-            if self._stagnated(residuals):
-                p.last_failure = f"no progress in {o.stagnation} iterations"
-                return False
-            if it == o.max_iter or nrm > o.divergence * max(residuals[0], atol):
+                best = (nrm, p.u.x.array.copy(), mark)
+                self.attempt_best = nrm
+            stop = self._stop(T, residuals, best, floors, result, cut_from)
+            if stop is not None:
+                return stop
+            if it == o.max_iter or nrm > o.divergence * max(residuals[0], floors[0]):
                 p.last_failure = "iteration cap" if it == o.max_iter else "residual growth"
                 return False
             if not p.solve_linear(b):
@@ -177,6 +184,81 @@ class NewtonSolver:
                 return False
             omega, previous = self._correct(omega, previous)
         return False
+
+    def _floors(self, r0: float):
+        """(atol, stall floor, internal force norm) of an attempt whose first residual
+        is ``r0`` (see NewtonOptions: ``atol_rel``, ``stall_atol_rel``,
+        ``stall_committed``, ``noise_cap_rel``)."""
+        o = self.options
+        fint = max(self.problem.internal_force_norm(), r0)
+        atol = o.atol_rel * fint if o.atol is None else o.atol
+        stall_floor = (o.stall_atol_rel or 0.0) * fint
+        if o.stall_committed:
+            stall_floor = max(stall_floor, self.accepted_residual)
+        return atol, stall_floor, fint
+
+    def _stop(self, T, residuals, best, floors, result, cut_from):
+        """After an iterate: True to accept the attempt (the stall test, or the noise
+        floor at the best iterate), False to fail it (stagnation), None to go on."""
+        p, o = self.problem, self.options
+        if self._stalled(residuals, floors[1]):
+            return self._accept_best(T, residuals, best,
+                                     self._stall_scale(residuals, floors[1]), result)
+        if not self._stagnated(residuals):
+            return None
+        if self._at_noise_floor(best[0], cut_from, floors[2]):
+            if self._accept_best(T, residuals, best, best[0], result):
+                self.attempt_noise = residuals[-1]
+                result.noise_floor = max(result.noise_floor, residuals[-1])
+                return True
+            return False
+        p.last_failure = f"no progress in {o.stagnation} iterations"
+        return False
+
+    def _at_noise_floor(self, best: float, cut_from, fint: float) -> bool:
+        """The noise-floor test (``NewtonOptions.noise_cut``): the best residual is within
+        a factor ``1/noise_cut`` of ``cut_from`` (that of the failed attempt at twice the
+        increment: halving the increment did not lower it, so it does not come from the
+        increment but from RVEs that jumped to another equilibrium; or the floor
+        measured so in an earlier sub-increment of the step), and below
+        ``noise_cap_rel`` times the internal force norm."""
+        o = self.options
+        return (o.noise_cut is not None and cut_from is not None and np.isfinite(best)
+                and o.noise_cut * cut_from <= best <= cut_from / o.noise_cut
+                and best <= o.noise_cap_rel * fint)
+
+    def _accept_best(self, T, residuals, best, scale: float, result) -> bool:
+        """End a stalled attempt at its best iterate (gone back to if the last is worse,
+        and accepted only if its residual, measured again, is no worse than ``scale``
+        or the stored best); marks the result stalled."""
+        if residuals[-1] > best[0] and self._back_to_best(T, best, residuals) > max(
+                best[0] * (1.0 + 1e-9), scale):
+            self.problem.last_failure = "the best iterate did not reproduce its residual"
+            return False
+        result.stalled = True
+        return True
+
+    def _back_to_best(self, T, best, residuals) -> float:
+        """Return to the best iterate of the attempt (one more material update) and
+        append its residual, measured again (returned). The caller accepts it only if it
+        reproduced the stored one or still passes the stall test (a warm-started DEM
+        continues from the last trial and cannot reproduce an earlier iterate).
+
+        A material whose update depends on more than the iterate (``DEMMaterial`` with
+        ``skip_tol``: a point that ran once in an attempt keeps running) is handed back
+        the state it had before that iterate's update (its ``attempt_mark`` /
+        ``rewind``), so the update is the same, bit for bit; the committed state is then
+        the one whose residual the stall test accepted."""
+        p = self.problem
+        nrm, u, mark = best
+        p.u.x.array[:] = u
+        rewind = optional_method(p.material, "rewind")
+        if mark is not None and rewind is not None:
+            rewind(mark)
+        p.material_update(T)
+        again = p.assemble_residual().norm()
+        residuals.append(again)
+        return again
 
     def _correct(self, omega, previous):
         """u -= the last linear solve's correction (rigid body modes removed, scaled by
@@ -196,10 +278,15 @@ class NewtonSolver:
     def _stalled(self, residuals, floor: float = 0.0) -> bool:
         """The stall test of ``stall_tol`` and ``stall_atol_rel`` (``floor``: the
         latter times the internal force norm; see NewtonOptions)."""
-        o = self.options
-        scale = max(o.stall_tol * residuals[0] if o.stall_tol else 0.0, floor)
-        return (scale > 0.0 and self._no_progress(residuals, o.stall_window)
+        scale = self._stall_scale(residuals, floor)
+        return (scale > 0.0 and self._no_progress(residuals, self.options.stall_window)
                 and min(residuals[1:]) <= scale)
+
+    def _stall_scale(self, residuals, floor: float) -> float:
+        """The residual below which a stalled attempt is accepted (``stall_tol`` times
+        R0, or ``floor``)."""
+        o = self.options
+        return max(o.stall_tol * residuals[0] if o.stall_tol else 0.0, floor)
 
     def _stagnated(self, residuals) -> bool:
         """The stagnation test (see NewtonOptions)."""

@@ -18,8 +18,10 @@ from .scene_options import NewtonOptions
 
 
 def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
-               stall_atol_rel: float = 0.0, atol_rel: float = 1e-10) -> None:
-    """``--eps-f``, ``--stall-tol``, ``--stall-atol-rel``, ``--atol-rel``, ``--aitken`` (see
+               stall_atol_rel: float = 0.0, atol_rel: float = 1e-10,
+               stall_committed: bool = False, noise_cut: float = 0.0) -> None:
+    """``--eps-f``, ``--stall-tol``, ``--stall-atol-rel``, ``--atol-rel``,
+    ``--stall-committed``, ``--noise-cut``, ``--aitken`` (see
     :class:`fe2dem.scene_options.NewtonOptions`); 0 switches a stall test off. All are
     relative tolerances: ``--eps-f`` in (0, 1), the others in [0, 1)."""
     parser.add_argument("--eps-f", type=cli.tolerance, default=0.01,
@@ -34,10 +36,17 @@ def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
                         help="absolute Newton floor relative to the internal force norm: "
                              "any iterate below it is accepted, improving or not")
     parser.add_argument("--stall-committed", action=argparse.BooleanOptionalAction,
-                        default=False,
+                        default=stall_committed,
                         help="the stall test also accepts Newton's best iterate once it is "
                              "no worse than the committed state's own residual (the DEM "
-                             "noise floor of the last step; default off)")
+                             f"noise floor of the last step; default "
+                             f"{'on' if stall_committed else 'off'})")
+    parser.add_argument("--noise-cut", type=cli.tolerance_or_off, default=noise_cut,
+                        help="noise-floor test: accept a stagnated attempt at its best "
+                             "iterate if halving the increment did not bring its residual "
+                             "below this times that of the failed attempt (RVEs that "
+                             "jumped to other equilibria; 0: off; default "
+                             f"{noise_cut:g})")
     parser.add_argument("--aitken", action="store_true",
                         help="Aitken relaxation of the Newton corrections (a too-stiff "
                              "tangent; breaks the two-state cycles of frictional RVEs)")
@@ -51,6 +60,7 @@ def newton_options(args: argparse.Namespace, **more) -> NewtonOptions:
                          stall_tol=args.stall_tol or None,
                          stall_atol_rel=args.stall_atol_rel or None,
                          stall_committed=bool(getattr(args, "stall_committed", False)),
+                         noise_cut=getattr(args, "noise_cut", 0.0) or None,
                          acceleration="aitken" if args.aitken else None).replace(**more)
 
 

@@ -126,6 +126,22 @@ class NewtonOptions(_Record):
         by the last step). For runs whose steps' R0 falls below the DEM noise (the hold
         phases of many thermal cycles): a step that cannot improve on the committed
         state's equilibrium would otherwise be cut until it fails. Default False.
+    noise_cut : float in (0, 1), optional
+        The noise-floor test. A frictional DEM RVE near a critical state can jump to
+        another equilibrium (an avalanche: the column's RVEs lose 3 kPa of their 20 kPa
+        under a cooling of a few K) once its increment passes a threshold; no Newton
+        iteration removes the residual this leaves, and no step cut either: it does not
+        scale with the increment. With ``noise_cut`` set, an attempt that stagnates
+        (``stagnation``) right after the attempt at twice its increment failed is
+        accepted at its best iterate if that residual is within a factor
+        ``1/noise_cut`` of the best of the failed attempt (halving the increment did not
+        change it: the floor is measured, not guessed) and below ``noise_cap_rel``
+        times the internal force norm; the floor so measured holds for the following
+        sub-increments of the step. The step counts as stalled;
+        ``NewtonResult.noise_floor`` is the largest residual so accepted. None
+        (default): off.
+    noise_cap_rel : float in (0, 1)
+        See ``noise_cut`` (default 0.05).
     stagnation : int >= 2, optional
         End an attempt as failed (and cut the step) once this many iterations in a row
         brought ||R|| no lower than 90 % of its best before them, instead of running on
@@ -158,6 +174,8 @@ class NewtonOptions(_Record):
     stall_window: int = 2
     stall_atol_rel: float | None = None
     stall_committed: bool = False
+    noise_cut: float | None = None
+    noise_cap_rel: float = 0.05
     stagnation: int | None = 8
     predictor: bool = True
     acceleration: str | None = None
@@ -178,6 +196,8 @@ class NewtonOptions(_Record):
         _integer(o, "stall_window", self.stall_window, 1)
         _optional(_number, o, "stall_atol_rel", self.stall_atol_rel, 0.0, 1.0)
         _flag(o, "stall_committed", self.stall_committed)
+        _optional(_number, o, "noise_cut", self.noise_cut, 0.0, 1.0)
+        _number(o, "noise_cap_rel", self.noise_cap_rel, 0.0, 1.0)
         _optional(_integer, o, "stagnation", self.stagnation, 2)
         _flag(o, "predictor", self.predictor)
         _choice(o, "acceleration", self.acceleration, ACCELERATIONS)

@@ -284,6 +284,27 @@ def test_a_point_that_ran_keeps_running_until_the_attempt_ends(packing):
     assert m.last_steps[0] == 0 and m.skipped == 1       # a new attempt: skipped
 
 
+def test_rewind_to_an_attempt_mark_reproduces_an_earlier_iterate(packing):
+    """Because a point that ran keeps running, an update at an earlier iterate after a
+    later one that crossed skip_tol is not the update measured there (the stall test's
+    return to the best iterate committed the wrong state); ``rewind`` to the
+    ``attempt_mark`` taken before it gives that update again, bit for bit."""
+    m = make(packing, 2, skip_tol=1e-5)
+    T = np.zeros(2)
+    first, later = np.zeros((2, 2, 2)), np.zeros((2, 2, 2))
+    first[:, 0, 0] = [-2e-5, -0.9e-5]           # point 1 below the tolerance: skipped
+    later[:, 0, 0] = [-2.1e-5, -1.2e-5]         # ... now above: it runs
+    mark = m.attempt_mark()
+    r1 = m.update(first, T)
+    m.update(later, T)
+    again = m.update(first, T)                  # point 1 keeps running: another answer
+    assert np.abs(again.stress[1] - r1.stress[1]).max() > 0
+    m.rewind(mark)
+    back = m.update(first, T)
+    assert m.last_steps[1] == 0
+    assert np.array_equal(back.stress, r1.stress) and np.array_equal(back.tangent, r1.tangent)
+
+
 def test_inputs_equal_to_round_off_are_shared_within_share_tol(packing):
     """The macro assembly gives points under the same load inputs that differ by
     round-off: within ``share_tol`` they share one RVE; with share_tol = 0 they do not."""

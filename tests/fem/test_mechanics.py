@@ -452,6 +452,97 @@ def test_stall_committed_ends_a_step_below_the_noise_of_the_committed_state():
     assert du < 0.05 * np.abs(exact.u.x.array).max()
 
 
+class FlickeringElastic(NoisyElastic):
+    """NoisyElastic whose updates within one Newton attempt, from the third on, add a
+    pressure that flips sign with every update (``amplitude2``): like ``DEMMaterial`` with
+    ``skip_tol``, where a point that ran once keeps running, an update depends on the
+    attempt's earlier updates, not on the iterate alone. ``attempt_mark``/``rewind``
+    (the door's optional methods) make an earlier update reproducible; ``rewindable =
+    False`` hides them."""
+
+    def __init__(self, base, amplitude, amplitude2, rewindable=True):
+        super().__init__(base, amplitude)
+        self.amplitude2, self.count = amplitude2, 0
+        if rewindable:
+            self.attempt_mark = lambda: self.count
+            self.rewind = lambda mark: setattr(self, "count", mark)
+
+    def discard(self):
+        self.count = 0
+        self.base.discard()
+
+    def update(self, grad_du, temperature, active=None):
+        r = super().update(grad_du, temperature, active)
+        if self.count >= 2:      # from the third update of an attempt on
+            r.stress = r.stress + self.amplitude2 * (-1.0) ** self.count * np.eye(2)
+        self.count += 1
+        return r
+
+
+def test_stall_commits_the_best_iterate_it_measured():
+    """The stall test goes back to the attempt's best iterate with one more update. For
+    a material whose updates depend on the attempt's earlier ones (DEMMaterial with
+    skip_tol; here FlickeringElastic) that update used to differ from the measured one:
+    the step committed a state whose residual was far above the one recorded (the
+    paper's granular column: recorded 6.2 N/m, committed 418 N/m, and every later
+    sub-increment failed). Now the material is rewound to that iterate's mark (the
+    committed residual is the recorded one, bit for bit), and without the mark the
+    residual is measured again and the attempt fails instead of committing it."""
+    from meshes import hollow_disk
+    mesh, _, ft = hollow_disk.build(3, 12, order=2)
+    n = Spaces(mesh).n_points
+
+    def scene(rewindable):
+        mat = ThermoElastic(8.8e6, 0.372, 1e-4, initial_stress=-20e3)
+        mat.allocate(n)
+        return Scene(mesh, ft, FlickeringElastic(mat, 300.0, 5e3, rewindable),
+                     heat_options=HeatOptions(mode="steady"),
+                     newton=NewtonOptions(eps_f=1e-4, max_iter=12, max_cuts=0,
+                                          stall_tol=0.05),
+                     stepping=TimeStepping(verbose=False),
+                     thermal_bcs=[Temperature(1, 50.0), Temperature(2, 0.0)],
+                     mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)])
+    sc = scene(True)
+    info = sc.step()
+    r = info.newton.residuals
+    assert info.newton.stalled and r[-1] == min(r[1:]) < 0.05 * r[0]
+    committed = sc.mechanics.assemble_residual().norm()     # sigma = the committed stress
+    assert committed == r[-1] == sc.mechanics.newton.accepted_residual
+    with pytest.raises(ConvergenceError, match="did not reproduce its residual"):
+        scene(False).step()
+
+
+def test_noise_floor_test_accepts_a_residual_that_step_cuts_do_not_lower():
+    """noise_cut: a stress noise (NoisyElastic, as a DEM RVE that jumps to another
+    equilibrium) leaves a residual that no iteration and no step cut removes: without a
+    stall test the step fails after its cuts. With the noise-floor test the half step,
+    whose best residual did not fall below noise_cut times that of the full one, ends
+    at its best iterate (counted as stalled, its residual in NewtonResult.noise_floor)
+    close to the noise-free answer; a Newton that still improves (a tangent three times
+    too stiff) never ends on it."""
+    exact = noisy_hollow_disk(0.0)
+    exact.step()
+    kw = dict(max_cuts=3, stagnation=4, max_iter=25)
+    with pytest.raises(ConvergenceError, match="no progress"):
+        noisy_hollow_disk(300.0, **kw).step()
+    sc = noisy_hollow_disk(300.0, noise_cut=0.5, **kw)
+    info = sc.step()
+    assert info.newton.stalled and info.newton.cuts == 1 and info.newton.noise_floor > 0
+    assert info.newton.noise_floor == info.newton.residuals[-1]
+    assert sc.mechanics.assemble_residual().norm() == info.newton.residuals[-1]
+    du = np.abs(sc.u.x.array - exact.u.x.array).max()
+    assert du < 0.05 * np.abs(exact.u.x.array).max()
+    E, nu = 8.8e6, 0.372
+    K, G = E / (2 * (1 - nu)), E / (2 * (1 + nu))
+    stiff = 3.0 * np.array([[K + G, K - G, 0], [K - G, K + G, 0], [0, 0, 2 * G]])
+    smooth = noisy_hollow_disk(0.0, tangent=stiff, eps_f=1e-3, max_iter=60, noise_cut=0.5,
+                               max_cuts=2)
+    i = smooth.step()
+    assert not i.newton.stalled and i.newton.noise_floor == 0.0
+    with pytest.raises(ValueError, match="noise_cut"):
+        noisy_hollow_disk(0.0, noise_cut=1.5)
+
+
 def test_stagnating_newton_ends_early_with_a_clear_failure():
     """A residual held up by stress noise (no stall test) makes no progress: the attempt
     ends after ``stagnation`` iterations instead of at the cap, with a failure that says

@@ -23,6 +23,10 @@ def test_column_ratchets_at_five_beta0(tmp_path):
     assert np.all(np.diff(uy) < -1e-5), uy                  # settles > 10 µm per cycle
     assert uy[0] < 0
     assert c["void_ratio_mean_end"] < c["void_ratio_mean_initial"] - 1e-3
+    # Newton on frictional RVEs ends every step within a bounded number of iterations
+    # (measured: 5.7 per step, 26 at most, no step at a noise floor)
+    assert c["newton_iterations_max"] <= 40 and c["newton_iterations_mean"] <= 8
+    assert 0 <= c["newton_noise_floor_steps"] <= c["newton_stalled_steps"]
 
 
 def test_ellipse_fabric_evolves_at_ten_beta0(tmp_path):

@@ -36,7 +36,12 @@
 # ||R|| stops falling, if that is below 3 % of R0 (``--stall-tol``) or below 1 % of the
 # internal force norm (``--stall-atol-rel``, about 200 N/m here: for the hold phases,
 # where R0 is itself at the noise level); an iterate that is still improving is never
-# cut short. ``--skip-tol`` keeps the RVEs that are barely loaded out of the DEM.
+# cut short. A few RVEs near a critical state jump to another equilibrium under a small
+# cooling (3 kPa of their 20 kPa in the paper's configuration), leaving a residual that
+# neither iterations nor step cuts lower: the noise-floor test (``--noise-cut 0.5``)
+# accepts the best iterate once halving the increment did not change its residual, and
+# ``--stall-committed`` lets the next steps end at the committed state's own residual
+# (docs/cases.md §3). ``--skip-tol`` keeps the RVEs that are barely loaded out of the DEM.
 
 # +
 from __future__ import annotations

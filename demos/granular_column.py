@@ -36,7 +36,12 @@
 # ||R|| stops falling, if that is below 3 % of R0 (``--stall-tol``) or below 1 % of the
 # internal force norm (``--stall-atol-rel``, about 200 N/m here: for the hold phases,
 # where R0 is itself at the noise level); an iterate that is still improving is never
-# cut short. ``--skip-tol`` keeps the RVEs that are barely loaded out of the DEM.
+# cut short. A few RVEs near a critical state jump to another equilibrium under a small
+# cooling (3 kPa of their 20 kPa in the paper's configuration), leaving a residual that
+# neither iterations nor step cuts lower: the noise-floor test (``--noise-cut 0.5``)
+# accepts the best iterate once halving the increment did not change its residual, and
+# ``--stall-committed`` lets the next steps end at the committed state's own residual
+# (docs/cases.md §3). ``--skip-tol`` keeps the RVEs that are barely loaded out of the DEM.
 
 # +
 from __future__ import annotations
@@ -87,7 +92,7 @@ parser.add_argument("--packing", default=None,
                     help="RVE packing file (default: disks_random_400_20kPa_mu05.h5; "
                          "disks_random_100_20kPa_mu05.h5 is generated if asked for)")
 demo.add_tangent(parser)
-options.add_newton(parser, stall_atol_rel=1e-2)
+options.add_newton(parser, stall_atol_rel=1e-2, stall_committed=True, noise_cut=0.5)
 parser.add_argument("--ftol", type=cli.tolerance, default=1e-4,
                     help="DEM equilibrium tolerance (unbalanced-force ratio, in (0, 1)) of "
                          "the RVEs")
@@ -252,6 +257,9 @@ def run_case(case: str, beta: float) -> dict:
         "newton_iterations_mean": float(np.mean(hist["newton"])),
         # steps accepted by the stall test at the DEM noise floor instead of Eq. 22
         "newton_stalled_steps": int(sum(hist["stalled"])),
+        # ... of which accepted by the noise-floor test (RVEs that jumped), and its largest ||R||
+        "newton_noise_floor_steps": int(np.count_nonzero(hist["noise_floor"])),
+        "newton_noise_floor_max": float(max(hist["noise_floor"], default=0.0)),
         "NSR_initial_Pa": float(nsr[0]), "NST_initial_Pa": float(nst[0]),
         # rise of the boundary stresses during the first heating phase
         "NSR_rise_first_heating_Pa": float(nsr[n_phase] - nsr[0]),

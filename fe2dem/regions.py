@@ -27,8 +27,8 @@ from .errors import UserError
 from .material import GaussPointMaterial, MaterialResponse, optional_method
 
 #: optional methods joined over the regions (``save``/``load`` write one file per region)
-_JOINED = ("discard", "predict", "state", "set_state", "save", "load", "snapshot",
-           "restore", "use_timers", "memory_bytes")
+_JOINED = ("discard", "predict", "attempt_mark", "rewind", "state", "set_state", "save",
+           "load", "snapshot", "restore", "use_timers", "memory_bytes")
 
 
 def by_region(cell_tags, materials: Mapping[int, object]) -> Callable:
@@ -114,6 +114,13 @@ class MaterialsByRegion:
         p = self.points
         return self._join({t: m.predict(grad_du[p[t]], temperature[p[t]], tangent=tangent[p[t]])
                            for t, m in self.materials.items()})
+
+    def _attempt_mark(self):
+        return {t: m.attempt_mark() for t, m in self.materials.items()}
+
+    def _rewind(self, mark) -> None:
+        for t, m in self.materials.items():
+            m.rewind(mark[t])
 
     def _state(self) -> dict[str, np.ndarray]:
         return {f"{t}/{k}": v for t, m in self.materials.items() for k, v in m.state().items()}

@@ -14,9 +14,9 @@
 #   commit) on a 3D mesh, with the isotropic thermo-elastic law,
 # - compare with the closed form and write XDMF (ParaView), a picture and a summary.
 #
-# Run it with ``python demos/hollow_sphere.py`` (576 hexahedra, seconds) or under
-# ``mpirun -n N``. DEM RVEs of spheres in 3D are the next step (``dem_kernel``'s sphere
-# RVEs): ``--material dem`` is refused until they are in.
+# Run it with ``python demos/hollow_sphere.py`` (576 hexahedra, seconds), with
+# ``--material dem`` (a 500-sphere RVE at each of the 8 Gauss points of 72 hexahedra;
+# E and nu of the closed form from 3D element tests of the RVE) or under ``mpirun -n N``.
 
 # +
 from __future__ import annotations
@@ -48,14 +48,35 @@ E, nu, beta = 8.8e6, 0.3, 1e-4          # Pa, -, 1/K (3D constants of the law)
 # and the step's whole response is thermal.
 
 # +
-def solve(T0: float, mesh, facets):
-    material = ThermoElastic(E, nu, beta, plane="3d", conductivity=2.4, heat_capacity=2.12e6,
-                             initial_stress=-sigma0)
+def elastic_law():
+    """The analytical path: the law, its constants and its exact tangent."""
+    return ThermoElastic(E, nu, beta, plane="3d", conductivity=2.4, heat_capacity=2.12e6,
+                         initial_stress=-sigma0), "material", E, nu
+
+
+def dem_rves(T0: float):
+    """The DEM path: one sphere RVE per Gauss point; E and nu of the closed form from
+    element tests at the case's strain level (a quarter of beta T0, as for the disk), the
+    small-strain constants as Newton's isotropic tangent."""
+    from dem_kernel import make_batch
+    from dem_kernel.element_test3d import element_test3d
+    from fe2dem.dem_material import DEMMaterial
+    from fe2dem.tangent import isotropic_mandel
+    small = element_test3d(packing, params, strain=1e-4)
+    sec = element_test3d(packing, params, strain=max(0.25 * beta * abs(T0), 1e-4))
+    say(f"element tests: K = {small.K:.4g} Pa, G = {small.G:.4g} Pa at 1e-4; E = "
+        f"{sec.E:.4g} Pa, nu = {sec.nu:.3f} at {sec.strain:.2e}")
+    return (lambda s: DEMMaterial(make_batch(packing, s.n_points, params)),
+            isotropic_mandel(small.K, small.G, dim=3), sec.E, sec.nu)
+
+
+def solve(T0: float, mesh, facets, material, tangent):
     scene = Scene(mesh, facets, material, heat_options=HeatOptions(mode="steady"),
                   thermal_bcs=[Temperature(hs.INNER, T0), Temperature(hs.OUTER, 0.0)],
                   mechanical_bcs=[Pressure(hs.INNER, sigma0), Pressure(hs.OUTER, sigma0),
                                   Roller(hs.X0, 0), Roller(hs.Y0, 1), Roller(hs.Z0, 2)],
-                  newton=options.newton_options(args, tangent="material"),
+                  newton=options.newton_options(args, tangent=tangent,
+                                                balance_initial_stress=True),
                   output=str(out / f"hollow_sphere_T{T0:g}"),
                   stepping=TimeStepping(verbose=rank0))
     info = scene.step()
@@ -69,7 +90,7 @@ def solve(T0: float, mesh, facets):
 # largest thermal stress (the hoop stress at r0), also outside the inner 10 % of the wall.
 
 # +
-def compare(T0: float, X, S, T) -> dict:
+def compare(T0: float, X, S, T, E: float, nu: float) -> dict:
     r = np.linalg.norm(X, axis=1)
     srr, stt = an.spherical_stress(X, S)
     er, et = an.hollow_sphere_stress(r, T0, E, nu, beta, r0, r1, sigma0=sigma0)
@@ -79,7 +100,7 @@ def compare(T0: float, X, S, T) -> dict:
     no_load = f"T0 = {T0:g}: no thermal load, relative error undefined"
     err = np.maximum(np.abs(srr - er), np.abs(stt - et))
     order = np.argsort(r)
-    return {"T0": T0,
+    return {"T0": T0, "E": E, "nu": nu,
             "error_T_max_rel": ratio(np.abs(T - T_ex).max(), T0, no_load),
             "error_T_l2_rel": ratio(np.linalg.norm(T - T_ex), np.linalg.norm(T_ex), no_load),
             "error_sigma_max_rel": ratio(err.max(), scale, no_load),
@@ -90,13 +111,19 @@ def compare(T0: float, X, S, T) -> dict:
 
 def run_case(T0: float, mesh, facets) -> dict:
     t0 = time.perf_counter()
-    scene, info = solve(T0, mesh, facets)
+    material, tangent, E_c, nu_c = dem_rves(T0) if args.material == "dem" else elastic_law()
+    scene, info = solve(T0, mesh, facets, material, tangent)
     X, S, T = (gather(a) for a in (scene.gauss_points(), scene.stress, scene.T_gauss))
     n = total(scene.spaces.n_points)
+    step_wall = total(info.wall, op=MPI.MAX)
     if not rank0:
         return {}
-    return {**compare(T0, X, S, T), "gauss_points": n, "wall_s": time.perf_counter() - t0,
-            "newton_iterations": info.newton.iterations}
+    return {**compare(T0, X, S, T, E_c, nu_c), "gauss_points": n,
+            "wall_s": time.perf_counter() - t0, "step_wall_s": step_wall,
+            # the load step (heat + Newton with all its DEM) per Gauss point
+            "ms_per_gauss_point_step": 1e3 * step_wall / n,
+            "newton_iterations": info.newton.iterations,
+            "dem_steps_total": int(total(int(getattr(scene.material, "total_steps", 0))))}
 # -
 
 # ## Command line, run, summary
@@ -109,13 +136,16 @@ def command_line():
     parser.add_argument("--T0", type=cli.finite_float, nargs="+", default=[50.0],
                         help="inner-surface temperatures [°C] (default 50); |T0| <= 500")
     parser.add_argument("--material", choices=("elastic", "dem"), default="elastic",
-                        help="the isotropic thermo-elastic law (default); dem: not yet "
-                             "(3D sphere RVEs)")
-    parser.add_argument("--n-radial", type=cli.positive_int, default=12,
-                        help="cells through the wall, >= 1 (default 12)")
-    parser.add_argument("--n-circ", type=cli.positive_int, default=4,
+                        help="the isotropic thermo-elastic law (default) or DEM RVEs of "
+                             "500 spheres")
+    parser.add_argument("--n-radial", type=cli.positive_int, default=None,
+                        help="cells through the wall, >= 1 (default 12; dem: 6)")
+    parser.add_argument("--n-circ", type=cli.positive_int, default=None,
                         help="cells along each edge of the three patches of the octant, "
-                             ">= 1 (default 4: 3 x 4 x 4 x 12 = 576 hexahedra)")
+                             ">= 1 (default 4: 3 x 4 x 4 x 12 = 576 hexahedra; dem: 2)")
+    parser.add_argument("--packing", default=None,
+                        help="RVE packing file (dem; default: the shipped "
+                             "spheres_random_500_20kPa.h5)")
     options.add_newton(parser)
     options.add_output(parser, "output/hollow_sphere")
     return parser
@@ -124,13 +154,21 @@ def command_line():
 parser = command_line()
 args = options.parse(parser)
 cli.check_thermal_strain(parser, "--T0", args.T0, beta, f"beta = {beta:g} 1/K")
-if args.material == "dem":
-    parser.error("--material dem: DEM RVEs of spheres are not available yet; use "
-                 "--material elastic")
+dem = args.material == "dem"
+if dem:                                 # the RVE packing: found and readable, or one line
+    import dem_kernel
+    path, packing = demo.packing(args.packing or "spheres_random_500_20kPa.h5")
+    if packing.dim != 3:
+        parser.error(f"--packing {path.name}: a 2D packing; the sphere needs a 3D one")
+    params = dem_kernel.DEMParams(mu=packing.meta.get("mu_test", 0.001), beta=beta)
+elif args.packing:
+    parser.error("--packing needs --material dem")
+n_radial = args.n_radial or (6 if dem else 12)
+n_circ = args.n_circ or (2 if dem else 4)
 folder = RunFolder(args.out, args, MPI.COMM_WORLD, demo="hollow_sphere")
 out = folder.path
 wall_start = time.perf_counter()
-mesh, _, facets = hs.build(args.n_radial, args.n_circ, r0=r0, r1=r1)
+mesh, _, facets = hs.build(n_radial, n_circ, r0=r0, r1=r1)
 n_cells = total(mesh.topology.index_map(3).size_local)
 say(f"mesh: {n_cells} hexahedra (octant), {MPI.COMM_WORLD.size} rank(s)")
 results = [run_case(T0, mesh, facets) for T0 in args.T0]
@@ -140,9 +178,12 @@ if rank0:
             f"exact| = {res['error_T_l2_rel']:.2e}, max |sigma - exact| = "
             f"{100 * res['error_sigma_max_rel']:.2f} % of the largest thermal stress "
             f"({100 * res['error_sigma_outer90_rel']:.2f} % outside the inner 10 %)")
-    summary = {"material": args.material, "E": E, "nu": nu, "beta": beta, "sigma0": sigma0,
+    summary = {"material": args.material, "beta": beta, "sigma0": sigma0,
                "cells": n_cells, "ranks": MPI.COMM_WORLD.size,
                "wall_time_s": time.perf_counter() - wall_start, "cases": demo.public(results)}
+    if dem:
+        summary["rve"] = {"packing": path.name, "grains": int(packing.n), "mu": params.mu,
+                          "ftol": params.ftol}
     demo.finish(folder, "hollow_sphere", summary, results, args.plots,
                 constants={"r0": r0, "r1": r1})
     say(f"wrote {out}/summary.json and XDMF files")

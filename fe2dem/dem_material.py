@@ -39,10 +39,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .material import MaterialResponse, mandel_to_stress, tensor_to_mandel
+from .material import (MANDEL_SIZE, MaterialResponse, mandel_to_stress, stress_to_mandel,
+                       tensor_to_mandel)
 from dem_kernel.contacts import STATUS_UNSTABLE
 
-_I_MANDEL = np.array([1.0, 1.0, 0.0])
+#: the unit tensor in Mandel form, by dimension
+_I_MANDEL = {2: np.array([1.0, 1.0, 0.0]), 3: np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])}
 
 
 class DEMMaterial:
@@ -56,7 +58,7 @@ class DEMMaterial:
         Loading (strain and thermal strain, max-norm) below which a Gauss point reuses
         its committed response through the tangent instead of running DEM. 0 (default):
         every point always runs.
-    skip_tangent : (3, 3) or (n, 3, 3) array, optional
+    skip_tangent : (m, m) or (n, m, m) array, optional
         Mandel tangent of that extrapolation (default: the RVE's committed Eq. 18 tangent).
     warm_start : bool, optional
         False (default): every ``update`` restarts each RVE from its committed state, so
@@ -110,6 +112,7 @@ class DEMMaterial:
         if tangent not in ("affine", "relaxed"):
             raise ValueError(f"tangent must be 'affine' or 'relaxed', got {tangent!r}")
         if tangent == "relaxed" and getattr(batch, "kind_name", "disk") != "disk":
+            # (disks only: the stiffness matrix of ellipses and of 3D RVEs is not built)
             raise ValueError(f"tangent='relaxed' needs disk RVEs, got {batch.kind_name!r} "
                              "grains (use tangent='affine')")
         self.tangent = tangent
@@ -123,17 +126,20 @@ class DEMMaterial:
             raise ValueError(f"share_tol must be a finite number >= 0, got {share_tol!r}")
         self.share_tol = float(share_tol)
         self.n_points = n = int(batch.n_rve)
+        #: dimension of the RVEs (2: disks, ellipses; 3: spheres) and of their arrays
+        self.dim = d = int(getattr(batch, "dim", 2))
+        m = MANDEL_SIZE[d]
         self.beta = float(batch.params.beta)
         self.skip_tol = float(skip_tol)
         self.skip_tangent = None if skip_tangent is None else np.broadcast_to(
-            np.asarray(skip_tangent, dtype=float), (n, 3, 3))
+            np.asarray(skip_tangent, dtype=float), (n, m, m))
         self.last_steps = np.zeros(n, dtype=np.int64)
         self.total_steps = 0
         self.skipped = 0                       # Gauss-point updates served without DEM
         self.shared = 0                        # ... served by a copy of an identical point
         self.not_converged = 0                 # RVEs of the last update that hit max_steps
         # loading not yet applied to each RVE, and the temperature its state is at
-        self._pending = np.zeros((n, 2, 2))
+        self._pending = np.zeros((n, d, d))
         self._T_rve = np.array(batch.committed.T, dtype=float)
         self._committed = self._convert(batch.committed_response())
         self._relax_tangent(self._committed, np.ones(n, bool), trial=False)
@@ -177,7 +183,7 @@ class DEMMaterial:
 
     def update(self, grad_du, temperature, active=None) -> MaterialResponse:
         n = self.n_points
-        grad_du = np.ascontiguousarray(grad_du, dtype=float).reshape(n, 2, 2)
+        grad_du = self._grad(grad_du)
         temperature = np.ascontiguousarray(temperature, dtype=float).reshape(n)
         total = grad_du + self._pending
         act = np.ones(n, bool) if active is None else np.asarray(active, bool).copy()
@@ -195,11 +201,11 @@ class DEMMaterial:
             # (warm start) carries the labels of the last update
             base = self._label_t if start == "trial" else self._label
             if self.share_tol > 0:      # equal within share_tol (round-off of assembly)
-                qg = np.rint(total.reshape(n, 4) / self.share_tol).astype(np.int64)
+                qg = np.rint(total.reshape(n, -1) / self.share_tol).astype(np.int64)
                 qT = np.rint(temperature * (self.beta if self.beta > 0 else 1.0)
                              / self.share_tol).astype(np.int64)
             else:                       # bit for bit
-                qg, qT = total.reshape(n, 4).view(np.int64), temperature.view(np.int64)
+                qg, qT = total.reshape(n, -1).view(np.int64), temperature.view(np.int64)
             key = np.concatenate([base[:, None], act[:, None].astype(np.int64), qg,
                                   qT[:, None]], axis=1)
             _, first, group = np.unique(key, axis=0, return_index=True, return_inverse=True)
@@ -247,10 +253,11 @@ class DEMMaterial:
         exactly ``beta dT I``: every length of the packing scales with Eq. 16)."""
         if tangent is None:
             tangent = self._committed.tangent if self.skip_tangent is None else self.skip_tangent
-        D = np.broadcast_to(tangent, (self.n_points, 3, 3))[pts]
+        m = MANDEL_SIZE[self.dim]
+        D = np.broadcast_to(tangent, (self.n_points, m, m))[pts]
         eps = 0.5 * (total[pts] + total[pts].swapaxes(1, 2))
-        e = np.stack([eps[:, 0, 0], eps[:, 1, 1], np.sqrt(2.0) * eps[:, 0, 1]], 1)
-        e -= self.beta * (temperature[pts] - self._T_rve[pts])[:, None] * _I_MANDEL
+        e = stress_to_mandel(eps)
+        e -= self.beta * (temperature[pts] - self._T_rve[pts])[:, None] * _I_MANDEL[self.dim]
         resp.stress[pts] = self._rve_stress[pts] + mandel_to_stress(np.einsum("nab,nb->na", D, e))
         resp.tangent[pts] = D
 
@@ -261,18 +268,27 @@ class DEMMaterial:
         Parameters
         ----------
         grad_du, temperature : as for :meth:`update`
-        tangent : (3, 3) or (n, 3, 3) Mandel array, optional
+        tangent : (m, m) or (n, m, m) Mandel array, optional
             Tangent of the extrapolation (the solver passes its Newton tangent); default
             as for skipped points (``skip_tangent`` or the committed Eq. 18 tangent).
         """
         n = self.n_points
-        grad_du = np.ascontiguousarray(grad_du, dtype=float).reshape(n, 2, 2)
+        grad_du = self._grad(grad_du)
         temperature = np.ascontiguousarray(temperature, dtype=float).reshape(n)
         self.discard()
         resp = self._committed.copy()
         self._extrapolate(resp, np.ones(n, bool), grad_du + self._pending, temperature,
                           tangent)
         return resp
+
+    def _grad(self, grad_du) -> np.ndarray:
+        """``grad_du`` as (n, d, d), refused in one line if it has another dimension."""
+        g = np.ascontiguousarray(grad_du, dtype=float)
+        n, d = self.n_points, self.dim
+        if g.size != n * d * d:
+            raise ValueError(f"DEMMaterial of {d}D RVEs: grad_du must be ({n}, {d}, {d}), "
+                             f"got shape {g.shape}")
+        return g.reshape(n, d, d)
 
     def attempt_mark(self):
         """What an :meth:`update` depends on besides its inputs, within one Newton

@@ -289,11 +289,11 @@ def hollow_sphere(out: Path, summary: dict, constants: dict, data: list[dict]) -
     with the closed form (fe2dem.analytical.hollow_sphere_*)."""
     plt = _pyplot()
     r0, r1 = constants["r0"], constants["r1"]
-    E, nu, beta, sigma0 = summary["E"], summary["nu"], summary["beta"], summary["sigma0"]
+    beta, sigma0 = summary["beta"], summary["sigma0"]
     rr = np.linspace(r0, r1, 400)
     fig, ax = plt.subplots(1, 3, figsize=(14, 4.2))
     for case, p in zip(summary["cases"], data):
-        T0 = case["T0"]
+        T0, E, nu = case["T0"], case["E"], case["nu"]   # DEM: from the element tests
         er, et = an.hollow_sphere_stress(rr, T0, E, nu, beta, r0, r1, sigma0=sigma0)
         exact = (an.hollow_sphere_temperature(rr, T0, r0, r1), -er / 1e3, -et / 1e3)
         for a, ex, sim in zip(ax, exact, (p["T"], -p["srr"] / 1e3, -p["stt"] / 1e3)):

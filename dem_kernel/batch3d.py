@@ -23,7 +23,7 @@ import warnings
 import numba
 import numpy as np
 
-from .batch import Response, RVEBatch
+from .batch import Response, RunTimers, RVEBatch
 from .batch3d_io import BatchIO3D
 from .cell3d import polar3, rotation_vector
 from .contacts import (STATUS_CELL_TOO_SMALL, STATUS_NOT_CONVERGED, STATUS_PAIR_OVERFLOW,
@@ -64,6 +64,9 @@ class RVEBatch3D(BatchIO3D):
     """
 
     dim = 3
+
+    #: where the batch's work is timed (as RVEBatch.timers)
+    timers = RunTimers()
 
     def __init__(self, packings, params: DEMParams | None = None, lock_rotation: bool = False,
                  storage=None):
@@ -372,7 +375,9 @@ class RVEBatch3D(BatchIO3D):
         if rves.size:
             cont &= act
             self._set_load(rves, g, T, cont)
-            self._relax(rves, g, T, act, cont)
+            with self.timers("dem"):
+                self._relax(rves, g, T, act, cont)
+            RVEBatch._count_steps(self, rves)
             st = self._status[rves]
             if np.any(st == STATUS_CELL_TOO_SMALL):
                 raise ValueError("deformed RVE cell became too small or too sheared for its "
@@ -385,7 +390,8 @@ class RVEBatch3D(BatchIO3D):
                               f"{n_bad} unstable (see Response.status)", RuntimeWarning,
                               stacklevel=2)
             self.trial.T[rves] = T[rves]
-            self._homogenise(rves, self.trial, self._resp_t, self._out_t)
+            with self.timers("homogenisation"):
+                self._homogenise(rves, self.trial, self._resp_t, self._out_t)
             info["steps"][rves] = self._steps[rves]
             info["converged"][rves] = st == 0
             info["unbalanced"][rves] = self._ratio[rves]

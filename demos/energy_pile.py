@@ -51,6 +51,10 @@ def materials():
     pile = ThermoElastic(**CONCRETE, T_ref=T_ref, initial_stress=-p0, plane="3d")
     if args.soil == "elastic":
         soil = ThermoElastic(**SOIL, T_ref=T_ref, initial_stress=-p0, plane="3d")
+    else:                        # one RVE per soil Gauss point, consolidated at p0
+        from dem_kernel import make_batch
+        from fe2dem.dem_material import DEMMaterial
+        soil = lambda n: DEMMaterial(make_batch(packing, n, params))      # noqa: E731
     return by_region(cell_tags, {ep.PILE: pile, ep.SOIL: soil})
 # -
 
@@ -133,7 +137,11 @@ def command_line():
     p = cli.DemoParser(description="Energy pile (quarter, 3D hexahedra) in granular soil "
                        "under thermal cycles: head settlement, horizontal stress at the shaft.")
     p.add_argument("--soil", choices=("elastic", "dem"), default="elastic",
-                   help="soil material: thermo-elastic (default) or DEM RVEs (not yet)")
+                   help="soil material: thermo-elastic (default) or DEM RVEs of 500 spheres "
+                        "(on a coarser mesh: 19 soil cells)")
+    p.add_argument("--packing", default=None,
+                   help="soil RVE packing (dem; default: the shipped "
+                        "spheres_random_500_20kPa_mu05.h5)")
     p.add_argument("--cycles", type=cli.positive_int, default=3, help="heating-cooling "
                    "cycles, >= 1 (default 3)")
     p.add_argument("--steps-per-phase", type=cli.positive_int, default=4,
@@ -155,13 +163,22 @@ def command_line():
 
 parser = command_line()
 args = options.parse(parser)
-if args.soil == "dem":
-    parser.error("--soil dem: DEM RVEs in 3D scenes are not available yet; use --soil elastic")
+if args.soil == "dem":                  # the RVE packing: found and readable, or one line
+    import dem_kernel
+    path, packing = demo.packing(args.packing or "spheres_random_500_20kPa_mu05.h5")
+    if packing.dim != 3:
+        parser.error(f"--packing {path.name}: a 2D packing; the soil needs a 3D one")
+    params = dem_kernel.DEMParams(mu=packing.meta.get("mu_test", 0.5),
+                                  beta=SOIL["beta"], T_ref=T_ref)
+    p0 = float(packing.meta.get("target_stress", p0))   # the RVEs' consolidation stress
+elif args.packing:
+    parser.error("--packing needs --soil dem")
 folder = RunFolder(args.out, args, MPI.COMM_WORLD, demo="energy_pile")
 out = folder.path
 dt = 3600.0 * args.dt_hours
 wall = time.perf_counter()
-mesh, cell_tags, facet_tags = ep.build(R_PILE, LENGTH, R_SOIL, DEPTH)
+coarse = dict(n_core=1, n_soil=2, n_pile=3, n_below=1) if args.soil == "dem" else {}
+mesh, cell_tags, facet_tags = ep.build(R_PILE, LENGTH, R_SOIL, DEPTH, **coarse)
 say(f"mesh: {total(mesh.topology.index_map(3).size_local)} hexahedra, "
     f"{MPI.COMM_WORLD.size} rank(s)")
 hist = run()

@@ -29,13 +29,19 @@ from .generate3d import random_sphere_packing
 HERE = os.path.join(os.path.dirname(__file__), "packings")
 
 
-def _disks(n, stress, seed, mu_prep=0.0, mu_test=0.001):
+def _random(generator, n, stress, seed, mu_prep=0.0, mu_test=0.001):
+    """Recipe of a random polydisperse packing (radii 2.5-5 mm) of ``generator``
+    (random_disk_packing or random_sphere_packing) consolidated to ``stress``."""
     def make():
-        p = random_disk_packing(n=n, r_min=2.5e-3, r_max=5.0e-3, stress=stress,
-                                mu_prep=mu_prep, seed=seed)
+        p = generator(n=n, r_min=2.5e-3, r_max=5.0e-3, stress=stress, mu_prep=mu_prep,
+                      seed=seed)
         p.meta["mu_test"] = mu_test
         return p
     return make
+
+
+def _disks(n, stress, seed, **kw):
+    return _random(random_disk_packing, n, stress, seed, **kw)
 
 
 def _square():
@@ -54,13 +60,8 @@ def _ellipses(orientation, seed):
     return make
 
 
-def _spheres(n, stress, seed, mu_prep=0.0, mu_test=0.001):
-    def make():
-        p = random_sphere_packing(n=n, r_min=2.5e-3, r_max=5.0e-3, stress=stress,
-                                  mu_prep=mu_prep, seed=seed)
-        p.meta["mu_test"] = mu_test
-        return p
-    return make
+def _spheres(n, stress, seed, **kw):
+    return _random(random_sphere_packing, n, stress, seed, **kw)
 
 
 RECIPES = {

@@ -116,6 +116,7 @@ def run_case(T0: float, mesh, facets) -> dict:
     X, S, T = (gather(a) for a in (scene.gauss_points(), scene.stress, scene.T_gauss))
     n = total(scene.spaces.n_points)
     step_wall = total(info.wall, op=MPI.MAX)
+    dem_steps = int(total(int(getattr(scene.material, "total_steps", 0))))
     if not rank0:
         return {}
     return {**compare(T0, X, S, T, E_c, nu_c), "gauss_points": n,
@@ -123,7 +124,7 @@ def run_case(T0: float, mesh, facets) -> dict:
             # the load step (heat + Newton with all its DEM) per Gauss point
             "ms_per_gauss_point_step": 1e3 * step_wall / n,
             "newton_iterations": info.newton.iterations,
-            "dem_steps_total": int(total(int(getattr(scene.material, "total_steps", 0))))}
+            "dem_steps_total": dem_steps}
 # -
 
 # ## Command line, run, summary

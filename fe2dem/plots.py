@@ -75,13 +75,25 @@ def _save(fig, path, dpi: int) -> None:
     _pyplot().close(fig)
 
 
+def _radii(summary: dict, constants: dict):
+    """r0, r1, beta, sigma0 of a hollow disk or sphere run and 400 radii across its wall."""
+    r0, r1 = constants["r0"], constants["r1"]
+    return r0, r1, summary["beta"], summary["sigma0"], np.linspace(r0, r1, 400)
+
+
+def _label_radial(axes, labels) -> None:
+    """x = r / r0 and the y labels of radial profiles, with their legends."""
+    for a, lab in zip(axes, labels):
+        a.set_xlabel("r / r0")
+        a.set_ylabel(lab)
+        a.legend(fontsize=7)
+
+
 def hollow_disk(out: Path, summary: dict, constants: dict, data: list[dict]) -> None:
     """``profiles.png`` (Fig. 10: T, σ_r, σ_θ, σ_rθ against r, Eqs. 28-29) and
     ``fields.png`` (T, |u| and the maximum shear strain of the last case)."""
     plt = _pyplot()
-    r0, r1 = constants["r0"], constants["r1"]
-    beta, sigma0 = summary["beta"], summary["sigma0"]
-    rr = np.linspace(r0, r1, 400)
+    r0, r1, beta, sigma0, rr = _radii(summary, constants)
     fig, ax = plt.subplots(2, 2, figsize=(10, 8))
     for case, p in zip(summary["cases"], data):
         T0, E = case["T0"], case["E"]
@@ -94,11 +106,8 @@ def hollow_disk(out: Path, summary: dict, constants: dict, data: list[dict]) -> 
             a.plot(p["rc"] / r0, -sim / 1e3, "o", ms=3, color=line.get_color())
         ax[1, 1].plot(p["rc"] / r0, -p["srt"], "o-", ms=3, color=line.get_color(),
                       label=f"T0={T0:g}")
-    for a, lab in zip(ax.flat, ("T [°C]", "σ_r [kPa] (compression +)",
-                                "σ_θ [kPa] (compression +)", "σ_rθ [Pa]")):
-        a.set_xlabel("r / r0")
-        a.set_ylabel(lab)
-        a.legend(fontsize=7)
+    _label_radial(ax.flat, ("T [°C]", "σ_r [kPa] (compression +)",
+                            "σ_θ [kPa] (compression +)", "σ_rθ [Pa]"))
     fig.suptitle(f"hollow disk, {summary['material']}: symbols simulated (ring averages), "
                  "lines analytical")
     _save(fig, out / "profiles.png", 120)
@@ -288,9 +297,7 @@ def hollow_sphere(out: Path, summary: dict, constants: dict, data: list[dict]) -
     """``profiles.png``: T, σ_r and the mean hoop stress against r at the Gauss points,
     with the closed form (fe2dem.analytical.hollow_sphere_*)."""
     plt = _pyplot()
-    r0, r1 = constants["r0"], constants["r1"]
-    beta, sigma0 = summary["beta"], summary["sigma0"]
-    rr = np.linspace(r0, r1, 400)
+    r0, r1, beta, sigma0, rr = _radii(summary, constants)
     fig, ax = plt.subplots(1, 3, figsize=(14, 4.2))
     for case, p in zip(summary["cases"], data):
         T0, E, nu = case["T0"], case["E"], case["nu"]   # DEM: from the element tests
@@ -299,11 +306,7 @@ def hollow_sphere(out: Path, summary: dict, constants: dict, data: list[dict]) -
         for a, ex, sim in zip(ax, exact, (p["T"], -p["srr"] / 1e3, -p["stt"] / 1e3)):
             line = a.plot(rr / r0, ex, label=f"exact, T0={T0:g}")[0]
             a.plot(p["r"] / r0, sim, ".", ms=2, color=line.get_color())
-    for a, lab in zip(ax, ("T [°C]", "σ_r [kPa] (compression +)",
-                           "σ_t [kPa] (compression +)")):
-        a.set_xlabel("r / r0")
-        a.set_ylabel(lab)
-        a.legend(fontsize=7)
+    _label_radial(ax, ("T [°C]", "σ_r [kPa] (compression +)", "σ_t [kPa] (compression +)"))
     fig.suptitle(f"hollow sphere (octant), {summary['material']}: dots Gauss points, "
                  "lines Timoshenko & Goodier")
     _save(fig, out / "profiles.png", 120)

@@ -19,6 +19,7 @@ raised and the committed sub-increments are undone. The options are a
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -54,7 +55,9 @@ class NewtonSolver:
     ``options`` (:class:`~fe2dem.scene_options.NewtonOptions`)."""
 
     def __init__(self, problem, options: NewtonOptions):
-        self.problem, self.options = problem, options
+        # a weak reference: the problem owns its solver, and a finished scene (with its
+        # RVE batch) is freed at once instead of waiting for the cycle collector
+        self.problem, self.options = weakref.proxy(problem), options
         #: ||R|| at which the committed state was accepted (0: the initial state)
         self.accepted_residual = 0.0
         #: lowest ||R|| of the last attempt (its best iterate)

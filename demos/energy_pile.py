@@ -13,7 +13,8 @@
 # cycles of the pile's temperature: its shaft and head at T0 + dT during heating and T0
 # during cooling, the soil's outer and bottom boundaries at T0. Recorded per step: the
 # pile-head settlement, the horizontal (radial) stress in the soil next to the shaft at
-# mid-depth and the soil's volumetric strain (void ratio with DEM) near the shaft.
+# mid-depth and the soil's volumetric strain (void ratio with DEM) near the shaft. With
+# DEM soil Newton's tangent is the isotropic one of a 3D element test of the RVE.
 #
 # Run it with ``python demos/energy_pile.py`` (196 hexahedra, 3 cycles, seconds) or
 # under ``mpirun -n N``.
@@ -34,12 +35,15 @@ from fe2dem import (Pressure, Roller, Scene, Temperature, ThermoElastic, TimeSte
                     by_region, cli, demo, options, square_wave)
 from fe2dem.demo import gather, rank0, say, total
 from fe2dem.runs import RunFolder
+from fe2dem.spaces import Spaces
 from meshes import energy_pile as ep
 
 R_PILE, LENGTH, R_SOIL, DEPTH = 0.5, 10.0, 5.0, 15.0      # m
 p0, T_ref = 50e3, 15.0                                   # Pa, °C
 CONCRETE = dict(E=30e9, nu=0.2, beta=1e-5, conductivity=2.0, heat_capacity=2.2e6)
 SOIL = dict(E=20e6, nu=0.3, beta=3e-5, conductivity=1.5, heat_capacity=2.0e6)
+#: the soil's volume change recorded next to the shaft (a DEM RVE reports its void ratio)
+SOIL_MEASURE = {"elastic": "volumetric_strain", "dem": "void_ratio"}
 # -
 
 # ## Materials by region
@@ -92,26 +96,47 @@ def record(scene, hist, sel, n) -> None:
     settle = -float(scene.displacement_at([[0.0, 0.0, 0.0]])[0, 2])
     s = scene.stress[sel]
     srr = np.einsum("ni,nij,nj->n", n, s, n)
-    vol = scene.material.outputs()["volumetric_strain"][sel]
+    vol = scene.material.outputs()[SOIL_MEASURE[args.soil]][sel]
     m = MPI.COMM_WORLD
     cnt = total(len(srr))
     hist["t_h"].append(scene.t / 3600.0)
     hist["settlement_m"].append(settle)
     hist["radial_stress_Pa"].append(-total(float(srr.sum())) / max(cnt, 1))
-    hist["volumetric_strain"].append(total(float(vol.sum())) / max(cnt, 1))
+    hist[SOIL_MEASURE[args.soil]].append(total(float(vol.sum())) / max(cnt, 1))
     T_pile = scene.T_gauss[scene.material.points[ep.PILE]]
     hist["T_pile"].append(m.allreduce(float(T_pile.sum())) / max(total(len(T_pile)), 1))
 
 
+def newton_tangent(spaces):
+    """Newton's tangent: each material's own for elastic soil; with DEM soil the soil
+    points get the isotropic tangent of a small-strain 3D element test of the RVE (Eq.
+    18's affine stiffness is several times too stiff for a granular packing) and the
+    pile points the concrete's stiffness."""
+    if args.soil == "elastic":
+        return "material"
+    from dem_kernel.element_test3d import element_test3d
+    from fe2dem.regions import region_of_points
+    from fe2dem.tangent import isotropic_mandel
+    et = element_test3d(packing, params, strain=1e-4)
+    say(f"soil RVE element test: K = {et.K:.4g} Pa, G = {et.G:.4g} Pa, nu = {et.nu:.3f}")
+    region = region_of_points(spaces, cell_tags)
+    D = np.empty((spaces.n_points, 6, 6))
+    D[region == ep.SOIL] = isotropic_mandel(et.K, et.G, dim=3)
+    E, nu = CONCRETE["E"], CONCRETE["nu"]
+    D[region == ep.PILE] = isotropic_mandel(E / (3 * (1 - 2 * nu)), E / (2 * (1 + nu)), dim=3)
+    return D
+
+
 def run() -> dict:
     thermal, mech = boundary_conditions()
-    scene = Scene(mesh, facet_tags, materials(), thermal_bcs=thermal, mechanical_bcs=mech,
+    spaces = Spaces(mesh)
+    scene = Scene(spaces, facet_tags, materials(), thermal_bcs=thermal, mechanical_bcs=mech,
                   stepping=TimeStepping(dt=dt, verbose=rank0 and args.verbose),
-                  newton=options.newton_options(args, tangent="material",
+                  newton=options.newton_options(args, tangent=newton_tangent(spaces),
                                                 balance_initial_stress=True),
                   output=str(out / "energy_pile"), T_init=T_ref)
     sel, n = near_shaft(scene)
-    hist = {k: [] for k in ("t_h", "settlement_m", "radial_stress_Pa", "volumetric_strain",
+    hist = {k: [] for k in ("t_h", "settlement_m", "radial_stress_Pa", SOIL_MEASURE[args.soil],
                             "T_pile")}
     record(scene, hist, sel, n)
     n_steps = 1 + 2 * args.steps_per_phase * args.cycles

@@ -515,15 +515,13 @@ def pairs_stale(mats, dmax, a, a_rb, rmax_ref, skin):
     return 2.0 * dmax + defo * (cut + skin) + 2.0 * abs(a - a_rb) * rmax_ref > skin
 
 
-@njit(cache=True, error_model="numpy")
-def fire_step(g, ws, dt, dt_c, dt_max, alpha, n_pos):
-    """One FIRE update of an RVE (step ``dt_c`` adapted between ``dt / 50`` and
-    ``dt_max``, velocities zeroed when the power turns negative); returns
-    (sum |f|, max displacement, dt_c, alpha, n_pos) with the step it used."""
-    f, tq, disp = ws[0], ws[1], ws[2]
-    v = g.v
-    om = g.om
-    P = fire_power(v, om, f, tq)
+@njit(cache=True, inline="always", error_model="numpy")
+def fire_adapt(P, dt, dt_c, dt_max, alpha, n_pos):
+    """FIRE's step and mixing after a step of power ``P`` = F.v (Guénolé et al. 2020,
+    Table 1): after more than 5 steps of positive power the step grows by 1.1 (to
+    ``dt_max``) and alpha shrinks by 0.99; a non-positive power halves the step (down to
+    ``dt / 50``) and resets alpha to 0.1 (the caller zeroes the velocities). Returns
+    (dt_c, alpha, n_pos); shared by the 2D and 3D kernels."""
     if P > 0.0:
         n_pos += 1
         if n_pos > 5:
@@ -533,6 +531,20 @@ def fire_step(g, ws, dt, dt_c, dt_max, alpha, n_pos):
         n_pos = 0
         dt_c = max(0.5 * dt_c, 0.02 * dt)
         alpha = 0.1
+    return dt_c, alpha, n_pos
+
+
+@njit(cache=True, error_model="numpy")
+def fire_step(g, ws, dt, dt_c, dt_max, alpha, n_pos):
+    """One FIRE update of an RVE (step ``dt_c`` adapted between ``dt / 50`` and
+    ``dt_max``, velocities zeroed when the power turns negative); returns
+    (sum |f|, max displacement, dt_c, alpha, n_pos) with the step it used."""
+    f, tq, disp = ws[0], ws[1], ws[2]
+    v = g.v
+    om = g.om
+    P = fire_power(v, om, f, tq)
+    dt_c, alpha, n_pos = fire_adapt(P, dt, dt_c, dt_max, alpha, n_pos)
+    if P <= 0.0:
         for p in range(v.shape[0]):
             v[p, 0] = 0.0
             v[p, 1] = 0.0

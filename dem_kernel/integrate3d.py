@@ -24,7 +24,7 @@ from numba import njit, prange
 from .cell3d import inv3_into, matmul3_into, polar3_into, ramp_F3
 from .contacts import STATUS_NOT_CONVERGED
 from .contacts3d import rebuild_pairs3
-from .integrate import step_status
+from .integrate import fire_adapt, step_status
 
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
@@ -262,15 +262,8 @@ def fire_step3(s, v, om, invm, invI, f, tq, hinv, disp, dt, fire):
     for p in range(s.shape[0]):
         for c in range(3):
             P += f[p, c] * v[p, c] + tq[p, c] * om[p, c]
-    if P > 0.0:
-        n_pos += 1
-        if n_pos > 5:
-            dt_c = min(1.1 * dt_c, dt_max)
-            alpha *= 0.99
-    else:
-        n_pos = 0
-        dt_c = max(0.5 * dt_c, 0.02 * dt)
-        alpha = 0.1
+    dt_c, alpha, n_pos = fire_adapt(P, dt, dt_c, dt_max, alpha, n_pos)
+    if P <= 0.0:
         v[:, :] = 0.0
         om[:, :] = 0.0
     sum_f, dmax = fire_update3(s, v, om, invm, invI, f, tq, hinv, dt_c, alpha, P > 0.0,

@@ -90,16 +90,6 @@ def copy_rves(rve_list, poff, coff, src, dst):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def zero_velocities(rve_list, poff, v, om):
-    for q in prange(rve_list.shape[0]):
-        r = rve_list[q]
-        for p in range(poff[r], poff[r + 1]):
-            v[p, 0] = 0.0
-            v[p, 1] = 0.0
-            om[p] = 0.0
-
-
-@njit(cache=True, parallel=True, error_model="numpy")
 def move_pair_slots(old_off, new_off, npair, pi0, pj0, ft0, pi1, pj1, ft1):
     """Copy the used pair slots of every RVE from the layout ``old_off`` to ``new_off``
     (pair-list capacity grown after an overflow)."""

@@ -4,7 +4,7 @@ unpacks their fields at compile time and caches the kernels like plain arguments
 StateArrays  one copy of the evolving state (``MechState.arrays()``)
 GrainTable   per-particle and per-RVE constants of a batch, with its offsets
 ContactLaw   contact law and material constants of homogenisation
-Motion, LoadTable, RelaxParams, Workspace, RelaxOut   the rest of ``relax_batch``'s input
+LoadTable, RelaxParams, Workspace, RelaxOut   the rest of ``relax_batch``'s input
 
 A prange body must not index a tuple's arrays directly (``dst.s[p] = ...``): Numba 0.61
 drops such writes. Unpack the fields before the loop, or pass the tuples on to a kernel
@@ -28,10 +28,6 @@ GrainTable = namedtuple("GrainTable", "kind poff coff rx ry ep reach_ref invm in
 
 #: kn, kt (N/m), mu, eta (K/(W m)), rho_c (J/(m^3 K)) as floats
 ContactLaw = namedtuple("ContactLaw", "kn kt mu eta rho_c")
-
-#: v (N, 2), om (N,): velocities (the 3D kernels' trial state; the 2D kernels keep
-#: them in their workers' scratch, ``Workspace.v``, ``.om``)
-Motion = namedtuple("Motion", "v om")
 
 #: per-RVE load of ``relax_batch``: h_start (n_rve, 2, 2) start cells; theta, U
 #: (n_rve,), (n_rve, 2, 2) polar decomposition of the increment; a0, a1 (n_rve,) grain

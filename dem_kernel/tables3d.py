@@ -1,6 +1,6 @@
 """Grouped arguments of the 3D Numba kernels (named tuples, as :mod:`dem_kernel.tables`).
 
-The 2D tuples ``Motion``, ``RelaxParams`` and ``RelaxOut`` are shared; the ones below
+The 2D tuples ``RelaxParams`` and ``RelaxOut`` are shared; the ones below
 differ from their 2D counterparts in the shapes of their arrays. The same Numba 0.61
 rule holds: unpack a tuple's arrays before a ``prange`` loop that writes them.
 """

@@ -17,6 +17,7 @@ import numpy as np
 
 from .batch_core import _CELL_BINS, _CHUNK, BatchCore
 from .batch_core import Response, RunTimers  # noqa: F401 (re-exported)
+from .batch_implicit import ImplicitUpdate
 from .batch_io import BatchIO
 from .contacts import STATUS_CELL_TOO_SMALL, STATUS_PAIR_OVERFLOW, build_pairs, transfer_history
 from .homogenise import Outputs
@@ -31,7 +32,7 @@ from .state import MechState, copy_rves, move_pair_slots, pair_dtype
 
 
 
-class RVEBatch(BatchCore, BatchIO, BatchProbes):
+class RVEBatch(ImplicitUpdate, BatchCore, BatchIO, BatchProbes):
     """A batch of periodic 2D RVEs (struct of arrays, per-RVE offsets).
 
     Build with ``RVEBatch.from_packing(packing, n_rve, params)`` or
@@ -102,7 +103,9 @@ class RVEBatch(BatchCore, BatchIO, BatchProbes):
             self.committed.h[r] = p.cell
             self.committed.T[r] = params.T_ref
             self._set_up_chunk_done(r)
+        self._check_solver()
         self._alloc_load()
+        self._alloc_implicit()
         self._init_pairs(packings, params.pair_capacity)
         self._alloc_work()
         self._label_histories(packings)

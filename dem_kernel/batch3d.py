@@ -80,6 +80,9 @@ class RVEBatch3D(BatchCore, BatchIO3D):
             self.committed.s[self.poff[r]:self.poff[r + 1]] = s - np.floor(s)
             self.committed.h[r] = p.cell
             self.committed.T[r] = params.T_ref
+        if self.params.solver != "explicit":
+            raise ValueError(f"DEMParams.solver={self.params.solver!r} needs disk RVEs; "
+                             "sphere RVEs relax explicitly (solver='explicit')")
         self._alloc_load()
         self._init_pairs(packings)
         self._alloc_work()

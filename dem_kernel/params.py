@@ -76,6 +76,23 @@ class DEMParams:
         velocity mixing and an adaptive step, which reaches equilibrium in fewer steps.
     fire_dt_max : float
         Largest FIRE step as a multiple of the DEM time step.
+    solver : {"explicit", "polish", "implicit"}
+        RVE update of ``apply``: "explicit" (default) ramps the load over DEM steps and
+        relaxes (``relaxation``) to ``ftol``; "polish" (disk RVEs) then solves the
+        equilibrium nearest to the relaxed state by Newton on the RVE's stiffness matrix
+        (:mod:`dem_kernel.implicit`) to ``implicit_tol`` (no further load: removes the
+        relaxation's residual, and yields the relaxed tangent); "implicit" (disk RVEs)
+        solves the equilibrium under the whole increment from the committed state by
+        that Newton (a smooth function of the increment; converges for small increments,
+        ~1e-5), an RVE whose Newton does not converge is relaxed explicitly instead.
+    implicit_tol : float
+        Unbalanced-force ratio of the implicit update (torques included), 0 < tol < 1.
+    implicit_refactor : float
+        The implicit Newton refactors its stiffness matrix when an iteration reduces the
+        unbalanced force by less than this factor (0: every iteration, full Newton;
+        1: only after a line search), 0 <= value <= 1.
+    implicit_max_iter : int
+        Newton iterations of an implicit update before it falls back to the explicit one.
     """
 
     kn: float = 1.0e6
@@ -100,6 +117,10 @@ class DEMParams:
     min_steps: int = 0
     relaxation: str = "fire"
     fire_dt_max: float = 1.2
+    solver: str = "explicit"
+    implicit_tol: float = 1.0e-8
+    implicit_refactor: float = 0.1
+    implicit_max_iter: int = 12
 
     def validate(self) -> None:
         """Raise ``ValueError`` on non-physical values."""
@@ -135,7 +156,17 @@ class DEMParams:
         if not (math.isfinite(self.fire_dt_max) and 0 < self.fire_dt_max * self.dt_safety <= 1):
             raise ValueError("DEMParams.fire_dt_max must be positive and keep FIRE's largest "
                              "step at or below the critical step (fire_dt_max * dt_safety <= 1)")
-        for name, least in (("max_steps", 1), ("min_steps", 0)):
+        if self.solver not in ("explicit", "polish", "implicit"):
+            raise ValueError(f"DEMParams.solver must be 'explicit', 'polish' or 'implicit', "
+                             f"got {self.solver!r}")
+        if not (isinstance(self.implicit_tol, (int, float)) and 0 < self.implicit_tol < 1):
+            raise ValueError(f"DEMParams.implicit_tol must be in (0, 1), "
+                             f"got {self.implicit_tol!r}")
+        if not (isinstance(self.implicit_refactor, (int, float))
+                and 0 <= self.implicit_refactor <= 1):
+            raise ValueError(f"DEMParams.implicit_refactor must be in [0, 1], "
+                             f"got {self.implicit_refactor!r}")
+        for name, least in (("max_steps", 1), ("min_steps", 0), ("implicit_max_iter", 1)):
             val = getattr(self, name)
             if not (isinstance(val, (int, float)) and math.isfinite(val) and val >= least):
                 raise ValueError(f"DEMParams.{name} must be an integer >= {least}, got {val!r}")

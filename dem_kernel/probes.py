@@ -90,7 +90,14 @@ class BatchProbes:
             ``D_ijkl``, Pa, minor symmetry in (k, l). Diagnostics (status, dofs, band per
             RVE) in ``self.stiffness_info``.
         """
+        n = self.n_rve
+        act = np.ones(n, bool) if active is None else np.asarray(active, bool).reshape(n)
+        have = np.zeros(n, bool)
+        if trial and geometric:       # computed by the last implicit update
+            have, D_have = self._implicit_tangents(act)
         with self.timers("tangent"):
-            D, self.stiffness_info = stiffness.stiffness_tangent(self, active, trial,
+            D, self.stiffness_info = stiffness.stiffness_tangent(self, act & ~have, trial,
                                                                  geometric)
+        if have.any():
+            D[have] = stiffness.modes_to_tensor(D_have)
         return D

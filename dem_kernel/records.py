@@ -168,6 +168,7 @@ def guest_batch(template, header, buf):
     b.trial.h[:] = rv[:, 15:19].reshape(m, 2, 2)
     b.trial.T[:] = rv[:, 19]
     b._alloc_load()
+    b._alloc_implicit()
     b._alloc_work()
     b._g_trial[:] = rv[:, 20:24].reshape(m, 2, 2)
     b._resp_c, b._resp_t = b._empty_response(), b._empty_response()
@@ -230,3 +231,4 @@ def take_results(batch, rves, grad_du, header, buf) -> None:
     batch._steps[rves] = steps
     batch._g_trial[rves] = np.asarray(grad_du, float)[rves]
     batch._dirty[rves] = True
+    batch.implicit_info["implicit"][rves] = False    # their tangents stayed with the guest

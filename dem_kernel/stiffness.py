@@ -63,8 +63,10 @@ SLIP_TOL = 1e-3
 #: regularisation of floppy modes, relative to kn (kn r_mean^2 for rotations)
 REG = 1e-9
 _STICK, _SLIDE = 1, 2
-#: kn, kt (N/m), mu, slip_tol, geo (1.0: geometric terms, 0.0: none), reg, as floats
-TangentLaw = namedtuple("TangentLaw", "kn kt mu slip_tol geo reg")
+#: kn, kt (N/m), mu, slip_tol, geo (1.0: geometric terms, 0.0: none), reg, slide_kt
+#: (tangential stiffness kept on sliding contacts, a fraction of kt: 0 for the tangent;
+#: the implicit update's Newton uses a little, see dem_kernel.implicit), as floats
+TangentLaw = namedtuple("TangentLaw", "kn kt mu slip_tol geo reg slide_kt")
 # contact record columns
 _LX, _LY, _NX, _NY, _D, _AI, _AJ, _FN, _FS, _ST = range(10)
 
@@ -164,14 +166,15 @@ def grain_graph(n, ci, cj, m, alive):
 
 
 @njit(cache=True, error_model="numpy")
-def number_dofs(n, ci, cj, rec, m, alive, kt, order, count, dof):
+def number_dofs(n, ci, cj, rec, m, alive, kt, slide_kt, order, count, dof):
     """Dofs of the grains in ``order[:count]``: (x, y, θ) each, -1 if absent (dead
     grains, the translation of the first grain, rotations without a sticking
-    contact). Returns the number of dofs."""
+    contact, or, with ``slide_kt`` > 0, without any contact). Returns the number of
+    dofs."""
     rot = np.zeros(n, np.bool_)
     if kt > 0.0:
         for c in range(m):
-            if rec[c, _ST] == _STICK and alive[ci[c]] and alive[cj[c]]:
+            if (rec[c, _ST] == _STICK or slide_kt > 0.0) and alive[ci[c]] and alive[cj[c]]:
                 rot[ci[c]] = True
                 rot[cj[c]] = True
     dof[:, :] = -1
@@ -205,14 +208,15 @@ def contact_blocks(r, law, V, Kloc, Xloc, Sq, Se):
     G = np.empty((2, 2))                 # dF = G dl + g_i dθ_i + g_j dθ_j
     w = np.empty(2)                      # dfs = w·dl + c_i dθ_i + c_j dθ_j
     sg = 1.0 if fs >= 0.0 else -1.0
+    ks = kt if stick else law.slide_kt * kt
     for p in range(2):
-        w[p] = -kt * t_[p] if stick else -sg * mu * kn * n_[p]
+        w[p] = -ks * t_[p] - (0.0 if stick else sg * mu * kn * n_[p])
     for p in range(2):
         for q in range(2):
             G[p, q] = -kn * n_[p] * n_[q] + t_[p] * w[q]
             G[p, q] += geo * (fn * t_[p] - fs * n_[p]) * t_[q] / d
-    ci_ = kt * ai if stick else 0.0
-    cj_ = kt * aj if stick else 0.0
+    ci_ = ks * ai
+    cj_ = ks * aj
     # ∂dl/∂q columns: u_i -> -I, u_j -> +I; dF/dq (2, 6), dfs/dq (6,)
     dF = np.zeros((2, 6))
     dfs = np.zeros(6)
@@ -335,34 +339,27 @@ def assemble(contacts, alive, dof, b, law, V, system, D, D_aff):
 
 
 @njit(cache=True, error_model="numpy")
-def rve_system(grains, st, r, a, law, D, D_aff):
-    """Contacts, rattlers, ordering and the assembled system of disk RVE ``r``:
-    (A, b, first, X, Sq, grains ordered, grains kept); ``D``, ``D_aff`` get S_ε."""
-    n = grains.poff[r + 1] - grains.poff[r]
-    rx = grains.rx[grains.poff[r]:grains.poff[r + 1]]
-    h = st.h[r]
-    npair = st.npair[r]
+def contact_system(rx, a, V, law, contacts, D, D_aff):
+    """Rattlers, ordering and the assembled system of the touching ``contacts`` (ci, cj,
+    rec, m) of an RVE of grains of radii ``a * rx`` and volume ``V``: (A, b, first, X,
+    Sq, grains ordered, grains kept, alive (n,), dof (n, 3)); ``D``, ``D_aff`` get S_ε."""
+    ci, cj, rec, m = contacts
+    n = rx.shape[0]
     kn = law.kn
-    kt = law.kt
-    V = (h[0, 0] * h[1, 1] - h[0, 1] * h[1, 0]) * grains.z_p[r]
-    ci = np.empty(npair, np.int64)
-    cj = np.empty(npair, np.int64)
-    rec = np.empty((npair, 10))
-    m = touching_contacts(grains, st, r, a, law, ci, cj, rec)
     alive = np.empty(n, np.bool_)
     kept = prune_rattlers(n, ci, cj, m, alive)
     start, adj = grain_graph(n, ci, cj, m, alive)
     order = np.empty(n, np.int64)
     count = rcm_order(alive, start, adj, order)
     dof = np.empty((n, 3), np.int64)
-    nd = number_dofs(n, ci, cj, rec, m, alive, kt, order, count, dof)
+    nd = number_dofs(n, ci, cj, rec, m, alive, law.kt, law.slide_kt, order, count, dof)
     first, b = envelope_pattern(ci, cj, m, alive, dof, nd)
     A = np.zeros((nd, 2 * b + 1))
     X = np.zeros((nd, 3))
     Sq = np.zeros((4, nd))
     D[:, :] = 0.0
     D_aff[:, :] = 0.0
-    assemble((ci, cj, rec, m), alive, dof, b, law, V, (A, X, Sq), D, D_aff)
+    assemble(contacts, alive, dof, b, law, V, (A, X, Sq), D, D_aff)
     rmean = 0.0
     for p in range(n):
         rmean += a * rx[p] / n
@@ -371,7 +368,39 @@ def rve_system(grains, st, r, a, law, D, D_aff):
             g = dof[p, e]
             if g >= 0:
                 A[g, b] += law.reg * kn * (rmean * rmean if e == 2 else 1.0)
+    return A, b, first, X, Sq, count, kept, alive, dof
+
+
+@njit(cache=True, error_model="numpy")
+def rve_system(grains, st, r, a, law, D, D_aff):
+    """Contacts, rattlers, ordering and the assembled system of disk RVE ``r``:
+    (A, b, first, X, Sq, grains ordered, grains kept); ``D``, ``D_aff`` get S_ε."""
+    rx = grains.rx[grains.poff[r]:grains.poff[r + 1]]
+    h = st.h[r]
+    npair = st.npair[r]
+    V = (h[0, 0] * h[1, 1] - h[0, 1] * h[1, 0]) * grains.z_p[r]
+    ci = np.empty(npair, np.int64)
+    cj = np.empty(npair, np.int64)
+    rec = np.empty((npair, 10))
+    m = touching_contacts(grains, st, r, a, law, ci, cj, rec)
+    A, b, first, X, Sq, count, kept, _, _ = contact_system(rx, a, V, law, (ci, cj, rec, m),
+                                                           D, D_aff)
     return A, b, first, X, Sq, count, kept
+
+
+@njit(cache=True, error_model="numpy")
+def solve_tangent(system, D):
+    """Add ``S_q H^-1 Ξ`` to ``D`` (4, 3) from a factored ``system`` (A, b, first, X,
+    Sq); X is overwritten by ``H^-1 Ξ``."""
+    A, b, first, X, Sq = system
+    nd = A.shape[0]
+    envelope_solve(A, b, first, X)
+    for pq in range(4):
+        for mode in range(3):
+            acc = 0.0
+            for g in range(nd):
+                acc += Sq[pq, g] * X[g, mode]
+            D[pq, mode] += acc
 
 
 @njit(cache=True, error_model="numpy")
@@ -389,13 +418,7 @@ def rve_tangent(grains, st, r, a, law, D, D_aff):
     status = envelope_lu(A, b, first, 1e-300)
     if status != 0:
         return status, nd, b, kept
-    envelope_solve(A, b, first, X)
-    for pq in range(4):
-        for mode in range(3):
-            acc = 0.0
-            for g in range(nd):
-                acc += Sq[pq, g] * X[g, mode]
-            D[pq, mode] += acc
+    solve_tangent((A, b, first, X, Sq), D)
     return 0, nd, b, kept
 
 
@@ -478,7 +501,7 @@ def stiffness_tangent(batch, active=None, trial=False, geometric=True,
     info = StiffnessInfo(n)
     p = batch.params
     law = TangentLaw(float(p.kn), float(p.kt), float(p.mu), float(slip_tol),
-                     1.0 if geometric else 0.0, float(reg))
+                     1.0 if geometric else 0.0, float(reg), 0.0)
     use_trial = batch._dirty & act if trial else np.zeros(n, bool)
     for st, sel in ((batch.trial, use_trial), (batch.committed, act & ~use_trial)):
         rves = np.flatnonzero(sel).astype(np.int64)

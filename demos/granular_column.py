@@ -100,6 +100,7 @@ parser.add_argument("--out", default="output/granular_column", help="output fold
 options.add_dem(parser, warm_start=False,
                 warm_start_why=": with friction 0.5 the iterates' path changes the CV case's "
                                "NSR rise by 12 %%")
+options.add_rve_solver(parser)
 options.add_resume(parser, "a phase")
 options.add_plots(parser)
 args = parser.parse_args()
@@ -168,7 +169,7 @@ if args.material == "dem":
 def make_material(beta):
     if args.material == "dem":
         params = dem_kernel.DEMParams(mu=mu, c_s=800.0, beta=beta, eta=eta, ftol=args.ftol,
-                                      relaxation=args.relaxation)
+                                      relaxation=args.relaxation, solver=args.rve_solver)
         tangent, rve_tangent = demo.tangents(args.tangent, isotropic_mandel(test.K, test.G))
         return (lambda s: DEMMaterial(dem_kernel.RVEBatch.from_packing(
                     packing, s.n_points, params, storage=args.storage),

@@ -147,6 +147,8 @@ class DEMMaterial:
             raise ValueError(f"tangent='relaxed' needs disk RVEs, got {batch.kind_name!r} "
                              "grains (use tangent='affine')")
         self.tangent = tangent
+        if tangent == "relaxed" and hasattr(batch, "implicit_tangent"):
+            batch.implicit_tangent = True      # a polished / implicit update returns it
         self._balancer = _balancer(balance, comm, batch)
         self.balance = balance
         self.tangent_fallbacks = 0             # relaxed tangents replaced by Eq. 18

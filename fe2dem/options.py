@@ -88,6 +88,16 @@ def add_dem(parser: argparse.ArgumentParser, warm_start: bool,
     add_balance(parser)
 
 
+def add_rve_solver(parser: argparse.ArgumentParser) -> None:
+    """``--rve-solver`` (``dem_kernel.DEMParams.solver``, disk RVEs)."""
+    parser.add_argument("--rve-solver", choices=("explicit", "polish", "implicit"),
+                        default="explicit",
+                        help="RVE update: explicit ramp and relaxation (default), the same "
+                             "then polished to an exact equilibrium by Newton on the RVE's "
+                             "stiffness matrix (polish), or that Newton on the whole "
+                             "increment, explicit where it fails (implicit)")
+
+
 def add_balance(parser: argparse.ArgumentParser) -> None:
     """``--balance`` (``DEMMaterial(balance=...)``, :mod:`fe2dem.balance`)."""
     parser.add_argument("--balance", choices=("cost", "mesh"), default="cost",

@@ -60,8 +60,11 @@ SECTIONS = ("heat", "assembly", "linear", "dem", "homogenisation", "tangent", "d
 #: the parts of the breakdown, in order; they add up to the wall time
 PARTS = ("heat", "assembly", "linear", "dem_ramp", "dem_relaxation", "homogenisation",
          "tangent", "data", "output", "rest")
-#: counters (DEM steps of the macro RVE updates)
-COUNTS = ("dem_ramp_steps", "dem_relaxation_steps")
+#: counters: DEM steps of the macro RVE updates (the first two), then the implicit RVE
+#: updates' Newton iterations, factorisations and fallbacks to the explicit one
+COUNTS = ("dem_ramp_steps", "dem_relaxation_steps", "dem_implicit_iterations",
+          "dem_implicit_factorisations", "dem_implicit_fallbacks")
+_N_STEPS = 2
 _MEMORY = ("peak_rss", "baseline", "dem_state", "fe_data")
 
 
@@ -169,7 +172,7 @@ class Timers:
         open_ = [t for t in self._stack if t is not None]
         if open_:
             sec[open_[-1][0]] += now - self._since
-        ramp, relax = (self.counts[k] for k in COUNTS)
+        ramp, relax = (self.counts[k] for k in COUNTS[:_N_STEPS])
         f = ramp / (ramp + relax) if ramp + relax else 0.0
         out = {k: sec[k] for k in ("heat", "assembly", "linear")}
         out.update(dem_ramp=f * sec["dem"], dem_relaxation=(1.0 - f) * sec["dem"])
@@ -210,12 +213,16 @@ class Timers:
         out = {"wall_s": float(rows[:, 0].max()),
                "time_s": {k: float(rows[:, 1 + i].max()) for i, k in enumerate(PARTS)},
                "dem_steps": {k.replace("dem_", "").replace("_steps", ""):
-                             int(rows[:, 1 + n_p + i].sum()) for i, k in enumerate(COUNTS)},
+                             int(rows[:, 1 + n_p + i].sum())
+                             for i, k in enumerate(COUNTS[:_N_STEPS])},
+               "dem_implicit": {k.replace("dem_implicit_", ""):
+                                int(rows[:, 1 + n_p + _N_STEPS + i].sum())
+                                for i, k in enumerate(COUNTS[_N_STEPS:])},
                "memory_bytes": mem, "ranks": len(rows), "sections_entered": self.entries}
         if len(rows) > 1:
             out["per_rank_time_s"] = per_rank
-            out["per_rank_dem_steps"] = rows[:, 1 + n_p:1 + n_p + n_c].sum(axis=1).astype(
-                int).tolist()
+            out["per_rank_dem_steps"] = rows[:, 1 + n_p:1 + n_p + _N_STEPS].sum(
+                axis=1).astype(int).tolist()
         out["scenes"] = self._scenes()
         return out
 
@@ -230,7 +237,7 @@ class Timers:
             prev = rows
             out.append({"wall_s": float(d[:, 0].max()),
                         "time_s": {k: float(d[:, 1 + i].max()) for i, k in enumerate(PARTS)},
-                        "dem_steps": int(d[:, 1 + n_p:1 + n_p + len(COUNTS)].sum())})
+                        "dem_steps": int(d[:, 1 + n_p:1 + n_p + _N_STEPS].sum())})
         return out
 
     def line(self) -> str:

@@ -1,0 +1,449 @@
+"""Implicit quasi-static update of disk RVEs: Newton on the RVE's own equilibrium with
+its stiffness matrix (``../shared/TANGENT.md``, "implicit step H dx = -r"), instead of a
+load ramp and an explicit relaxation.
+
+The load of an ``apply`` (cell ``h_c -> F h_c``, ``F = R U``; grain length factor
+``a0 -> a1``, Eq. 16) is applied in one increment from the committed state. Unknowns:
+grain positions (fractional ``s``) and orientations ``th``; the start is affine (``s``
+kept, ``th`` turned by the rigid spin ``theta``). The contact law is the one of
+:func:`dem_kernel.integrate.contact_force` in total form over the increment (a return
+mapping):
+
+* ``fn = kn δ`` (δ the overlap of the grains of radii ``a1 r``);
+* ``fs_trial = fs_c - kt [t·(l - R l_c) - a_i φ_i - a_j φ_j]``, ``fs = fs_trial``
+  clipped to ``|fs| <= mu fn`` (sticking inside the cone, sliding on it), with ``l_c``,
+  ``fs_c`` the committed branch vector and tangential force, ``φ = th - th_c - theta``
+  the grains' own rotations and ``a_i, a_j`` the contact arms (contacts that were open
+  at the commit start from ``fs_c = 0``). A rigid rotation of the cell leaves every
+  force unchanged (objective).
+
+Newton's Jacobian is the RVE stiffness matrix of :mod:`dem_kernel.stiffness`
+(sticking/sliding from the return mapping, geometric terms, rattlers pruned, envelope LU
+on an RCM order). The factors are reused while the unbalanced force falls fast enough
+(modified Newton, ``refactor`` rate), with a backtracking line search; grains outside
+the factored system (rattlers) take their own 3 x 3 Newton step. Converged when
+``mean |f, tq / r_mean| / mean |contact force| < tol`` (the explicit test of
+:func:`dem_kernel.integrate.step_status`, torques included). At convergence the relaxed
+consistent tangent of the final contact state comes from the same assembly
+(``D = S_eps + S_q H^-1 Xi``).
+
+An RVE whose Newton does not converge in ``max_iter`` iterations, or whose grains move
+further than the Verlet skin allows, is reported as not converged: the batch relaxes it
+explicitly instead (``RVEBatch`` with ``DEMParams(solver="implicit")``).
+"""
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+import numpy as np
+from numba import njit, prange
+
+from .contacts import rebuild_pairs
+from .envelope import envelope_lu, envelope_solve
+from .geometry import branch, contact_disk
+from .integrate import set_reach, worker_view
+from .state import rve_arrays
+from .stiffness import (_AI, _AJ, _D, _FN, _FS, _LX, _LY, _NX, _NY, _ST, _SLIDE, _STICK,
+                        TangentLaw, contact_blocks, contact_system, solve_tangent)
+
+#: tol (unbalanced-force ratio), refactor (refactor when one iteration reduces the
+#: ratio by less than this factor), max_iter (int), want_tangent (bool)
+ImplicitControl = namedtuple("ImplicitControl", "tol refactor max_iter want_tangent")
+
+IMPLICIT_OK = 0
+#: why an implicit update stopped unconverged (it then relaxes explicitly)
+IMPLICIT_MAX_ITER = 1       # max_iter iterations
+IMPLICIT_SKIN = 2           # grains moved beyond the Verlet skin
+IMPLICIT_UNSTABLE = 3       # overlap > 1/4 of a centre distance, or not finite
+IMPLICIT_SINGULAR = 4       # zero pivot
+#: tangential stiffness (fraction of kt) the Newton Jacobian keeps on sliding contacts:
+#: with none, a grain whose contacts all slide has no rotational stiffness and a torque
+#: that only a return into the cone can balance, which Newton never finds
+SLIDE_KT = 1e-3
+#: trust region of a Newton step, in mean contact overlaps (:func:`step_cap`)
+STEP_CAP = 0.5
+#: line-search halvings per iteration
+_BACKTRACK = 6
+
+
+@njit(cache=True, error_model="numpy")
+def return_map(s, th, rx, a, pairs, h, ref, law, out):
+    """Contact forces of the current configuration by the return mapping of the module
+    docstring: forces and torques into ``f``, ``tq``, tangential forces into ``ft``,
+    touching contacts into ``ci, cj, rec`` (``out`` = (f, tq, ft, ci, cj, rec));
+    ``pairs`` = (pi, pj, npair), ``ref`` = (l_ref (rotated committed branches), fs_c,
+    th_ref). Returns (contacts, sum |contact force|, largest overlap / distance)."""
+    pi, pj, npair = pairs
+    l_ref, fs_c, th_ref = ref
+    f, tq, ft, ci, cj, rec = out
+    kn, kt, mu = law.kn, law.kt, law.mu
+    f[:, :] = 0.0
+    tq[:] = 0.0
+    m = 0
+    sum_fc = 0.0
+    max_pen = 0.0
+    for k in range(npair):
+        i, j, lx, ly = branch(k, pi, pj, s, h)
+        delta, nx, ny, _, _, _, _ = contact_disk(lx, ly, a * rx[i], a * rx[j])
+        if delta <= 0.0:
+            ft[k] = 0.0
+            continue
+        tx, ty = -ny, nx
+        ai = a * rx[i] - 0.5 * delta
+        aj = a * rx[j] - 0.5 * delta
+        slip = (tx * (lx - l_ref[k, 0]) + ty * (ly - l_ref[k, 1])
+                - ai * (th[i] - th_ref[i]) - aj * (th[j] - th_ref[j]))
+        fn = kn * delta
+        fs = fs_c[k] - kt * slip
+        state = _STICK
+        if abs(fs) > mu * fn:
+            fs = mu * fn if fs > 0.0 else -mu * fn
+            state = _SLIDE
+        ft[k] = fs
+        Fx = fn * nx + fs * tx
+        Fy = fn * ny + fs * ty
+        f[j, 0] += Fx
+        f[j, 1] += Fy
+        f[i, 0] -= Fx
+        f[i, 1] -= Fy
+        tq[i] -= ai * fs
+        tq[j] -= aj * fs
+        d = math.sqrt(lx * lx + ly * ly)
+        ci[m] = i
+        cj[m] = j
+        r = rec[m]
+        r[_LX], r[_LY], r[_NX], r[_NY], r[_D] = lx, ly, nx, ny, d
+        r[_AI], r[_AJ], r[_FN], r[_FS], r[_ST] = ai, aj, fn, fs, state
+        m += 1
+        sum_fc += math.sqrt(fn * fn + fs * fs)
+        max_pen = max(max_pen, delta / d)
+    return m, sum_fc, max_pen
+
+
+@njit(cache=True, error_model="numpy")
+def unbalance(f, tq, rmean, m, sum_fc):
+    """Unbalanced-force ratio mean |(f, tq / r_mean)| / mean |contact force|."""
+    n = f.shape[0]
+    acc = 0.0
+    for p in range(n):
+        t = tq[p] / rmean
+        acc += math.sqrt(f[p, 0] ** 2 + f[p, 1] ** 2 + t * t)
+    if m == 0:
+        return 0.0 if acc == 0.0 else 1.0
+    return (acc / n) / (sum_fc / m)
+
+
+@njit(cache=True, error_model="numpy")
+def rattler_steps(alive, contacts, law, f, tq, rmean, du):
+    """Newton step of every grain outside the factored system that touches another, on
+    its own 3 x 3 block (contacts taken as sticking, so that a grain pushed along a
+    sliding contact rolls back into the cone), into ``du`` (n, 3)."""
+    ci, cj, rec, m = contacts
+    n = f.shape[0]
+    B = np.zeros((n, 3, 3))
+    touched = np.zeros(n, np.bool_)
+    Kl = np.empty((6, 6))
+    Xl = np.empty((6, 3))
+    Sql = np.empty((4, 6))
+    Sel = np.empty((4, 3))
+    row = np.empty(10)
+    for c in range(m):
+        i = ci[c]
+        j = cj[c]
+        if alive[i] and alive[j]:
+            continue
+        row[:] = rec[c]
+        row[_ST] = _STICK
+        contact_blocks(row, law, 1.0, Kl, Xl, Sql, Sel)
+        for p, o in ((i, 0), (j, 3)):
+            if not alive[p]:
+                touched[p] = True
+                for e in range(3):
+                    for g in range(3):
+                        B[p, e, g] += Kl[o + e, o + g]
+    reg = 1e-6 * law.kn
+    for p in range(n):
+        if not touched[p]:
+            continue
+        M = B[p]
+        M[0, 0] += reg
+        M[1, 1] += reg
+        M[2, 2] += reg * rmean * rmean
+        rhs = np.array([f[p, 0], f[p, 1], tq[p]])
+        du[p, :] = np.linalg.solve(M, rhs)
+
+
+@njit(cache=True, error_model="numpy")
+def committed_reference(s, th, pairs, h0, theta, l_ref, fs_c, th_ref, ft):
+    """Committed branch vectors turned by the rigid spin ``theta``, tangential forces and
+    orientations (plus ``theta``) of the pairs ``pairs`` = (pi, pj, npair)."""
+    pi, pj, npair = pairs
+    c = math.cos(theta)
+    sn = math.sin(theta)
+    for k in range(npair):
+        _, _, lx, ly = branch(k, pi, pj, s, h0)
+        l_ref[k, 0] = c * lx - sn * ly
+        l_ref[k, 1] = sn * lx + c * ly
+        fs_c[k] = ft[k]
+    for p in range(th.shape[0]):
+        th_ref[p] = th[p] + theta
+
+
+@njit(cache=True, error_model="numpy")
+def final_cell(theta, U, h0, h, hinv):
+    """``h = R(theta) U h0`` and its inverse; returns |U - I| (Frobenius: the rotation
+    changes no distance, so no pair list)."""
+    c = math.cos(theta)
+    sn = math.sin(theta)
+    F = np.empty((2, 2))
+    F[0, 0] = c * U[0, 0] - sn * U[1, 0]
+    F[0, 1] = c * U[0, 1] - sn * U[1, 1]
+    F[1, 0] = sn * U[0, 0] + c * U[1, 0]
+    F[1, 1] = sn * U[0, 1] + c * U[1, 1]
+    for r in range(2):
+        for q in range(2):
+            h[r, q] = F[r, 0] * h0[0, q] + F[r, 1] * h0[1, q]
+    det = h[0, 0] * h[1, 1] - h[0, 1] * h[1, 0]
+    hinv[0, 0] = h[1, 1] / det
+    hinv[0, 1] = -h[0, 1] / det
+    hinv[1, 0] = -h[1, 0] / det
+    hinv[1, 1] = h[0, 0] / det
+    return math.sqrt((U[0, 0] - 1.0) ** 2 + U[0, 1] ** 2 + U[1, 0] ** 2
+                     + (U[1, 1] - 1.0) ** 2)
+
+
+@njit(cache=True, error_model="numpy")
+def newton_step(system, alive, dof, contacts, law, f, tq, rmean, du):
+    """Grain increments (n, 3) of one (modified) Newton step: the factored ``system``
+    (A, b, first) for its grains, :func:`rattler_steps` for the others."""
+    A, b, first = system
+    n = f.shape[0]
+    nd = A.shape[0]
+    rhs = np.zeros((nd, 1))
+    for p in range(n):
+        for e in range(3):
+            g = dof[p, e]
+            if g >= 0:
+                rhs[g, 0] = f[p, e] if e < 2 else tq[p]
+    envelope_solve(A, b, first, rhs)
+    du[:, :] = 0.0
+    rattler_steps(alive, contacts, law, f, tq, rmean, du)
+    for p in range(n):
+        if alive[p]:
+            for e in range(3):
+                g = dof[p, e]
+                du[p, e] = rhs[g, 0] if g >= 0 else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def step_cap(du, overlap, rmean):
+    """Largest fraction <= 1 of the step ``du`` (n, 3) that moves no grain by more than
+    :data:`STEP_CAP` mean overlaps ``overlap`` (rotations: times ``rmean``): a trust
+    region against the near-mechanisms of sliding contacts."""
+    big = 0.0
+    for p in range(du.shape[0]):
+        big = max(big, abs(du[p, 0]), abs(du[p, 1]), abs(du[p, 2]) * rmean)
+    cap = STEP_CAP * overlap
+    return 1.0 if big <= cap else cap / big
+
+
+@njit(cache=True, error_model="numpy")
+def set_up(r, grains, st, load, ws):
+    """Pair list (at the start cell, for the larger grains), reference of the return
+    mapping, final cell and Verlet margin of RVE ``r``: (npair, (l_ref, fs_c, th_ref),
+    hinv, margin); -> npair < 0 on a pair-list overflow."""
+    s, th, rx, pi, pj, ft, h = rve_arrays(grains, st, r)
+    n = s.shape[0]
+    reach = ws[3]
+    h0 = load.h_start[r].copy()
+    amax = max(load.a0[r], load.a1[r])
+    skin = grains.skin[r]
+    reach_ref = grains.reach_ref[grains.poff[r]:grains.poff[r + 1]]
+    set_reach(reach, reach_ref, amax)
+    npair = rebuild_pairs(s, reach, h0, skin, pi, pj, ft, st.npair[r], ws[4], ws[5], ws[6],
+                          ws[7], ws[8])
+    l_ref = np.empty((max(npair, 0), 2))
+    fs_c = np.empty(max(npair, 0))
+    th_ref = np.empty(n)
+    hinv = np.empty((2, 2))
+    if npair < 0:
+        return npair, (l_ref, fs_c, th_ref), hinv, 0.0
+    committed_reference(s, th, (pi, pj, npair), h0, load.theta[r], l_ref, fs_c, th_ref, ft)
+    th[:] = th_ref
+    defo = final_cell(load.theta[r], load.U[r], h0, h, hinv)
+    rmax = 0.0
+    for p in range(n):
+        rmax = max(rmax, reach_ref[p])
+    margin = skin - defo * (2.0 * amax * rmax + 2.0 * skin)
+    return npair, (l_ref, fs_c, th_ref), hinv, margin
+
+
+@njit(cache=True, error_model="numpy")
+def evaluate(s, th, model):
+    """Return mapping and unbalanced-force ratio of the configuration ``s, th``
+    (``model`` = (rx, a, pairs, h, ref, law, out, r_mean), see :func:`return_map`):
+    (contacts, sum |fc|, max overlap, ratio)."""
+    rx, a, pairs, h, ref, law, out, rmean = model
+    m, sum_fc, max_pen = return_map(s, th, rx, a, pairs, h, ref, law, out)
+    return m, sum_fc, max_pen, unbalance(out[0], out[1], rmean, m, sum_fc)
+
+
+@njit(cache=True, error_model="numpy")
+def line_search(s, th, du, hinv, alpha, ratio, model):
+    """Backtracking from the step ``alpha du`` until the unbalanced-force ratio falls
+    below ``ratio`` (at most :data:`_BACKTRACK` halvings, then no step: ``alpha`` 0;
+    ``model`` of :func:`evaluate`). Returns (alpha, contacts, sum |fc|, max overlap, new
+    ratio)."""
+    n = s.shape[0]
+    s0 = s.copy()
+    th0 = th.copy()
+    for _ in range(_BACKTRACK + 1):
+        for p in range(n):
+            s[p, 0] = s0[p, 0] + alpha * (hinv[0, 0] * du[p, 0] + hinv[0, 1] * du[p, 1])
+            s[p, 1] = s0[p, 1] + alpha * (hinv[1, 0] * du[p, 0] + hinv[1, 1] * du[p, 1])
+            th[p] = th0[p] + alpha * du[p, 2]
+        m, sum_fc, max_pen, new = evaluate(s, th, model)
+        if new < ratio or alpha == 0.0:
+            break
+        alpha = 0.5 * alpha if alpha > 0.5 ** _BACKTRACK else 0.0   # last: no step
+    return alpha, m, sum_fc, max_pen, new
+
+
+@njit(cache=True, error_model="numpy")
+def implicit_rve(r, w, grains, st, load, law, ctl, work, D):
+    """Implicit update of disk RVE ``r`` (trial state ``st``, the start state of the
+    load ``load`` of :class:`~dem_kernel.tables.LoadTable`; ``law``
+    :class:`~dem_kernel.stiffness.TangentLaw`, ``ctl`` :data:`ImplicitControl`) with
+    the scratch of worker ``w``; the relaxed tangent (4, 3) into ``D`` when
+    ``ctl.want_tangent``. An update that does not converge leaves the state as it found
+    it. Returns (status, iterations, pair count, ratio, factorisations): status
+    :data:`IMPLICIT_OK`, a reason > 0 (``IMPLICIT_*``) or a negative pair-list status."""
+    s, th, rx, pi, pj, ft, h = rve_arrays(grains, st, r)
+    n = s.shape[0]
+    saved = (s.copy(), th.copy(), pi.copy(), pj.copy(), ft.copy(), h.copy())
+    ws = worker_view(w, n, pi.shape[0], work)
+    f, tq = ws[0], ws[1]
+    a = load.a1[r]
+    npair, ref, hinv, margin = set_up(r, grains, st, load, ws)
+    if npair < 0:
+        return npair, 0, 0, 0.0, 0
+    rmean = 0.0
+    for p in range(n):
+        rmean += a * rx[p] / n
+    V = (h[0, 0] * h[1, 1] - h[0, 1] * h[1, 0]) * grains.z_p[r]
+    contacts = (np.empty(npair, np.int64), np.empty(npair, np.int64), np.empty((npair, 10)))
+    out = (f, tq, ft) + contacts
+    model = (rx, a, (pi, pj, npair), h, ref, law, out, rmean)
+    m, sum_fc, max_pen, ratio = evaluate(s, th, model)
+    Dk = np.zeros((4, 3))
+    du = np.zeros((n, 3))
+    disp = np.zeros(n)
+    n_fact = 0
+    refactor = True
+    status = IMPLICIT_MAX_ITER
+    A, b, first = np.zeros((1, 1)), 0, np.zeros(1, np.int64)
+    alive = np.zeros(n, np.bool_)
+    dof = np.zeros((n, 3), np.int64)
+    its = 0
+    while status == IMPLICIT_MAX_ITER and its < ctl.max_iter:
+        if max_pen > 0.25 or not math.isfinite(ratio):
+            status = IMPLICIT_UNSTABLE
+        elif ratio < ctl.tol:
+            status = IMPLICIT_OK
+        if status != IMPLICIT_MAX_ITER:
+            break
+        its += 1
+        if refactor:
+            A, b, first, _, _, _, _, alive, dof = contact_system(
+                rx, a, V, law, contacts + (m,), Dk, Dk.copy())
+            if envelope_lu(A, b, first, 1e-300) != 0:
+                status = IMPLICIT_SINGULAR
+                break
+            n_fact += 1
+        newton_step((A, b, first), alive, dof, contacts + (m,), law, f, tq, rmean, du)
+        alpha = step_cap(du, sum_fc / max(m, 1) / law.kn, rmean)
+        alpha, m, sum_fc, max_pen, new = line_search(s, th, du, hinv, alpha, ratio, model)
+        for p in range(n):
+            disp[p] += alpha * math.sqrt(du[p, 0] ** 2 + du[p, 1] ** 2)
+            if 2.0 * disp[p] >= margin:
+                status = IMPLICIT_SKIN
+        if alpha == 0.0:
+            if not refactor:
+                refactor = True          # an old factorisation: try a fresh one
+                continue
+            break                        # stalled (active-set chatter): explicit instead
+        refactor = new > ctl.refactor * ratio
+        ratio = new
+    if status == IMPLICIT_MAX_ITER and ratio < ctl.tol:
+        status = IMPLICIT_OK
+    if status != IMPLICIT_OK:
+        restore(saved, (s, th, pi, pj, ft, h))
+        return status, its, st.npair[r], ratio, n_fact
+    for p in range(n):                   # fractional positions back into [0, 1)
+        s[p, 0] -= math.floor(s[p, 0])
+        s[p, 1] -= math.floor(s[p, 1])
+    if ctl.want_tangent:
+        n_fact += final_tangent(rx, a, V, law, contacts + (m,), D)
+    return status, its, npair, ratio, n_fact
+
+
+@njit(cache=True, error_model="numpy")
+def restore(saved, state):
+    """Copy the arrays of ``saved`` back into those of ``state``."""
+    s, th, pi, pj, ft, h = state
+    s[:, :] = saved[0]
+    th[:] = saved[1]
+    pi[:] = saved[2]
+    pj[:] = saved[3]
+    ft[:] = saved[4]
+    h[:, :] = saved[5]
+
+
+@njit(cache=True, error_model="numpy")
+def final_tangent(rx, a, V, law, contacts, D):
+    """Relaxed consistent tangent (4, 3) of the converged contact state into ``D`` (NaN
+    where the stiffness matrix is singular); returns the factorisations done (1)."""
+    consistent = TangentLaw(law.kn, law.kt, law.mu, law.slip_tol, law.geo, law.reg, 0.0)
+    Dk = np.zeros((4, 3))
+    A, b, first, X, Sq, count, _, _, _ = contact_system(rx, a, V, consistent, contacts, Dk,
+                                                        Dk.copy())
+    if count > 0 and envelope_lu(A, b, first, 1e-300) == 0:
+        solve_tangent((A, b, first, X, Sq), Dk)
+        D[:, :] = Dk
+    else:
+        D[:, :] = np.nan
+    return 1
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def implicit_batch(rve_list, nworkers, grains, st, load, law, ctl, work, out):
+    """:func:`implicit_rve` of the RVEs in ``rve_list`` over ``nworkers`` threads
+    (cyclic split); ``out`` = (status, iterations, ratio, factorisations (n_rve,),
+    tangents (n_rve, 4, 3))."""
+    out_status, out_its, out_ratio, out_fact, out_D = out   # unpacked (tables.py)
+    npair = st.npair
+    m = rve_list.shape[0]
+    for w in prange(nworkers):
+        for q in range(w, m, nworkers):
+            r = rve_list[q]
+            status, its, npr, ratio, nf = implicit_rve(r, w, grains, st, load, law, ctl,
+                                                       work, out_D[r])
+            out_status[r] = status
+            out_its[r] = its
+            out_ratio[r] = ratio
+            out_fact[r] = nf
+            if npr >= 0:
+                npair[r] = npr
+
+
+def implicit_control(params, want_tangent: bool) -> ImplicitControl:
+    """:data:`ImplicitControl` of a batch's :class:`~dem_kernel.params.DEMParams`."""
+    return ImplicitControl(float(params.implicit_tol), float(params.implicit_refactor),
+                           int(params.implicit_max_iter), bool(want_tangent))
+
+
+def tangent_law(params, reg: float, slide_kt: float = SLIDE_KT) -> TangentLaw:
+    """The contact law of the implicit update's Jacobian (geometric terms on)."""
+    return TangentLaw(float(params.kn), float(params.kt), float(params.mu), 0.0, 1.0,
+                      float(reg), float(slide_kt))

@@ -26,7 +26,8 @@ class ImplicitUpdate:
         returns it without a new assembly. Set by ``fe2dem.DEMMaterial(tangent="relaxed")``.
     implicit_info : dict
         Of the last ``apply``, per RVE: ``iterations``, ``factorisations`` (int) and
-        ``implicit`` (bool: converged implicitly; False where it fell back or did not run),
+        ``implicit`` (bool: ended at an implicit equilibrium, with its tangent; False where
+        the explicit relaxation stands or nothing ran),
         ``reason`` (0 converged, else why it stopped: ``dem_kernel.implicit.IMPLICIT_*``).
     """
 
@@ -49,7 +50,7 @@ class ImplicitUpdate:
         """``solver="implicit"``: the implicit update of RVEs ``rves`` from their
         committed states (a continued trial, ``start="trial"``, starts again from the
         commit: the update is a function of the increment); the RVEs it leaves
-        unconverged relax explicitly. ``solver="polish"``: the explicit relaxation, then
+        unconverged relax explicitly and are then polished. ``solver="polish"``: the explicit relaxation, then
         the implicit update of its result under no further load (the equilibrium to
         ``implicit_tol`` nearest to the relaxed state)."""
         solver = self.params.solver
@@ -79,10 +80,15 @@ class ImplicitUpdate:
         self._status[rves] = STATUS_OK        # polish: a failed one keeps its relaxation
         if solver == "implicit":
             self._steps[rves[ok]] = 0
-            if failed.size:
+            if failed.size:            # relaxed explicitly, then polished
                 sub = np.zeros(self.n_rve, bool)
                 sub[failed] = True
                 super()._relax(failed, g, T, sub, np.zeros(self.n_rve, bool))
+                done = failed[self._status[failed] == STATUS_OK]
+                self._implicit(done, self._at_rest(done, T), from_commit=False)
+                polished = done[self._status[done] == IMPLICIT_OK]
+                info["implicit"][polished] = True
+                self._status[done] = STATUS_OK
 
     def _at_rest(self, rves, T):
         """Load table of no further load on the trial states of ``rves`` at ``T``."""

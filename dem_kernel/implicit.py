@@ -21,7 +21,8 @@ Newton's Jacobian is the RVE stiffness matrix of :mod:`dem_kernel.stiffness`
 (sticking/sliding from the return mapping, geometric terms, rattlers pruned, envelope LU
 on an RCM order). The factors are reused while the unbalanced force falls fast enough
 (modified Newton, ``refactor`` rate), with a backtracking line search; grains outside
-the factored system (rattlers) take their own 3 x 3 Newton step. Converged when
+the factored system (rattlers) are moved out of their overlaps (they carry no force at
+equilibrium). Converged when
 ``mean |f, tq / r_mean| / mean |contact force| < tol`` (the explicit test of
 :func:`dem_kernel.integrate.step_status`, torques included). At convergence the relaxed
 consistent tangent of the final contact state comes from the same assembly
@@ -44,12 +45,19 @@ from .envelope import envelope_lu, envelope_solve
 from .geometry import branch, contact_disk
 from .integrate import set_reach, worker_view
 from .state import rve_arrays
-from .stiffness import (_AI, _AJ, _D, _FN, _FS, _LX, _LY, _NX, _NY, _ST, _SLIDE, _STICK,
-                        TangentLaw, contact_blocks, contact_system, solve_tangent)
+from .stiffness import (_AI, _AJ, _D, _FN, _FS, _GN, _GP, _GS, _LX, _LY, _NX, _NY, _ST, _SLIDE,
+                        _STICK, REC, TangentLaw, contact_system, prune_rattlers,
+                        solve_tangent)
 
-#: tol (unbalanced-force ratio), refactor (refactor when one iteration reduces the
-#: ratio by less than this factor), max_iter (int), want_tangent (bool)
-ImplicitControl = namedtuple("ImplicitControl", "tol refactor max_iter want_tangent")
+#: contact record of the implicit update: the stiffness module's columns and the trial
+#: tangential force of the return mapping
+_TR = REC
+REC_I = REC + 1
+
+#: tol (unbalanced-force ratio), accept (the ratio an update that stalls above ``tol``
+#: may end at), refactor (refactor when one iteration reduces the ratio by less than
+#: this factor), max_iter (int), want_tangent (bool)
+ImplicitControl = namedtuple("ImplicitControl", "tol accept refactor max_iter want_tangent")
 
 IMPLICIT_OK = 0
 #: why an implicit update stopped unconverged (it then relaxes explicitly)
@@ -61,10 +69,35 @@ IMPLICIT_SINGULAR = 4       # zero pivot
 #: with none, a grain whose contacts all slide has no rotational stiffness and a torque
 #: that only a return into the cone can balance, which Newton never finds
 SLIDE_KT = 1e-3
+#: half width of the smoothed Coulomb cone, relative to mu fn (:func:`cone`): contacts
+#: within it carry a tangential force that differs from the hard cone by at most w / 4
+SMOOTH = 0.01
 #: trust region of a Newton step, in mean contact overlaps (:func:`step_cap`)
 STEP_CAP = 0.5
+#: active-set predictions (each a new factorisation) per Newton iteration
+_ACTIVE_SWEEPS = 3
 #: line-search halvings per iteration
 _BACKTRACK = 6
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def cone(trial, fmax):
+    """Coulomb limit of a trial tangential force, smoothed over a band of relative width
+    :data:`SMOOTH` on each side of the cone: (fs, g', g - y g') with ``y = |trial| /
+    fmax`` and ``fs = sign(trial) fmax g(y)``, g(y) = y inside, 1 outside, and
+    ``y - (y - 1 + w)^2 / (4 w)`` in the band (C1: Newton's Jacobian has no jump at the
+    cone; ``dfs = g' dtrial + sign mu (g - y g') dfn``)."""
+    y = abs(trial) / fmax if fmax > 0.0 else math.inf
+    sg = 1.0 if trial >= 0.0 else -1.0
+    w = SMOOTH
+    if y <= 1.0 - w:
+        return trial, 1.0, 0.0
+    if y >= 1.0 + w:
+        return sg * fmax, 0.0, 1.0
+    z = y - (1.0 - w)
+    g = y - z * z / (4.0 * w)
+    gp = 1.0 - z / (2.0 * w)
+    return sg * fmax * g, gp, g - y * gp
 
 
 @njit(cache=True, error_model="numpy")
@@ -95,11 +128,8 @@ def return_map(s, th, rx, a, pairs, h, ref, law, out):
         slip = (tx * (lx - l_ref[k, 0]) + ty * (ly - l_ref[k, 1])
                 - ai * (th[i] - th_ref[i]) - aj * (th[j] - th_ref[j]))
         fn = kn * delta
-        fs = fs_c[k] - kt * slip
-        state = _STICK
-        if abs(fs) > mu * fn:
-            fs = mu * fn if fs > 0.0 else -mu * fn
-            state = _SLIDE
+        trial = fs_c[k] - kt * slip
+        fs, gp, gs = cone(trial, mu * fn)
         ft[k] = fs
         Fx = fn * nx + fs * tx
         Fy = fn * ny + fs * ty
@@ -114,7 +144,9 @@ def return_map(s, th, rx, a, pairs, h, ref, law, out):
         cj[m] = j
         r = rec[m]
         r[_LX], r[_LY], r[_NX], r[_NY], r[_D] = lx, ly, nx, ny, d
-        r[_AI], r[_AJ], r[_FN], r[_FS], r[_ST] = ai, aj, fn, fs, state
+        r[_AI], r[_AJ], r[_FN], r[_FS] = ai, aj, fn, fs
+        r[_ST], r[_GP], r[_GS], r[_TR] = _STICK if gp > 0.0 else _SLIDE, gp, gs, trial
+        r[_GN] = 1.0
         m += 1
         sum_fc += math.sqrt(fn * fn + fs * fs)
         max_pen = max(max_pen, delta / d)
@@ -135,43 +167,71 @@ def unbalance(f, tq, rmean, m, sum_fc):
 
 
 @njit(cache=True, error_model="numpy")
-def rattler_steps(alive, contacts, law, f, tq, rmean, du):
-    """Newton step of every grain outside the factored system that touches another, on
-    its own 3 x 3 block (contacts taken as sticking, so that a grain pushed along a
-    sliding contact rolls back into the cone), into ``du`` (n, 3)."""
+def clear_rattlers(s, hinv, alive, contacts, kn):
+    """Move every rattler (a grain outside the load-bearing set ``alive``: fewer than two
+    load-bearing contacts, :func:`~dem_kernel.stiffness.prune_rattlers`) out of its
+    overlaps, along the normals by the overlap and 0.1 % more (a contact between two
+    rattlers shared): at equilibrium a rattler carries no force. Returns the number of
+    rattler contacts."""
     ci, cj, rec, m = contacts
-    n = f.shape[0]
-    B = np.zeros((n, 3, 3))
-    touched = np.zeros(n, np.bool_)
-    Kl = np.empty((6, 6))
-    Xl = np.empty((6, 3))
-    Sql = np.empty((4, 6))
-    Sel = np.empty((4, 3))
-    row = np.empty(10)
+    moved = 0
     for c in range(m):
         i = ci[c]
         j = cj[c]
         if alive[i] and alive[j]:
             continue
-        row[:] = rec[c]
-        row[_ST] = _STICK
-        contact_blocks(row, law, 1.0, Kl, Xl, Sql, Sel)
-        for p, o in ((i, 0), (j, 3)):
+        moved += 1
+        gap = 1.001 * rec[c, _FN] / kn
+        share = 0.5 if not (alive[i] or alive[j]) else 1.0
+        for p, sgn in ((i, -1.0), (j, 1.0)):
             if not alive[p]:
-                touched[p] = True
-                for e in range(3):
-                    for g in range(3):
-                        B[p, e, g] += Kl[o + e, o + g]
-    reg = 1e-6 * law.kn
+                dx = sgn * share * gap * rec[c, _NX]
+                dy = sgn * share * gap * rec[c, _NY]
+                s[p, 0] += hinv[0, 0] * dx + hinv[0, 1] * dy
+                s[p, 1] += hinv[1, 0] * dx + hinv[1, 1] * dy
+    return moved
+
+
+@njit(cache=True, error_model="numpy")
+def load_bearing_unbalance(f, tq, contacts, alive, rmean, sum_fc):
+    """Unbalanced-force ratio of the load-bearing grains ``alive`` without the forces of
+    the rattlers' contacts (which :func:`clear_rattlers` removes), as :func:`unbalance`."""
+    ci, cj, rec, m = contacts
+    n = f.shape[0]
+    g3 = np.empty((n, 3))
     for p in range(n):
-        if not touched[p]:
+        g3[p, 0] = f[p, 0]
+        g3[p, 1] = f[p, 1]
+        g3[p, 2] = tq[p]
+    exclude_rattlers(g3, alive, contacts)
+    acc = 0.0
+    for p in range(n):
+        if alive[p]:
+            acc += math.sqrt(g3[p, 0] ** 2 + g3[p, 1] ** 2 + (g3[p, 2] / rmean) ** 2)
+    if m == 0:
+        return 0.0 if acc == 0.0 else 1.0
+    return (acc / n) / (sum_fc / m)
+
+
+@njit(cache=True, error_model="numpy")
+def exclude_rattlers(g3, alive, contacts):
+    """Take the forces and torques of the contacts of rattlers (grains not ``alive``)
+    out of the generalised forces ``g3`` (n, 3)."""
+    ci, cj, rec, m = contacts
+    for c in range(m):
+        i = ci[c]
+        j = cj[c]
+        if alive[i] and alive[j]:
             continue
-        M = B[p]
-        M[0, 0] += reg
-        M[1, 1] += reg
-        M[2, 2] += reg * rmean * rmean
-        rhs = np.array([f[p, 0], f[p, 1], tq[p]])
-        du[p, :] = np.linalg.solve(M, rhs)
+        fn, fs = rec[c, _FN], rec[c, _FS]
+        Fx = fn * rec[c, _NX] - fs * rec[c, _NY]
+        Fy = fn * rec[c, _NY] + fs * rec[c, _NX]
+        g3[j, 0] -= Fx
+        g3[j, 1] -= Fy
+        g3[j, 2] += rec[c, _AJ] * fs
+        g3[i, 0] += Fx
+        g3[i, 1] += Fy
+        g3[i, 2] += rec[c, _AI] * fs
 
 
 @njit(cache=True, error_model="numpy")
@@ -214,21 +274,45 @@ def final_cell(theta, U, h0, h, hinv):
 
 
 @njit(cache=True, error_model="numpy")
-def newton_step(system, alive, dof, contacts, law, f, tq, rmean, du):
-    """Grain increments (n, 3) of one (modified) Newton step: the factored ``system``
-    (A, b, first) for its grains, :func:`rattler_steps` for the others."""
+def newton_step(system, alive, dof, contacts, offset, law, f, tq, du):
+    """Grain increments (n, 3) of one (modified) Newton step on the factored ``system``
+    (A, b, first) (zero for the rattlers, :func:`clear_rattlers` moves them). The
+    forces of the rattlers' contacts are left out of the right-hand side: clearing
+    removes them (counted in, they make the rattler and its neighbour take turns)."""
     A, b, first = system
+    ci, cj, rec, m = contacts
     n = f.shape[0]
     nd = A.shape[0]
+    g3 = np.empty((n, 3))
+    for p in range(n):
+        g3[p, 0] = f[p, 0]
+        g3[p, 1] = f[p, 1]
+        g3[p, 2] = tq[p]
+    exclude_rattlers(g3, alive, contacts)
+    for c in range(m):                   # predicted switches: force jumps
+        dn = offset[c, 0]
+        d0 = offset[c, 1]
+        if dn == 0.0 and d0 == 0.0:
+            continue
+        i = ci[c]
+        j = cj[c]
+        nx, ny = rec[c, _NX], rec[c, _NY]
+        Fx = dn * nx - d0 * ny
+        Fy = dn * ny + d0 * nx
+        g3[j, 0] += Fx
+        g3[j, 1] += Fy
+        g3[i, 0] -= Fx
+        g3[i, 1] -= Fy
+        g3[i, 2] -= rec[c, _AI] * d0
+        g3[j, 2] -= rec[c, _AJ] * d0
     rhs = np.zeros((nd, 1))
     for p in range(n):
         for e in range(3):
             g = dof[p, e]
             if g >= 0:
-                rhs[g, 0] = f[p, e] if e < 2 else tq[p]
+                rhs[g, 0] = g3[p, e]
     envelope_solve(A, b, first, rhs)
     du[:, :] = 0.0
-    rattler_steps(alive, contacts, law, f, tq, rmean, du)
     for p in range(n):
         if alive[p]:
             for e in range(3):
@@ -281,12 +365,15 @@ def set_up(r, grains, st, load, ws):
 
 @njit(cache=True, error_model="numpy")
 def evaluate(s, th, model):
-    """Return mapping and unbalanced-force ratio of the configuration ``s, th``
-    (``model`` = (rx, a, pairs, h, ref, law, out, r_mean), see :func:`return_map`):
-    (contacts, sum |fc|, max overlap, ratio)."""
-    rx, a, pairs, h, ref, law, out, rmean = model
+    """Return mapping, load-bearing grains (into ``alive``) and their unbalanced-force
+    ratio of the configuration ``s, th`` (``model`` = (rx, a, pairs, h, ref, law, out,
+    r_mean, alive), see :func:`return_map`): (contacts, sum |fc|, max overlap, ratio)."""
+    rx, a, pairs, h, ref, law, out, rmean, alive = model
     m, sum_fc, max_pen = return_map(s, th, rx, a, pairs, h, ref, law, out)
-    return m, sum_fc, max_pen, unbalance(out[0], out[1], rmean, m, sum_fc)
+    f, tq, _, ci, cj, rec = out
+    prune_rattlers(f.shape[0], ci, cj, m, alive)
+    return m, sum_fc, max_pen, load_bearing_unbalance(f, tq, (ci, cj, rec, m), alive, rmean,
+                                                      sum_fc)
 
 
 @njit(cache=True, error_model="numpy")
@@ -311,6 +398,59 @@ def line_search(s, th, du, hinv, alpha, ratio, model):
 
 
 @njit(cache=True, error_model="numpy")
+def predict_active_set(du, contacts, alive, law, offset):
+    """Semi-smooth Newton: the sticking or sliding branch each contact takes at the end
+    of the step ``du`` (n, 3), from its trial force and normal force linearised along
+    the step. A contact whose branch changes gets that branch's linearisation in the
+    record (``_GP``, ``_GS``) and the jump of its tangential force at the current
+    configuration in ``offset``. Returns the number of switches."""
+    ci, cj, rec, m = contacts
+    kn, kt, mu = law.kn, law.kt, law.mu
+    flips = 0
+    for c in range(m):
+        i = ci[c]
+        j = cj[c]
+        if not (alive[i] and alive[j]):
+            continue
+        r = rec[c]
+        nx, ny = r[_NX], r[_NY]
+        dlx = du[j, 0] - du[i, 0]
+        dly = du[j, 1] - du[i, 1]
+        tr = r[_TR] - kt * (-ny * dlx + nx * dly - r[_AI] * du[i, 2] - r[_AJ] * du[j, 2])
+        fn = r[_FN] - kn * (nx * dlx + ny * dly)
+        fmax = mu * fn
+        open_now = r[_GN] == 0.0
+        if open_now != (fn <= 0.0):
+            flips += 1
+            if fn <= 0.0:                # opens: its force vanishes
+                r[_GN], r[_GP], r[_GS] = 0.0, 0.0, 0.0
+                offset[c, 0] = -r[_FN]
+                offset[c, 1] = -r[_FS]
+                continue
+            r[_GN] = 1.0                 # closes again: back to its return mapping
+            offset[c, 0] = 0.0
+            offset[c, 1] = 0.0
+            stick_now = not (abs(r[_TR]) <= mu * r[_FN])
+            r[_GP], r[_GS] = (0.0, 1.0) if stick_now else (1.0, 0.0)
+        if fn <= 0.0:
+            continue
+        stick_now = r[_GP] >= 0.5
+        y = abs(tr) / fmax if fmax > 0.0 else math.inf
+        if (stick_now and y <= 1.0 + SMOOTH) or (not stick_now and y >= 1.0 - SMOOTH):
+            continue                     # stays on its branch (or in the smoothed band)
+        stick_next = not stick_now
+        flips += 1
+        if stick_next:
+            r[_GP], r[_GS], r[_ST] = 1.0, 0.0, _STICK
+            offset[c, 1] = r[_TR] - r[_FS]
+        else:
+            sg = 1.0 if tr >= 0.0 else -1.0
+            r[_GP], r[_GS], r[_ST] = 0.0, 1.0, _SLIDE
+            offset[c, 1] = sg * mu * r[_FN] - r[_FS]
+    return flips
+
+
+@njit(cache=True, error_model="numpy")
 def implicit_rve(r, w, grains, st, load, law, ctl, work, D):
     """Implicit update of disk RVE ``r`` (trial state ``st``, the start state of the
     load ``load`` of :class:`~dem_kernel.tables.LoadTable`; ``law``
@@ -332,15 +472,17 @@ def implicit_rve(r, w, grains, st, load, law, ctl, work, D):
     for p in range(n):
         rmean += a * rx[p] / n
     V = (h[0, 0] * h[1, 1] - h[0, 1] * h[1, 0]) * grains.z_p[r]
-    contacts = (np.empty(npair, np.int64), np.empty(npair, np.int64), np.empty((npair, 10)))
+    contacts = (np.empty(npair, np.int64), np.empty(npair, np.int64), np.empty((npair, REC_I)))
     out = (f, tq, ft) + contacts
-    model = (rx, a, (pi, pj, npair), h, ref, law, out, rmean)
+    alive_now = np.zeros(n, np.bool_)
+    model = (rx, a, (pi, pj, npair), h, ref, law, out, rmean, alive_now)
     m, sum_fc, max_pen, ratio = evaluate(s, th, model)
     Dk = np.zeros((4, 3))
     du = np.zeros((n, 3))
     disp = np.zeros(n)
     n_fact = 0
     refactor = True
+    predict = True
     status = IMPLICIT_MAX_ITER
     A, b, first = np.zeros((1, 1)), 0, np.zeros(1, np.int64)
     alive = np.zeros(n, np.bool_)
@@ -354,29 +496,45 @@ def implicit_rve(r, w, grains, st, load, law, ctl, work, D):
         if status != IMPLICIT_MAX_ITER:
             break
         its += 1
-        if refactor:
-            A, b, first, _, _, _, _, alive, dof = contact_system(
-                rx, a, V, law, contacts + (m,), Dk, Dk.copy())
-            if envelope_lu(A, b, first, 1e-300) != 0:
-                status = IMPLICIT_SINGULAR
+        offset = np.zeros((m, 2))
+        for _ in range(_ACTIVE_SWEEPS if predict else 1):
+            if refactor:
+                A, b, first, _, _, _, _, alive, dof = contact_system(
+                    rx, a, V, law, contacts + (m,), Dk, Dk.copy())
+                if envelope_lu(A, b, first, 1e-300) != 0:
+                    status = IMPLICIT_SINGULAR
+                    break
+                n_fact += 1
+            newton_step((A, b, first), alive, dof, contacts + (m,), offset, law, f, tq, du)
+            if not predict or predict_active_set(du, contacts + (m,), alive, law,
+                                                 offset) == 0:
                 break
-            n_fact += 1
-        newton_step((A, b, first), alive, dof, contacts + (m,), law, f, tq, rmean, du)
+            refactor = True
+        if status == IMPLICIT_SINGULAR:
+            break
         alpha = step_cap(du, sum_fc / max(m, 1) / law.kn, rmean)
         alpha, m, sum_fc, max_pen, new = line_search(s, th, du, hinv, alpha, ratio, model)
+        if clear_rattlers(s, hinv, alive_now, contacts + (m,), law.kn) > 0:
+            m, sum_fc, max_pen, new = evaluate(s, th, model)
         for p in range(n):
             disp[p] += alpha * math.sqrt(du[p, 0] ** 2 + du[p, 1] ** 2)
             if 2.0 * disp[p] >= margin:
                 status = IMPLICIT_SKIN
         if alpha == 0.0:
-            if not refactor:
-                refactor = True          # an old factorisation: try a fresh one
+            if predict or not refactor:
+                predict = False          # the plain Newton direction of this state next
+                refactor = True
                 continue
-            break                        # stalled (active-set chatter): explicit instead
+            break                        # stalled (active-set chatter)
+        predict = True
         refactor = new > ctl.refactor * ratio
         ratio = new
-    if status == IMPLICIT_MAX_ITER and ratio < ctl.tol:
-        status = IMPLICIT_OK
+    if status == IMPLICIT_MAX_ITER and ratio < ctl.accept:
+        status = IMPLICIT_OK             # stalled, but well below the explicit tolerance
+    if status == IMPLICIT_OK:            # every grain and contact, rattlers included
+        ratio = unbalance(f, tq, rmean, m, sum_fc)
+        if not ratio < ctl.accept:
+            status = IMPLICIT_MAX_ITER
     if status != IMPLICIT_OK:
         restore(saved, (s, th, pi, pj, ft, h))
         return status, its, st.npair[r], ratio, n_fact
@@ -439,8 +597,9 @@ def implicit_batch(rve_list, nworkers, grains, st, load, law, ctl, work, out):
 
 def implicit_control(params, want_tangent: bool) -> ImplicitControl:
     """:data:`ImplicitControl` of a batch's :class:`~dem_kernel.params.DEMParams`."""
-    return ImplicitControl(float(params.implicit_tol), float(params.implicit_refactor),
-                           int(params.implicit_max_iter), bool(want_tangent))
+    return ImplicitControl(float(params.implicit_tol), float(params.implicit_accept),
+                           float(params.implicit_refactor), int(params.implicit_max_iter),
+                           bool(want_tangent))
 
 
 def tangent_law(params, reg: float, slide_kt: float = SLIDE_KT) -> TangentLaw:

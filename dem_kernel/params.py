@@ -87,6 +87,10 @@ class DEMParams:
         ~1e-5), an RVE whose Newton does not converge is relaxed explicitly instead.
     implicit_tol : float
         Unbalanced-force ratio of the implicit update (torques included), 0 < tol < 1.
+    implicit_accept : float
+        Ratio an implicit update that stalls above ``implicit_tol`` (sticking/sliding
+        switches its Newton cannot follow) is still accepted at, implicit_tol <= value < 1
+        (default 1e-6: a hundredth of the explicit default ``ftol``).
     implicit_refactor : float
         The implicit Newton refactors its stiffness matrix when an iteration reduces the
         unbalanced force by less than this factor (0: every iteration, full Newton;
@@ -119,6 +123,7 @@ class DEMParams:
     fire_dt_max: float = 1.2
     solver: str = "explicit"
     implicit_tol: float = 1.0e-8
+    implicit_accept: float = 1.0e-6
     implicit_refactor: float = 0.1
     implicit_max_iter: int = 12
 
@@ -162,6 +167,10 @@ class DEMParams:
         if not (isinstance(self.implicit_tol, (int, float)) and 0 < self.implicit_tol < 1):
             raise ValueError(f"DEMParams.implicit_tol must be in (0, 1), "
                              f"got {self.implicit_tol!r}")
+        if not (isinstance(self.implicit_accept, (int, float))
+                and self.implicit_tol <= self.implicit_accept < 1):
+            raise ValueError(f"DEMParams.implicit_accept must be in [implicit_tol, 1), "
+                             f"got {self.implicit_accept!r}")
         if not (isinstance(self.implicit_refactor, (int, float))
                 and 0 <= self.implicit_refactor <= 1):
             raise ValueError(f"DEMParams.implicit_refactor must be in [0, 1], "

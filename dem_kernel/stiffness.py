@@ -68,13 +68,18 @@ _STICK, _SLIDE = 1, 2
 #: the implicit update's Newton uses a little, see dem_kernel.implicit), as floats
 TangentLaw = namedtuple("TangentLaw", "kn kt mu slip_tol geo reg slide_kt")
 # contact record columns
-_LX, _LY, _NX, _NY, _D, _AI, _AJ, _FN, _FS, _ST = range(10)
+#: (_GP, _GS: dfs = GP dfs_stick + sign(fs) mu GS dfn; sticking (1, 0), sliding (0, 1), a
+#: smoothed cone in between; _GN: 1 touching, 0 a contact the implicit update's Newton
+#: treats as opening: dem_kernel.implicit)
+_LX, _LY, _NX, _NY, _D, _AI, _AJ, _FN, _FS, _ST, _GP, _GS, _GN = range(13)
+REC = 13
 
 
 @njit(cache=True, error_model="numpy")
 def touching_contacts(grains, st, r, a, law, ci, cj, rec):
-    """Touching disk contacts of RVE ``r`` into ``ci, cj`` and ``rec`` (m, 10): branch,
-    normal, distance, arms, fn, fs, state (1 sticking, 2 sliding). Returns m."""
+    """Touching disk contacts of RVE ``r`` into ``ci, cj`` and ``rec`` (m, REC): branch,
+    normal, distance, arms, fn, fs, state (1 sticking, 2 sliding) and its linearisation
+    weights. Returns m."""
     s, _, rx, pi, pj, ft, h = rve_arrays(grains, st, r)
     kn = law.kn
     mu = law.mu
@@ -99,7 +104,11 @@ def touching_contacts(grains, st, r, a, law, ci, cj, rec):
         r[_AJ] = a * rx[j] - 0.5 * delta
         r[_FN] = fn
         r[_FS] = fs
-        r[_ST] = _STICK if abs(fs) < mu * fn * (1.0 - slip_tol) else _SLIDE
+        stick = abs(fs) < mu * fn * (1.0 - slip_tol)
+        r[_ST] = _STICK if stick else _SLIDE
+        r[_GP] = 1.0 if stick else 0.0
+        r[_GS] = 0.0 if stick else 1.0
+        r[_GN] = 1.0
         m += 1
     return m
 
@@ -196,7 +205,8 @@ def contact_blocks(r, law, V, Kloc, Xloc, Sq, Se):
     """Local matrices of one contact over (u_i, θ_i, u_j, θ_j): ``Kloc`` (6, 6) = -∂f/∂q,
     ``Xloc`` (6, 3) = ∂f/∂ε, ``Sq`` (4, 6) = ∂σ/∂q and ``Se`` (4, 3) = ∂σ/∂ε (stress
     components xx, xy, yx, yy); see the module docstring."""
-    kn, kt, mu, geo = law.kn, law.kt, law.mu, law.geo
+    gn = r[_GN]
+    kn, kt, mu, geo = law.kn, law.kt, law.mu, law.geo * gn
     lx, ly, nx, ny, d = r[_LX], r[_LY], r[_NX], r[_NY], r[_D]
     ai, aj, fn, fs = r[_AI], r[_AJ], r[_FN], r[_FS]
     tx, ty = -ny, nx
@@ -204,16 +214,16 @@ def contact_blocks(r, law, V, Kloc, Xloc, Sq, Se):
     t_ = (tx, ty)
     l_ = (lx, ly)
     F = (fn * nx + fs * tx, fn * ny + fs * ty)
-    stick = r[_ST] == _STICK
+    gp, gs = r[_GP], r[_GS]
     G = np.empty((2, 2))                 # dF = G dl + g_i dθ_i + g_j dθ_j
     w = np.empty(2)                      # dfs = w·dl + c_i dθ_i + c_j dθ_j
     sg = 1.0 if fs >= 0.0 else -1.0
-    ks = kt if stick else law.slide_kt * kt
+    ks = (gp + (1.0 - gp) * law.slide_kt) * kt * gn
     for p in range(2):
-        w[p] = -ks * t_[p] - (0.0 if stick else sg * mu * kn * n_[p])
+        w[p] = -ks * t_[p] - sg * mu * gs * kn * n_[p]
     for p in range(2):
         for q in range(2):
-            G[p, q] = -kn * n_[p] * n_[q] + t_[p] * w[q]
+            G[p, q] = -gn * kn * n_[p] * n_[q] + t_[p] * w[q]
             G[p, q] += geo * (fn * t_[p] - fs * n_[p]) * t_[q] / d
     ci_ = ks * ai
     cj_ = ks * aj
@@ -381,7 +391,7 @@ def rve_system(grains, st, r, a, law, D, D_aff):
     V = (h[0, 0] * h[1, 1] - h[0, 1] * h[1, 0]) * grains.z_p[r]
     ci = np.empty(npair, np.int64)
     cj = np.empty(npair, np.int64)
-    rec = np.empty((npair, 10))
+    rec = np.empty((npair, REC))
     m = touching_contacts(grains, st, r, a, law, ci, cj, rec)
     A, b, first, X, Sq, count, kept, _, _ = contact_system(rx, a, V, law, (ci, cj, rec, m),
                                                            D, D_aff)

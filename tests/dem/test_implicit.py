@@ -51,7 +51,7 @@ def test_converges_to_exact_equilibrium(implicit):
     info = implicit.implicit_info
     assert info["implicit"][0] and info["reason"][0] == 0
     assert r.steps[0] == 0                         # no explicit DEM step
-    assert r.unbalanced[0] < implicit.params.implicit_tol
+    assert r.unbalanced[0] < implicit.params.implicit_accept
     assert 1 <= info["iterations"][0] <= implicit.params.implicit_max_iter
 
 
@@ -104,28 +104,27 @@ def test_agrees_with_the_explicit_relaxation(sheared):
 
 def test_polish_reaches_the_tight_equilibrium(sheared):
     g = strain(-1e-4, 3e-5, 5e-5)
-    exp_b = clone(sheared)
-    exp = exp_b.apply(g, np.zeros(1))
-    b = clone(sheared, solver="polish")
+    exp = clone(sheared, ftol=1e-4).apply(g, np.zeros(1))
+    b = clone(sheared, ftol=1e-4, solver="polish")
     pol = b.apply(g, np.zeros(1))
     assert pol.steps[0] == exp.steps[0]            # the same relaxation first
-    if b.implicit_info["implicit"][0]:
-        assert pol.unbalanced[0] < b.params.implicit_tol
-        assert np.abs(pol.stress - exp.stress).max() < 1e-3 * np.abs(exp.stress).max()
-    else:                                          # a failed polish keeps the relaxation
-        assert np.array_equal(pol.stress, exp.stress)
+    assert b.implicit_info["implicit"][0]
+    assert pol.unbalanced[0] < b.params.implicit_accept < exp.unbalanced[0]
+    assert np.abs(pol.stress - exp.stress).max() < 1e-3 * np.abs(exp.stress).max()
 
 
 def test_large_increment_falls_back_to_the_explicit_update(sheared):
     """A 1e-2 shear is beyond the implicit Newton (grains move by more than the Verlet
-    skin): the RVE relaxes explicitly, bit for bit as the explicit solver does."""
+    skin): the RVE relaxes explicitly, as the explicit solver does, and that result is
+    then polished (or kept bit for bit where the polish does not converge)."""
     g = strain(0.0, 0.0, 1e-2)
     exp = clone(sheared).apply(g, np.zeros(1))
+    pol = clone(sheared, solver="polish").apply(g, np.zeros(1))
     b = clone(sheared, solver="implicit")
     imp = b.apply(g, np.zeros(1))
-    assert not b.implicit_info["implicit"][0] and b.implicit_info["reason"][0] > 0
+    assert b.implicit_info["reason"][0] > 0          # the implicit update gave up
     assert imp.steps[0] == exp.steps[0] > 0
-    assert np.array_equal(imp.stress, exp.stress)
+    assert np.array_equal(imp.stress, pol.stress)
 
 
 def test_commit_of_an_implicit_update_is_in_equilibrium(implicit):

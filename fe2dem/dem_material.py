@@ -330,13 +330,21 @@ class DEMMaterial:
         """What an :meth:`update` depends on besides its inputs, within one Newton
         attempt: the points that ran DEM so far (with ``skip_tol`` they keep running).
         :meth:`rewind` to it before updating at an earlier iterate again reproduces that
-        iterate's update bit for bit (without ``warm_start``, which continues from the
-        last trial)."""
+        iterate's update bit for bit.
+
+        None with ``warm_start`` once the attempt has a trial: the next update continues
+        it, and no later update can repeat it (each continues the last trial, and the
+        slips of the iterates' path pile up in it)."""
+        if self.warm_start and self._trial is not None:
+            return None
         return self._ran.copy()
 
     def rewind(self, mark) -> None:
-        """Back to an :meth:`attempt_mark` of the current attempt."""
+        """Back to an :meth:`attempt_mark` of the current attempt: the next update
+        starts from the committed states, as the marked one did (with ``warm_start``
+        only the attempt's first update has a mark)."""
         self._ran[:] = mark
+        self._trial = None
 
     def discard(self) -> None:
         """Forget the trial: nothing to commit, the next update starts from the committed

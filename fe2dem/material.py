@@ -125,7 +125,10 @@ class OptionalMaterialMethods(Protocol):
         (``DEMMaterial``: the Gauss points that ran DEM so far). Newton takes a mark
         before every update and, when its stall test goes back to the attempt's best
         iterate, calls :meth:`rewind` with that iterate's mark first, so the update it
-        commits is the one it measured. Without it, the update is taken as is."""
+        commits is the one it measured. Without it,
+        the update is taken as is. None: no update can repeat this one (it continues
+        an earlier trial: ``DEMMaterial(warm_start=True)``); the stall test then ends
+        at the last iterate if that one passes it."""
 
     def rewind(self, mark: object) -> None:
         """Back to an :meth:`attempt_mark` of the current attempt."""

@@ -30,6 +30,11 @@ from .scene_options import NewtonOptions
 from .spaces import set_values
 
 
+#: the mark of an iterate of a material without ``attempt_mark``: its update depends on
+#: the iterate alone
+_ITERATE_ALONE = object()
+
+
 class ConvergenceError(RuntimeError):
     """Newton did not converge even after the allowed step cuts."""
 
@@ -153,7 +158,7 @@ class NewtonSolver:
         marker = optional_method(p.material, "attempt_mark")
         for it in range(o.max_iter + 1):
             predicted = predictor and it == 0
-            mark = None if (predicted or marker is None) else marker()
+            mark = _ITERATE_ALONE if (predicted or marker is None) else marker()
             try:
                 p.material_update(T, predict=predicted)
             except ArithmeticError:
@@ -233,8 +238,18 @@ class NewtonSolver:
     def _accept_best(self, T, residuals, best, scale: float, result) -> bool:
         """End a stalled attempt at its best iterate (gone back to if the last is worse,
         and accepted only if its residual, measured again, is no worse than ``scale``
-        or the stored best); marks the result stalled."""
-        if residuals[-1] > best[0] and self._back_to_best(T, best, residuals) > max(
+        or the stored best); marks the result stalled.
+
+        If the material cannot repeat the best iterate's update (its mark is None:
+        ``DEMMaterial(warm_start=True)``, whose updates continue the last trial) and
+        the last iterate passes ``scale`` too, the attempt ends at the last iterate: its
+        residual was measured on the state that is committed, and going back would
+        cost an update whose residual is not the best one's (the 40 x 160 hollow disk
+        at T0 = 50 °C: best 347, last 495 within the scale 545, 689 when continued from
+        the last trial at the best iterate, and the step failed)."""
+        last = residuals[-1]
+        lost = best[2] is None and last <= scale
+        if last > best[0] and not lost and self._back_to_best(T, best, residuals) > max(
                 best[0] * (1.0 + 1e-9), scale):
             self.problem.last_failure = "the best iterate did not reproduce its residual"
             return False
@@ -244,19 +259,21 @@ class NewtonSolver:
     def _back_to_best(self, T, best, residuals) -> float:
         """Return to the best iterate of the attempt (one more material update) and
         append its residual, measured again (returned). The caller accepts it only if it
-        reproduced the stored one or still passes the stall test (a warm-started DEM
-        continues from the last trial and cannot reproduce an earlier iterate).
+        reproduced the stored one or still passes the stall test.
 
         A material whose update depends on more than the iterate (``DEMMaterial`` with
-        ``skip_tol``: a point that ran once in an attempt keeps running) is handed back
-        the state it had before that iterate's update (its ``attempt_mark`` /
-        ``rewind``), so the update is the same, bit for bit; the committed state is then
-        the one whose residual the stall test accepted."""
+        ``skip_tol``: a point that ran once in an attempt keeps running; with
+        ``warm_start``: an update continues the last trial) is handed back the state it
+        had before that iterate's update (its ``attempt_mark`` / ``rewind``), so the
+        update is the same, bit for bit; the committed state is then the one whose
+        residual the stall test accepted. A mark None (a warm-started update: no later
+        update can repeat it) is not gone back to: the update continues the last
+        trial, and its residual is the one measured here."""
         p = self.problem
         nrm, u, mark = best
         p.u.x.array[:] = u
         rewind = optional_method(p.material, "rewind")
-        if mark is not None and rewind is not None:
+        if mark is not None and mark is not _ITERATE_ALONE and rewind is not None:
             rewind(mark)
         p.material_update(T)
         again = p.assemble_residual().norm()

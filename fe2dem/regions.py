@@ -116,7 +116,9 @@ class MaterialsByRegion:
                            for t, m in self.materials.items()})
 
     def _attempt_mark(self):
-        return {t: m.attempt_mark() for t, m in self.materials.items()}
+        marks = {t: m.attempt_mark() for t, m in self.materials.items()}
+        # None: a region cannot repeat this update (warm start), nor can the whole
+        return None if any(v is None for v in marks.values()) else marks
 
     def _rewind(self, mark) -> None:
         for t, m in self.materials.items():

@@ -318,6 +318,34 @@ def test_rewind_to_an_attempt_mark_reproduces_an_earlier_iterate(packing):
     assert np.array_equal(back.stress, r1.stress) and np.array_equal(back.tangent, r1.tangent)
 
 
+def test_warm_start_marks_what_can_be_gone_back_to(packing):
+    """warm_start: every update continues the last trial, so an update at an earlier
+    iterate after later ones is not the one measured there: it carries their slips (the
+    stall test's return to the best iterate measured 689 instead of 347 on the 40 x 160
+    hollow disk and failed the step). The attempt's first update (from the committed
+    states) has a mark, and ``rewind`` to it repeats it bit for bit; once
+    a trial is continued the mark is None: no later update can repeat it."""
+    m, cold = make(packing, 2, warm_start=True), make(packing, 2)
+    T = np.zeros(2)
+    g = [np.zeros((2, 2, 2)) for _ in range(2)]
+    for k, (exx, eyy) in enumerate(((-2e-4, -1e-4), (-3e-4, -0.5e-4))):
+        g[k][:, 0, 0], g[k][:, 1, 1] = exx, eyy
+    mark = m.attempt_mark()
+    assert mark is not None
+    measured = m.update(g[0], T)                # the attempt's first update: cold
+    assert m.attempt_mark() is None             # the next one continues this trial
+    m.update(g[1], T)
+    drifted = m.update(g[0], T)                 # warm, from the trial of g[1]
+    assert not np.array_equal(drifted.stress, measured.stress)
+    m.rewind(mark)
+    back = m.update(g[0], T)
+    _same_response(back, measured)
+    _same_response(back, cold.update(g[0], T))
+    steps_cold = m.last_steps.sum()
+    m.update(g[1], T)                           # warm starts go on from it
+    assert 0 < m.last_steps.sum() < steps_cold
+
+
 def test_inputs_equal_to_round_off_are_shared_within_share_tol(packing):
     """The macro assembly gives points under the same load inputs that differ by
     round-off: within ``share_tol`` they share one RVE; with share_tol = 0 they do not."""

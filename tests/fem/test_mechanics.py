@@ -512,6 +512,73 @@ def test_stall_commits_the_best_iterate_it_measured():
         scene(False).step()
 
 
+class WarmElastic(NoisyElastic):
+    """NoisyElastic whose updates continue the last trial, like ``DEMMaterial(warm_start=
+    True)``: every update of an attempt after the first adds ``drift`` more of a
+    pressure whose sign varies from point to point (the slips piling up along the
+    iterates' path, no mean load); ``discard`` starts again from the committed state.
+    Its ``attempt_mark`` is None once the attempt has a trial: no later update can
+    repeat an earlier one."""
+
+    def __init__(self, base, amplitude, drift):
+        super().__init__(base, amplitude)
+        self.drift, self.count = drift, 0
+
+    def discard(self):
+        self.count = 0
+        self.base.discard()
+
+    def attempt_mark(self):
+        return None if self.count else 0
+
+    def rewind(self, mark):
+        self.count = mark
+
+    def update(self, grad_du, temperature, active=None):
+        r = super().update(grad_du, temperature, active)
+        sign = np.sign(np.sin(1.7 * np.arange(len(r.stress)) + 0.3))
+        r.stress = r.stress + self.drift * self.count * sign[:, None, None] * np.eye(2)
+        self.count += 1
+        return r
+
+
+def test_stall_with_a_warm_started_material_ends_at_the_last_iterate_it_measured():
+    """A warm-started material (WarmElastic, as DEMMaterial(warm_start=True)) cannot
+    repeat the update of its best iterate: going back continued the last trial and
+    added the later iterates' drift (the 40 x 160 hollow disk at T0 = 50 °C: best
+    ||R|| 347, 689 measured again, and the step failed after 6 cuts). When the last
+    iterate passes the stall test too, the attempt ends there: the committed residual
+    is the recorded one, within the stall scale, and the answer close to the
+    noise-free one."""
+    from meshes import hollow_disk
+    mesh, _, ft = hollow_disk.build(3, 12, order=2)
+    n = Spaces(mesh).n_points
+    E, nu = 8.8e6, 0.372
+    K, G = E / (2 * (1 - nu)), E / (2 * (1 + nu))
+    stiff = 3.0 * np.array([[K + G, K - G, 0], [K - G, K + G, 0], [0, 0, 2 * G]])
+
+    def scene(noise, drift):
+        mat = ThermoElastic(E, nu, 1e-4, initial_stress=-20e3)
+        mat.allocate(n)
+        return Scene(mesh, ft, WarmElastic(mat, noise, drift) if noise else mat,
+                     heat_options=HeatOptions(mode="steady"),
+                     newton=NewtonOptions(eps_f=1e-4, max_iter=40, max_cuts=0,
+                                          stall_tol=0.05, tangent=stiff),
+                     stepping=TimeStepping(verbose=False),
+                     thermal_bcs=[Temperature(1, 50.0), Temperature(2, 0.0)],
+                     mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)])
+    exact = scene(0.0, 0.0)
+    exact.step()
+    sc = scene(300.0, 130.0)
+    info = sc.step()
+    r = info.newton.residuals
+    assert info.newton.stalled and r[-1] > min(r[1:]) and r[-1] <= 0.05 * r[0]
+    committed = sc.mechanics.assemble_residual().norm()     # sigma = the committed stress
+    assert committed == r[-1] == sc.mechanics.newton.accepted_residual
+    du = np.abs(sc.u.x.array - exact.u.x.array).max()
+    assert du < 0.05 * np.abs(exact.u.x.array).max(), du / np.abs(exact.u.x.array).max()
+
+
 def test_noise_floor_test_accepts_a_residual_that_step_cuts_do_not_lower():
     """noise_cut: a stress noise (NoisyElastic, as a DEM RVE that jumps to another
     equilibrium) leaves a residual that no iteration and no step cut removes: without a

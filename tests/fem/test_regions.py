@@ -89,3 +89,28 @@ def test_a_callable_builds_each_region_for_its_points():
     scene = _scene({1: make(1), 2: make(2)}, cells, mesh, facets)
     assert sum(sizes.values()) == scene.spaces.n_points
     assert sizes[1] == int((scene.gauss_points()[:, 0] < L1).sum())
+
+
+class _Marked(ThermoElastic):
+    """ThermoElastic with the door's attempt marks (None: cannot be repeated, as a
+    warm-started DEMMaterial's)."""
+    mark = 0
+
+    def attempt_mark(self):
+        return self.mark
+
+    def rewind(self, mark):
+        self.rewound = mark
+
+
+def test_attempt_marks_join_and_none_in_one_region_is_none_for_all():
+    """The stall test may go back to an iterate only if every region can repeat its
+    update: the joined mark is None as soon as one region's is."""
+    mesh, cells, facets = _bar(5, 1)
+    scene = _scene({t: _Marked(*MATS[t - 1]) for t in (1, 2)}, cells, mesh, facets)
+    m = scene.material
+    assert m.attempt_mark() == {1: 0, 2: 0}
+    m.rewind({1: 0, 2: 0})
+    assert [r.rewound for r in m.materials.values()] == [0, 0]
+    m.materials[2].mark = None
+    assert m.attempt_mark() is None

@@ -109,7 +109,9 @@ class NewtonOptions(_Record):
         ``eps_f * ||R0||``. With ``stall_tol`` set, an iterate is also accepted when
         ``||R|| <= stall_tol * ||R0||`` and the last ``stall_window`` iterations did not
         bring ||R|| 10 % below its previous best: the best iterate is then taken (the
-        step's ``NewtonResult.stalled`` is True). None (default): Eq. 22 only.
+        step's ``NewtonResult.stalled`` is True), or the last one if it passes too and
+        the material cannot repeat the best one's update (``DEMMaterial(warm_start=
+        True)``: its ``attempt_mark`` is None). None (default): Eq. 22 only.
     stall_window : int >= 1
         See ``stall_tol`` (default 2).
     stall_atol_rel : float in (0, 1), optional

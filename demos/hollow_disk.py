@@ -117,7 +117,8 @@ def elastic_law(E: float, nu: float):
 # stress and tangent — until Eq. 22 holds, then commits. The stress of an RVE is not a
 # smooth function of its strain at the level of its grain rearrangements, so the residual
 # can stall a little above Eq. 22's 1 %: ``--stall-tol`` then accepts Newton's best
-# iterate (and the summary says so).
+# iterate, or with ``--warm-start`` its last one if that passes too (a continued trial
+# cannot be gone back to), and the summary says so.
 
 # +
 def solve(material, tangent, T0: float):

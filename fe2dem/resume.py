@@ -171,16 +171,21 @@ class CaseCheckpoints:
         self.comm.barrier()
 
 
-#: arguments that do not change a case's results (left out of its key)
+#: arguments that do not change a case's results (left out of its key; ``balance``:
+#: the same results on any distribution of the RVE updates, tests/fem/test_mpi.py)
 NOT_IN_KEY = ("resume", "checkpoint_every", "verbose", "plots", "debug", "out", "storage",
-              "cases", "rves", "beta")
+              "cases", "rves", "beta", "balance")
+#: arguments added after runs were checkpointed, with the value that gives those runs'
+#: results: left out of the key at that value, so that such a run can be resumed
+LATER_DEFAULTS = {"rve_solver": "explicit"}
 
 
 def case_key(args, **case) -> dict:
     """The key of a case: every argument that changes its results (``args`` less
-    :data:`NOT_IN_KEY`) and the case's own values (``case``, e.g. ``case="CSR",
-    beta=1e-5``)."""
-    key = {k: v for k, v in sorted(vars(args).items()) if k not in NOT_IN_KEY}
+    :data:`NOT_IN_KEY`, and less those of :data:`LATER_DEFAULTS` at their value) and the
+    case's own values (``case``, e.g. ``case="CSR", beta=1e-5``)."""
+    key = {k: v for k, v in sorted(vars(args).items())
+           if k not in NOT_IN_KEY and not (k in LATER_DEFAULTS and v == LATER_DEFAULTS[k])}
     return {**key, **case}
 
 

@@ -79,3 +79,21 @@ def test_checkpoint_with_other_arguments_is_not_used(tmp_path):
     fresh = tmp_path / "fresh"
     run(fresh, "--T-high", "50")
     assert half == cases(fresh)[0]["NSR_rise_first_heating_Pa"]   # computed, not read back
+
+
+def test_case_key_leaves_out_what_does_not_change_results():
+    """A case's key ignores the balance of the RVE updates (same results) and an option
+    added later at the value runs had before it (``--rve-solver explicit``), so that a
+    run checkpointed before either existed resumes; another solver is another key."""
+    import argparse
+
+    from fe2dem.resume import case_key
+
+    base = dict(ftol=1e-4, tangent="element", out="x", resume=True)
+    old = case_key(argparse.Namespace(**base), case="CVR", beta=1e-5)
+    new = case_key(argparse.Namespace(**base, balance="cost", rve_solver="explicit"),
+                   case="CVR", beta=1e-5)
+    assert new == old and "out" not in new
+    other = case_key(argparse.Namespace(**base, balance="mesh", rve_solver="polish"),
+                     case="CVR", beta=1e-5)
+    assert other != old and other["rve_solver"] == "polish"

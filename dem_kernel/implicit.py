@@ -176,8 +176,7 @@ def clear_rattlers(s, hinv, alive, contacts, kn):
     ci, cj, rec, m = contacts
     moved = 0
     for c in range(m):
-        i = ci[c]
-        j = cj[c]
+        i, j = ci[c], cj[c]
         if alive[i] and alive[j]:
             continue
         moved += 1
@@ -196,14 +195,9 @@ def clear_rattlers(s, hinv, alive, contacts, kn):
 def load_bearing_unbalance(f, tq, contacts, alive, rmean, sum_fc):
     """Unbalanced-force ratio of the load-bearing grains ``alive`` without the forces of
     the rattlers' contacts (which :func:`clear_rattlers` removes), as :func:`unbalance`."""
-    ci, cj, rec, m = contacts
+    m = contacts[3]
     n = f.shape[0]
-    g3 = np.empty((n, 3))
-    for p in range(n):
-        g3[p, 0] = f[p, 0]
-        g3[p, 1] = f[p, 1]
-        g3[p, 2] = tq[p]
-    exclude_rattlers(g3, alive, contacts)
+    g3 = load_bearing_forces(f, tq, alive, contacts)
     acc = 0.0
     for p in range(n):
         if alive[p]:
@@ -214,10 +208,14 @@ def load_bearing_unbalance(f, tq, contacts, alive, rmean, sum_fc):
 
 
 @njit(cache=True, error_model="numpy")
-def exclude_rattlers(g3, alive, contacts):
-    """Take the forces and torques of the contacts of rattlers (grains not ``alive``)
-    out of the generalised forces ``g3`` (n, 3)."""
+def load_bearing_forces(f, tq, alive, contacts):
+    """Generalised forces (n, 3) = (f, tq) without the forces and torques of the
+    contacts of rattlers (grains not ``alive``)."""
     ci, cj, rec, m = contacts
+    n = f.shape[0]
+    g3 = np.empty((n, 3))
+    g3[:, :2] = f
+    g3[:, 2] = tq
     for c in range(m):
         i = ci[c]
         j = cj[c]
@@ -232,6 +230,7 @@ def exclude_rattlers(g3, alive, contacts):
         g3[i, 0] += Fx
         g3[i, 1] += Fy
         g3[i, 2] += rec[c, _AI] * fs
+    return g3
 
 
 @njit(cache=True, error_model="numpy")
@@ -283,12 +282,7 @@ def newton_step(system, alive, dof, contacts, offset, law, f, tq, du):
     ci, cj, rec, m = contacts
     n = f.shape[0]
     nd = A.shape[0]
-    g3 = np.empty((n, 3))
-    for p in range(n):
-        g3[p, 0] = f[p, 0]
-        g3[p, 1] = f[p, 1]
-        g3[p, 2] = tq[p]
-    exclude_rattlers(g3, alive, contacts)
+    g3 = load_bearing_forces(f, tq, alive, contacts)
     for c in range(m):                   # predicted switches: force jumps
         dn = offset[c, 0]
         d0 = offset[c, 1]
@@ -451,6 +445,46 @@ def predict_active_set(du, contacts, alive, law, offset):
 
 
 @njit(cache=True, error_model="numpy")
+def newton_direction(fac, system, contacts, predict, refactor, du):
+    """Step ``du`` (n, 3) of one Newton iteration: the factorisation ``fac`` = (A, b,
+    first, alive, dof) reused unless ``refactor``, then (``predict``) up to
+    :data:`_ACTIVE_SWEEPS` active-set predictions, each refactored; ``system`` = (rx, a,
+    V, law, f, tq). Returns (factorisation, factorisations done; -1: singular)."""
+    rx, a, V, law, f, tq = system
+    offset = np.zeros((contacts[3], 2))
+    Dk = np.zeros((4, 3))
+    nf = 0
+    for _ in range(_ACTIVE_SWEEPS if predict else 1):
+        if refactor:
+            A, b, first, _, _, _, _, alive, dof = contact_system(rx, a, V, law, contacts,
+                                                                 Dk, Dk.copy())
+            if envelope_lu(A, b, first, 1e-300) != 0:
+                return fac, -1
+            fac = (A, b, first, alive, dof)
+            nf += 1
+        A, b, first, alive, dof = fac
+        newton_step((A, b, first), alive, dof, contacts, offset, law, f, tq, du)
+        if not predict or predict_active_set(du, contacts, alive, law, offset) == 0:
+            break
+        refactor = True
+    return fac, nf
+
+
+@njit(cache=True, error_model="numpy")
+def final_status(status, ratio, ctl, full_ratio):
+    """(status, ratio) at the end: a stalled update below ``ctl.accept`` is accepted;
+    an accepted one must also pass with every grain and contact (rattlers included:
+    ``full_ratio``)."""
+    if status == IMPLICIT_MAX_ITER and ratio < ctl.accept:
+        status = IMPLICIT_OK             # stalled, but well below the explicit tolerance
+    if status == IMPLICIT_OK:
+        ratio = full_ratio
+        if not ratio < ctl.accept:
+            status = IMPLICIT_MAX_ITER
+    return status, ratio
+
+
+@njit(cache=True, error_model="numpy")
 def implicit_rve(r, w, grains, st, load, law, ctl, work, D):
     """Implicit update of disk RVE ``r`` (trial state ``st``, the start state of the
     load ``load`` of :class:`~dem_kernel.tables.LoadTable`; ``law``
@@ -477,16 +511,14 @@ def implicit_rve(r, w, grains, st, load, law, ctl, work, D):
     alive_now = np.zeros(n, np.bool_)
     model = (rx, a, (pi, pj, npair), h, ref, law, out, rmean, alive_now)
     m, sum_fc, max_pen, ratio = evaluate(s, th, model)
-    Dk = np.zeros((4, 3))
     du = np.zeros((n, 3))
     disp = np.zeros(n)
     n_fact = 0
     refactor = True
     predict = True
     status = IMPLICIT_MAX_ITER
-    A, b, first = np.zeros((1, 1)), 0, np.zeros(1, np.int64)
-    alive = np.zeros(n, np.bool_)
-    dof = np.zeros((n, 3), np.int64)
+    fac = (np.zeros((1, 1)), 0, np.zeros(1, np.int64), np.zeros(n, np.bool_),
+           np.zeros((n, 3), np.int64))
     its = 0
     while status == IMPLICIT_MAX_ITER and its < ctl.max_iter:
         if max_pen > 0.25 or not math.isfinite(ratio):
@@ -496,21 +528,11 @@ def implicit_rve(r, w, grains, st, load, law, ctl, work, D):
         if status != IMPLICIT_MAX_ITER:
             break
         its += 1
-        offset = np.zeros((m, 2))
-        for _ in range(_ACTIVE_SWEEPS if predict else 1):
-            if refactor:
-                A, b, first, _, _, _, _, alive, dof = contact_system(
-                    rx, a, V, law, contacts + (m,), Dk, Dk.copy())
-                if envelope_lu(A, b, first, 1e-300) != 0:
-                    status = IMPLICIT_SINGULAR
-                    break
-                n_fact += 1
-            newton_step((A, b, first), alive, dof, contacts + (m,), offset, law, f, tq, du)
-            if not predict or predict_active_set(du, contacts + (m,), alive, law,
-                                                 offset) == 0:
-                break
-            refactor = True
-        if status == IMPLICIT_SINGULAR:
+        fac, nf = newton_direction(fac, (rx, a, V, law, f, tq), contacts + (m,), predict,
+                                   refactor, du)
+        n_fact += nf
+        if nf < 0:
+            status = IMPLICIT_SINGULAR
             break
         alpha = step_cap(du, sum_fc / max(m, 1) / law.kn, rmean)
         alpha, m, sum_fc, max_pen, new = line_search(s, th, du, hinv, alpha, ratio, model)
@@ -520,6 +542,8 @@ def implicit_rve(r, w, grains, st, load, law, ctl, work, D):
             disp[p] += alpha * math.sqrt(du[p, 0] ** 2 + du[p, 1] ** 2)
             if 2.0 * disp[p] >= margin:
                 status = IMPLICIT_SKIN
+        gain = new / ratio
+        ratio = new
         if alpha == 0.0:
             if predict or not refactor:
                 predict = False          # the plain Newton direction of this state next
@@ -527,14 +551,8 @@ def implicit_rve(r, w, grains, st, load, law, ctl, work, D):
                 continue
             break                        # stalled (active-set chatter)
         predict = True
-        refactor = new > ctl.refactor * ratio
-        ratio = new
-    if status == IMPLICIT_MAX_ITER and ratio < ctl.accept:
-        status = IMPLICIT_OK             # stalled, but well below the explicit tolerance
-    if status == IMPLICIT_OK:            # every grain and contact, rattlers included
-        ratio = unbalance(f, tq, rmean, m, sum_fc)
-        if not ratio < ctl.accept:
-            status = IMPLICIT_MAX_ITER
+        refactor = gain > ctl.refactor
+    status, ratio = final_status(status, ratio, ctl, unbalance(f, tq, rmean, m, sum_fc))
     if status != IMPLICIT_OK:
         restore(saved, (s, th, pi, pj, ft, h))
         return status, its, st.npair[r], ratio, n_fact

@@ -10,27 +10,39 @@ kept, ``th`` turned by the rigid spin ``theta``). The contact law is the one of
 mapping):
 
 * ``fn = kn δ`` (δ the overlap of the grains of radii ``a1 r``);
-* ``fs_trial = fs_c - kt [t·(l - R l_c) - a_i φ_i - a_j φ_j]``, ``fs = fs_trial``
-  clipped to ``|fs| <= mu fn`` (sticking inside the cone, sliding on it), with ``l_c``,
-  ``fs_c`` the committed branch vector and tangential force, ``φ = th - th_c - theta``
-  the grains' own rotations and ``a_i, a_j`` the contact arms (contacts that were open
-  at the commit start from ``fs_c = 0``). A rigid rotation of the cell leaves every
-  force unchanged (objective).
+* ``fs_trial = fs_c - kt [t·(l - R l_c) - a_i φ_i - a_j φ_j]`` and
+  ``fs = cone(fs_trial, mu fn)``: the trial inside the Coulomb cone (sticking) or its
+  limit ``±mu fn`` (sliding), with a C1 blend over ±:data:`SMOOTH` of the limit
+  (:func:`cone`); ``l_c``, ``fs_c`` the committed branch vector and tangential force,
+  ``φ = th - th_c - theta`` the grains' own rotations, ``a_i, a_j`` the contact arms
+  (contacts open at the commit start from ``fs_c = 0``). A rigid rotation of the cell
+  leaves every force unchanged (objective).
 
-Newton's Jacobian is the RVE stiffness matrix of :mod:`dem_kernel.stiffness`
-(sticking/sliding from the return mapping, geometric terms, rattlers pruned, envelope LU
-on an RCM order). The factors are reused while the unbalanced force falls fast enough
-(modified Newton, ``refactor`` rate), with a backtracking line search; grains outside
-the factored system (rattlers) are moved out of their overlaps (they carry no force at
-equilibrium). Converged when
-``mean |f, tq / r_mean| / mean |contact force| < tol`` (the explicit test of
-:func:`dem_kernel.integrate.step_status`, torques included). At convergence the relaxed
-consistent tangent of the final contact state comes from the same assembly
-(``D = S_eps + S_q H^-1 Xi``).
+Newton (:func:`implicit_rve`):
+
+* Jacobian: the RVE stiffness matrix of :mod:`dem_kernel.stiffness` (the return
+  mapping's sticking/sliding linearisation, geometric terms, envelope LU on an RCM order
+  of the load-bearing grains), keeping :data:`SLIDE_KT` of kt on sliding contacts (a
+  grain whose contacts all slide would have no rotational stiffness); reused while an
+  iteration gains more than ``1 / refactor`` (modified Newton);
+* semi-smooth active set (:func:`predict_active_set`): contacts the step would switch
+  between sticking, sliding and open take that branch, with the jump of their force in
+  the right-hand side, and the step is solved again (at most :data:`_ACTIVE_SWEEPS`);
+* rattlers (fewer than two load-bearing contacts) carry no force at equilibrium: they
+  are moved out of their overlaps (:func:`clear_rattlers`) and their contacts are left
+  out of the right-hand side and of the convergence test;
+* a trust region (:data:`STEP_CAP` mean overlaps) and backtracking on the ratio
+  ``mean |f, tq / r_mean| / mean |contact force|`` of the load-bearing grains (the
+  explicit test of :func:`dem_kernel.integrate.step_status`, torques included).
+
+Converged below ``tol``, or below ``accept`` when it stalls; the final test counts every
+grain and contact. The relaxed consistent tangent of the final contact state comes from
+one more assembly (``D = S_eps + S_q H^-1 Xi``, :func:`final_tangent`).
 
 An RVE whose Newton does not converge in ``max_iter`` iterations, or whose grains move
-further than the Verlet skin allows, is reported as not converged: the batch relaxes it
-explicitly instead (``RVEBatch`` with ``DEMParams(solver="implicit")``).
+further than the Verlet skin allows, is restored and reported: the batch relaxes it
+explicitly instead (``RVEBatch`` with ``DEMParams(solver="implicit")``, then polished).
+Measured on the column's packing: docs/performance.md.
 """
 from __future__ import annotations
 

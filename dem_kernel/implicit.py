@@ -1,6 +1,6 @@
 """Implicit quasi-static update of disk RVEs: Newton on the RVE's own equilibrium with
-its stiffness matrix (``../shared/TANGENT.md``, "implicit step H dx = -r"), instead of a
-load ramp and an explicit relaxation.
+its stiffness matrix (``H dx = -r``; the matrix of :mod:`dem_kernel.stiffness`, as in
+Agnolin & Roux 2007), instead of a load ramp and an explicit relaxation.
 
 The load of an ``apply`` (cell ``h_c -> F h_c``, ``F = R U``; grain length factor
 ``a0 -> a1``, Eq. 16) is applied in one increment from the committed state. Unknowns:

@@ -16,12 +16,15 @@ import argparse
 from . import cli
 from .scene_options import NewtonOptions
 
+#: default of ``--noise-cap`` (``NewtonOptions.noise_cap_rel``)
+NOISE_CAP = NewtonOptions.noise_cap_rel
+
 
 def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
                stall_atol_rel: float = 0.0, atol_rel: float = 1e-10,
                stall_committed: bool = False, noise_cut: float = 0.0) -> None:
     """``--eps-f``, ``--stall-tol``, ``--stall-atol-rel``, ``--atol-rel``,
-    ``--stall-committed``, ``--noise-cut``, ``--aitken`` (see
+    ``--stall-committed``, ``--noise-cut``, ``--noise-cap``, ``--aitken`` (see
     :class:`fe2dem.scene_options.NewtonOptions`); 0 switches a stall test off. All are
     relative tolerances: ``--eps-f`` in (0, 1), the others in [0, 1)."""
     parser.add_argument("--eps-f", type=cli.tolerance, default=0.01,
@@ -47,6 +50,10 @@ def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
                              "below this times that of the failed attempt (RVEs that "
                              "jumped to other equilibria; 0: off; default "
                              f"{noise_cut:g})")
+    parser.add_argument("--noise-cap", type=cli.tolerance, default=NOISE_CAP,
+                        help="... if that residual is also below this times the internal "
+                             f"force norm, in (0, 1) (default {NOISE_CAP:g}; the paper's "
+                             "5 beta0 column needs 0.2)")
     parser.add_argument("--aitken", action="store_true",
                         help="Aitken relaxation of the Newton corrections (a too-stiff "
                              "tangent; breaks the two-state cycles of frictional RVEs)")
@@ -61,6 +68,7 @@ def newton_options(args: argparse.Namespace, **more) -> NewtonOptions:
                          stall_atol_rel=args.stall_atol_rel or None,
                          stall_committed=bool(getattr(args, "stall_committed", False)),
                          noise_cut=getattr(args, "noise_cut", 0.0) or None,
+                         noise_cap_rel=getattr(args, "noise_cap", NOISE_CAP),
                          acceleration="aitken" if args.aitken else None).replace(**more)
 
 

@@ -55,6 +55,8 @@ CASES = [
     (COL, ["--tangent", "bogus"], 2, "element"),
     (COL, ["--eps-f", "-1"], 2, "--eps-f"),
     (COL, ["--ftol", "1"], 2, "--ftol"),
+    (COL, ["--noise-cap", "1.5"], 2, "--noise-cap"),
+    (COL, ["--rve-solver", "newton"], 2, "explicit"),
     (COL, ["--conductivity", "-2.4"], 2, "--conductivity"),
     (COL, ["--packing", "{no_datasets}"], 1, "no_datasets.h5"),
     (ANI, ["--n", "0"], 2, "--n "),

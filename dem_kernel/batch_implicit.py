@@ -10,6 +10,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from .batch_core import _OVERFLOW_RESTARTS
 from .contacts import STATUS_OK, STATUS_PAIR_OVERFLOW
 from .implicit import (IMPLICIT_OK, implicit_batch, implicit_control, tangent_law)
 from .stiffness import REG
@@ -28,7 +29,10 @@ class ImplicitUpdate:
         Of the last ``apply``, per RVE: ``iterations``, ``factorisations`` (int) and
         ``implicit`` (bool: ended at an implicit equilibrium, with its tangent; False where
         the explicit relaxation stands or nothing ran),
-        ``reason`` (0 converged, else why it stopped: ``dem_kernel.implicit.IMPLICIT_*``).
+        ``reason`` (0 converged, else why it stopped: ``dem_kernel.implicit.IMPLICIT_*``;
+        for an RVE that fell back, why the implicit update did).
+        The timers count every implicit run (a fallback's polish too): iterations,
+        factorisations, and as fallbacks the runs that did not converge.
     """
 
     implicit_tangent = False
@@ -50,45 +54,39 @@ class ImplicitUpdate:
         """``solver="implicit"``: the implicit update of RVEs ``rves`` from their
         committed states (a continued trial, ``start="trial"``, starts again from the
         commit: the update is a function of the increment); the RVEs it leaves
-        unconverged relax explicitly and are then polished. ``solver="polish"``: the explicit relaxation, then
-        the implicit update of its result under no further load (the equilibrium to
-        ``implicit_tol`` nearest to the relaxed state)."""
+        unconverged relax explicitly and are then polished. ``solver="polish"``: the
+        explicit relaxation, then the implicit update of its result under no further
+        load (the equilibrium to ``implicit_tol`` nearest to the relaxed state)."""
         solver = self.params.solver
         if solver == "explicit":
             return super()._relax(rves, g, T, act, cont)
         info = self.implicit_info
         info["implicit"][:] = False
         if solver == "polish":
-            super()._relax(rves, g, T, act, cont)
-            rves = rves[self._status[rves] == STATUS_OK]
-            self._implicit(rves, self._at_rest(rves, T), from_commit=False)
-        else:
-            if cont.any():
-                cont[:] = False
-                self._set_load(rves, g, T, cont)
-            self._implicit(rves, self._LoadTable(self._h_start, self._rot, self._U,
-                                                 self._a0, self._a1, self._nramp),
-                           from_commit=True)
-        ok = self._status[rves] == IMPLICIT_OK
-        info["reason"][rves] = self._status[rves]
-        info["implicit"][rves[ok]] = True
-        self.timers.count("dem_implicit_iterations", int(info["iterations"][rves].sum()))
-        self.timers.count("dem_implicit_factorisations",
-                          int(info["factorisations"][rves].sum()))
-        failed = rves[~ok]
-        self.timers.count("dem_implicit_fallbacks", int(failed.size))
-        self._status[rves] = STATUS_OK        # polish: a failed one keeps its relaxation
-        if solver == "implicit":
-            self._steps[rves[ok]] = 0
-            if failed.size:            # relaxed explicitly, then polished
-                sub = np.zeros(self.n_rve, bool)
-                sub[failed] = True
-                super()._relax(failed, g, T, sub, np.zeros(self.n_rve, bool))
-                done = failed[self._status[failed] == STATUS_OK]
-                self._implicit(done, self._at_rest(done, T), from_commit=False)
-                polished = done[self._status[done] == IMPLICIT_OK]
-                info["implicit"][polished] = True
-                self._status[done] = STATUS_OK
+            self._polish(rves, g, T, act, cont)
+            return
+        if cont.any():
+            cont[:] = False
+            self._set_load(rves, g, T, cont)
+        self._implicit(rves, self._LoadTable(self._h_start, self._rot, self._U, self._a0,
+                                             self._a1, self._nramp), from_commit=True)
+        failed = rves[self._status[rves] != IMPLICIT_OK]
+        self._steps[rves[self._status[rves] == IMPLICIT_OK]] = 0
+        self._status[rves] = STATUS_OK
+        if failed.size:                   # relaxed explicitly, then polished
+            sub = np.zeros(self.n_rve, bool)
+            sub[failed] = True
+            why = self.implicit_info["reason"][failed]
+            self._polish(failed, g, T, sub, np.zeros(self.n_rve, bool))
+            self.implicit_info["reason"][failed] = why     # why the update fell back
+
+    def _polish(self, rves, g, T, act, cont):
+        """The explicit relaxation of RVEs ``rves``, then the implicit update with no
+        further load of those it converged (a polish that fails keeps the relaxation)."""
+        super()._relax(rves, g, T, act, cont)
+        done = rves[self._status[rves] == STATUS_OK]
+        self._implicit(done, self._at_rest(done, T), from_commit=False)
+        self._status[done] = STATUS_OK
 
     def _at_rest(self, rves, T):
         """Load table of no further load on the trial states of ``rves`` at ``T``."""
@@ -105,7 +103,7 @@ class ImplicitUpdate:
         ctl = implicit_control(self.params, self.implicit_tangent)
         law = tangent_law(self.params, REG)
         info = self.implicit_info
-        for _ in range(12):
+        for _ in range(_OVERFLOW_RESTARTS):
             if from_commit:
                 self._copy(rves, self.committed, self.trial)
             if numba.get_num_threads() != self._nw:
@@ -116,8 +114,15 @@ class ImplicitUpdate:
                            (self._status, info["iterations"], self._ratio,
                             info["factorisations"], self._imp_D))
             if not np.any(self._status[rves] == STATUS_PAIR_OVERFLOW):
-                return
+                break
             self._grow_pairs()
+        ok = self._status[rves] == IMPLICIT_OK
+        info["reason"][rves] = self._status[rves]
+        info["implicit"][rves[ok]] = True
+        self.timers.count("dem_implicit_iterations", int(info["iterations"][rves].sum()))
+        self.timers.count("dem_implicit_factorisations",
+                          int(info["factorisations"][rves].sum()))
+        self.timers.count("dem_implicit_fallbacks", int(rves.size - ok.sum()))
 
     def _implicit_tangents(self, act):
         """RVEs of ``act`` whose trial relaxed tangent the last implicit update computed,

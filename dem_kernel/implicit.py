@@ -52,6 +52,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit, prange
 
+from .cell import inv2_into, ramp_F
 from .contacts import rebuild_pairs
 from .envelope import envelope_lu, envelope_solve
 from .geometry import branch, contact_disk
@@ -168,11 +169,17 @@ def return_map(s, th, rx, a, pairs, h, ref, law, out):
 @njit(cache=True, error_model="numpy")
 def unbalance(f, tq, rmean, m, sum_fc):
     """Unbalanced-force ratio mean |(f, tq / r_mean)| / mean |contact force|."""
-    n = f.shape[0]
     acc = 0.0
-    for p in range(n):
+    for p in range(f.shape[0]):
         t = tq[p] / rmean
         acc += math.sqrt(f[p, 0] ** 2 + f[p, 1] ** 2 + t * t)
+    return ratio_of(acc, f.shape[0], m, sum_fc)
+
+
+@njit(cache=True, inline="always")
+def ratio_of(acc, n, m, sum_fc):
+    """(acc / n) / (sum_fc / m): mean unbalanced force over mean contact force (0 or 1
+    without contacts)."""
     if m == 0:
         return 0.0 if acc == 0.0 else 1.0
     return (acc / n) / (sum_fc / m)
@@ -214,9 +221,7 @@ def load_bearing_unbalance(f, tq, contacts, alive, rmean, sum_fc):
     for p in range(n):
         if alive[p]:
             acc += math.sqrt(g3[p, 0] ** 2 + g3[p, 1] ** 2 + (g3[p, 2] / rmean) ** 2)
-    if m == 0:
-        return 0.0 if acc == 0.0 else 1.0
-    return (acc / n) / (sum_fc / m)
+    return ratio_of(acc, n, m, sum_fc)
 
 
 @njit(cache=True, error_model="numpy")
@@ -229,20 +234,25 @@ def load_bearing_forces(f, tq, alive, contacts):
     g3[:, :2] = f
     g3[:, 2] = tq
     for c in range(m):
-        i = ci[c]
-        j = cj[c]
-        if alive[i] and alive[j]:
-            continue
-        fn, fs = rec[c, _FN], rec[c, _FS]
-        Fx = fn * rec[c, _NX] - fs * rec[c, _NY]
-        Fy = fn * rec[c, _NY] + fs * rec[c, _NX]
-        g3[j, 0] -= Fx
-        g3[j, 1] -= Fy
-        g3[j, 2] += rec[c, _AJ] * fs
-        g3[i, 0] += Fx
-        g3[i, 1] += Fy
-        g3[i, 2] += rec[c, _AI] * fs
+        if not (alive[ci[c]] and alive[cj[c]]):
+            add_contact_force(g3, ci[c], cj[c], rec[c], -rec[c, _FN], -rec[c, _FS])
     return g3
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def add_contact_force(g3, i, j, r, dn, dt):
+    """Add a contact force ``dn n + dt t`` on grain j from grain i (contact record
+    ``r``), its reaction on i and their torques ``-a dt`` to the generalised forces
+    ``g3`` (n, 3)."""
+    nx, ny = r[_NX], r[_NY]
+    Fx = dn * nx - dt * ny
+    Fy = dn * ny + dt * nx
+    g3[j, 0] += Fx
+    g3[j, 1] += Fy
+    g3[i, 0] -= Fx
+    g3[i, 1] -= Fy
+    g3[i, 2] -= r[_AI] * dt
+    g3[j, 2] -= r[_AJ] * dt
 
 
 @njit(cache=True, error_model="numpy")
@@ -265,21 +275,12 @@ def committed_reference(s, th, pairs, h0, theta, l_ref, fs_c, th_ref, ft):
 def final_cell(theta, U, h0, h, hinv):
     """``h = R(theta) U h0`` and its inverse; returns |U - I| (Frobenius: the rotation
     changes no distance, so no pair list)."""
-    c = math.cos(theta)
-    sn = math.sin(theta)
     F = np.empty((2, 2))
-    F[0, 0] = c * U[0, 0] - sn * U[1, 0]
-    F[0, 1] = c * U[0, 1] - sn * U[1, 1]
-    F[1, 0] = sn * U[0, 0] + c * U[1, 0]
-    F[1, 1] = sn * U[0, 1] + c * U[1, 1]
+    ramp_F(theta, U, 1.0, F)
     for r in range(2):
         for q in range(2):
             h[r, q] = F[r, 0] * h0[0, q] + F[r, 1] * h0[1, q]
-    det = h[0, 0] * h[1, 1] - h[0, 1] * h[1, 0]
-    hinv[0, 0] = h[1, 1] / det
-    hinv[0, 1] = -h[0, 1] / det
-    hinv[1, 0] = -h[1, 0] / det
-    hinv[1, 1] = h[0, 0] / det
+    inv2_into(h, hinv)
     return math.sqrt((U[0, 0] - 1.0) ** 2 + U[0, 1] ** 2 + U[1, 0] ** 2
                      + (U[1, 1] - 1.0) ** 2)
 
@@ -296,21 +297,8 @@ def newton_step(system, alive, dof, contacts, offset, law, f, tq, du):
     nd = A.shape[0]
     g3 = load_bearing_forces(f, tq, alive, contacts)
     for c in range(m):                   # predicted switches: force jumps
-        dn = offset[c, 0]
-        d0 = offset[c, 1]
-        if dn == 0.0 and d0 == 0.0:
-            continue
-        i = ci[c]
-        j = cj[c]
-        nx, ny = rec[c, _NX], rec[c, _NY]
-        Fx = dn * nx - d0 * ny
-        Fy = dn * ny + d0 * nx
-        g3[j, 0] += Fx
-        g3[j, 1] += Fy
-        g3[i, 0] -= Fx
-        g3[i, 1] -= Fy
-        g3[i, 2] -= rec[c, _AI] * d0
-        g3[j, 2] -= rec[c, _AJ] * d0
+        if offset[c, 0] != 0.0 or offset[c, 1] != 0.0:
+            add_contact_force(g3, ci[c], cj[c], rec[c], offset[c, 0], offset[c, 1])
     rhs = np.zeros((nd, 1))
     for p in range(n):
         for e in range(3):
@@ -436,8 +424,8 @@ def predict_active_set(du, contacts, alive, law, offset):
             r[_GN] = 1.0                 # closes again: back to its return mapping
             offset[c, 0] = 0.0
             offset[c, 1] = 0.0
-            stick_now = not (abs(r[_TR]) <= mu * r[_FN])
-            r[_GP], r[_GS] = (0.0, 1.0) if stick_now else (1.0, 0.0)
+            sticks = abs(r[_TR]) <= mu * r[_FN]
+            r[_GP], r[_GS] = (1.0, 0.0) if sticks else (0.0, 1.0)
         if fn <= 0.0:
             continue
         stick_now = r[_GP] >= 0.5

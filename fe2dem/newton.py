@@ -151,7 +151,7 @@ class NewtonSolver:
         result.residuals = residuals
         p.last_failure = None
         floors = None                        # (atol, stall floor, internal force norm)
-        omega, previous = 1.0, None          # Aitken relaxation of the corrections
+        accel = _Acceleration(o)             # Aitken / Anderson state of the attempt
         best = (np.inf, None, None)          # lowest residual, its iterate and mark
         self.attempt_best, self.attempt_noise = np.inf, 0.0
         predictor = o.predictor and optional_method(p.material, "predict") is not None
@@ -190,7 +190,8 @@ class NewtonSolver:
             if p.ksp.getConvergedReason() < 0:
                 p.last_failure = f"linear solve failed ({p.ksp.getConvergedReason()})"
                 return False
-            omega, previous = self._correct(omega, previous)
+            self._correct(accel, first=it == 0 or predicted, rising=it > 0
+                          and nrm > residuals[-2])
         return False
 
     def _floors(self, r0: float):
@@ -280,19 +281,19 @@ class NewtonSolver:
         residuals.append(again)
         return again
 
-    def _correct(self, omega, previous):
-        """u -= the last linear solve's correction (rigid body modes removed, scaled by
-        Aitken's factor if asked); returns the Aitken state."""
+    def _correct(self, accel, first: bool, rising: bool):
+        """u -= the last linear solve's correction (rigid body modes removed, then
+        accelerated by ``accel``: Aitken's factor or Anderson's mixing, see
+        :class:`_Acceleration`). ``first``: the correction carries the Dirichlet
+        increments (or follows a predicted iterate); ``rising``: the last iterate's
+        residual was above the one before it."""
         p = self.problem
         du = p.correction.x.petsc_vec
         for z in p.rigid_body_modes:
             du.axpy(-du.dot(z), z)
-        if self.options.acceleration == "aitken":
-            omega, previous = self._aitken(du, previous, omega)
-            du.scale(omega)
+        accel(du, p.u.x.petsc_vec, first, rising)
         p.correction.x.scatter_forward()
         p.u.x.array[:] -= p.correction.x.array
-        return omega, previous
 
     # -- stopping tests ----------------------------------------------------------------
     def _stalled(self, residuals, floor: float = 0.0) -> bool:
@@ -318,26 +319,6 @@ class NewtonSolver:
         """The last ``w`` residuals all above 90 % of the best before them (the first
         residual, a prediction or the committed state, is not counted)."""
         return len(residuals) >= w + 2 and min(residuals[-w:]) > 0.9 * min(residuals[1:-w])
-
-    @staticmethod
-    def _aitken(du, previous, omega):
-        """Aitken's dynamic relaxation factor for the correction ``du`` (Irons & Tuck):
-        ``omega_k = -omega_{k-1} du_{k-1}.(du_k - du_{k-1}) / |du_k - du_{k-1}|^2``.
-
-        With a tangent that is too stiff (the affine Eq. 18 stiffness of a disordered
-        packing) Newton converges linearly; this scales each correction so that the
-        dominant error mode is removed, at the cost of two dot products. The first
-        correction is taken whole (it carries the Dirichlet increments)."""
-        current = du.copy()
-        if previous is not None:
-            diff = current.copy()
-            diff.axpy(-1.0, previous)
-            den = diff.dot(diff)
-            if den > 0:
-                omega = float(np.clip(-omega * previous.dot(diff) / den, 0.05, 20.0))
-            previous.destroy()
-            diff.destroy()
-        return omega, current
 
     # -- zero increments and roll-back -------------------------------------------------
     def _zero_increment(self, t_new: float, T_old: np.ndarray, T_new: np.ndarray) -> bool:
@@ -401,3 +382,76 @@ class NewtonSolver:
         p.u.x.array[:] = p.u_n.x.array
         set_values(p.spaces, p.sigma, stress_to_mandel(p.committed_stress))
         p.set_loads(t_old)
+
+
+class _Acceleration:
+    """Acceleration of the Newton corrections of one attempt (``NewtonOptions.
+    acceleration``), called with the correction ``du`` (u_new = u - du, changed in
+    place) and the current iterate ``u`` (PETSc vectors).
+
+    * None: plain Newton.
+    * "aitken": Aitken's dynamic relaxation factor (Irons & Tuck),
+      ``omega_k = -omega_{k-1} du_{k-1}.(du_k - du_{k-1}) / |du_k - du_{k-1}|^2``,
+      clipped to [0.05, 20]. With a tangent that is too stiff (the affine Eq. 18
+      stiffness of a disordered packing) Newton converges linearly; this scales each
+      correction so that the dominant error mode is removed, at the cost of two dot
+      products.
+    * "anderson": Anderson mixing of depth ``anderson_depth`` (Walker & Ni 2011, type
+      II) on the fixed-point map ``g(u) = u - J^-1 R(u)`` of Newton itself:
+      ``f_k = -du_k``, ``gamma = argmin |f_k - dF gamma|`` over the differences of the
+      last corrections, ``u_{k+1} = u_k + f_k - (dU + dF) gamma``. A frictional RVE's
+      response has a kink at every contact that starts or stops sliding, so its own
+      tangent (even the relaxed consistent one) leaves a linear rate; the secant
+      information of the last iterates removes the leading error modes for two dot
+      products per pair. The history is cleared when a residual rises.
+
+    The first correction of an attempt (it carries the Dirichlet increments, or
+    follows the material's prediction) is taken whole and starts no history.
+    """
+
+    def __init__(self, options: NewtonOptions):
+        self.kind = options.acceleration
+        self.depth = options.anderson_depth
+        self.omega, self.previous = 1.0, None           # Aitken
+        self.history = []                                # Anderson: (u_k, f_k)
+
+    def __call__(self, du, u, first: bool, rising: bool) -> None:
+        if self.kind == "aitken":
+            self._aitken(du)
+        elif self.kind == "anderson":
+            self._anderson(du, u, first, rising)
+
+    def _aitken(self, du) -> None:
+        current = du.copy()
+        if self.previous is not None:
+            diff = current.copy()
+            diff.axpy(-1.0, self.previous)
+            den = diff.dot(diff)
+            if den > 0:
+                self.omega = float(np.clip(-self.omega * self.previous.dot(diff) / den,
+                                           0.05, 20.0))
+            self.previous.destroy()
+            diff.destroy()
+        self.previous = current
+        du.scale(self.omega)
+
+    def _anderson(self, du, u, first: bool, rising: bool) -> None:
+        if first or rising:
+            self.history = []
+        if first:
+            return
+        f = -du.array_r.copy()
+        self.history.append((u.array_r.copy(), f))
+        self.history = self.history[-(self.depth + 1):]
+        if len(self.history) < 2:
+            return
+        dU = np.array([b[0] - a[0] for a, b in zip(self.history, self.history[1:])])
+        dF = np.array([b[1] - a[1] for a, b in zip(self.history, self.history[1:])])
+        comm = du.getComm().tompi4py()
+        gram = comm.allreduce(dF @ dF.T)
+        rhs = comm.allreduce(dF @ f)
+        scale = np.trace(gram)
+        if not scale > 0.0:
+            return
+        gamma = np.linalg.lstsq(gram + 1e-12 * scale * np.eye(len(rhs)), rhs, rcond=None)[0]
+        du.array[:] = -(f - gamma @ (dU + dF))

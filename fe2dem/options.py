@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 
 from . import cli
+from .errors import UserError
 from .scene_options import NewtonOptions
 
 #: default of ``--noise-cap`` (``NewtonOptions.noise_cap_rel``)
@@ -24,7 +25,7 @@ def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
                stall_atol_rel: float = 0.0, atol_rel: float = 1e-10,
                stall_committed: bool = False, noise_cut: float = 0.0) -> None:
     """``--eps-f``, ``--stall-tol``, ``--stall-atol-rel``, ``--atol-rel``,
-    ``--stall-committed``, ``--noise-cut``, ``--noise-cap``, ``--aitken`` (see
+    ``--stall-committed``, ``--noise-cut``, ``--noise-cap``, ``--aitken``, ``--anderson`` (see
     :class:`fe2dem.scene_options.NewtonOptions`); 0 switches a stall test off. All are
     relative tolerances: ``--eps-f`` in (0, 1), the others in [0, 1)."""
     parser.add_argument("--eps-f", type=cli.tolerance, default=0.01,
@@ -57,6 +58,9 @@ def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
     parser.add_argument("--aitken", action="store_true",
                         help="Aitken relaxation of the Newton corrections (a too-stiff "
                              "tangent; breaks the two-state cycles of frictional RVEs)")
+    parser.add_argument("--anderson", type=cli.nonnegative_int, default=0, metavar="DEPTH",
+                        help="Anderson mixing of the last DEPTH Newton corrections (the "
+                             "secant information of the iterates; 0: off, the default)")
 
 
 def newton_options(args: argparse.Namespace, **more) -> NewtonOptions:
@@ -69,7 +73,17 @@ def newton_options(args: argparse.Namespace, **more) -> NewtonOptions:
                          stall_committed=bool(getattr(args, "stall_committed", False)),
                          noise_cut=getattr(args, "noise_cut", 0.0) or None,
                          noise_cap_rel=getattr(args, "noise_cap", NOISE_CAP),
-                         acceleration="aitken" if args.aitken else None).replace(**more)
+                         **_acceleration(args)).replace(**more)
+
+
+def _acceleration(args) -> dict:
+    """The ``acceleration`` fields of ``--aitken`` / ``--anderson`` (not both)."""
+    depth = getattr(args, "anderson", 0)
+    if depth and args.aitken:
+        raise UserError("--aitken and --anderson exclude each other: choose one")
+    if depth:
+        return {"acceleration": "anderson", "anderson_depth": depth}
+    return {"acceleration": "aitken" if args.aitken else None}
 
 
 def add_dem(parser: argparse.ArgumentParser, warm_start: bool,

@@ -23,7 +23,7 @@ import numpy as np
 from .errors import UserError
 
 TANGENT_NAMES = ("material", "initial", "fd")
-ACCELERATIONS = (None, "aitken")
+ACCELERATIONS = (None, "aitken", "anderson")
 HEAT_MODES = ("transient", "steady", "none")
 DT_POLICIES = ("substep", "refuse", "ignore")
 
@@ -153,9 +153,13 @@ class NewtonOptions(_Record):
         Materials with a ``predict`` method (``DEMMaterial``): the first iterate of
         every increment is the material's extrapolation through its committed tangent
         (no DEM run). R0 of Eq. 22 is then the predicted residual. Default True.
-    acceleration : {None, "aitken"}
+    acceleration : {None, "aitken", "anderson"}
         None: plain (modified) Newton. "aitken": each correction is scaled by Aitken's
-        dynamic relaxation factor (a tangent that is too stiff).
+        dynamic relaxation factor (a tangent that is too stiff). "anderson": Anderson
+        mixing of the last ``anderson_depth`` corrections (the secant information of
+        the iterates; a frictional RVE's kinked response). See ``fe2dem.newton``.
+    anderson_depth : int >= 1
+        See ``acceleration`` (default 2).
     balance_initial_stress : bool
         Subtract the residual of the initial state (committed stress, loads at t0) from
         every later residual, so that an initial stress slightly out of balance with the
@@ -181,6 +185,7 @@ class NewtonOptions(_Record):
     stagnation: int | None = 8
     predictor: bool = True
     acceleration: str | None = None
+    anderson_depth: int = 2
     balance_initial_stress: bool = False
     petsc_options: dict | None = field(default=None, compare=False)
 
@@ -203,6 +208,7 @@ class NewtonOptions(_Record):
         _optional(_integer, o, "stagnation", self.stagnation, 2)
         _flag(o, "predictor", self.predictor)
         _choice(o, "acceleration", self.acceleration, ACCELERATIONS)
+        _integer(o, "anderson_depth", self.anderson_depth, 1)
         _flag(o, "balance_initial_stress", self.balance_initial_stress)
         _petsc(o, self.petsc_options)
 

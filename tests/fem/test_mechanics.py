@@ -331,6 +331,37 @@ def test_aitken_accelerates_a_too_stiff_tangent():
               stepping=TimeStepping(verbose=False))
 
 
+def test_anderson_removes_two_error_modes():
+    """A tangent too soft in bulk (0.6 K) and too stiff in shear (3 G) gives plain Newton
+    two linear error modes of opposite signs (factors -2/3 and +2/3): Aitken's single
+    factor cannot remove both; Anderson mixing of the last two corrections does, to the
+    same solution."""
+    from fe2dem import Pressure, Scene, Temperature, ThermoElastic
+    from meshes import hollow_disk
+
+    mesh, _, ft = hollow_disk.build(3, 12, order=2)
+    E, nu = 8.8e6, 0.372
+    K, G = E / (2 * (1 - nu)), E / (2 * (1 + nu))
+    Kt, Gt = 0.6 * K, 3.0 * G
+    wrong = np.array([[Kt + Gt, Kt - Gt, 0], [Kt - Gt, Kt + Gt, 0], [0, 0, 2 * Gt]])
+    out = {}
+    for acc in (None, "aitken", "anderson"):
+        mat = ThermoElastic(E, nu, 1e-4, initial_stress=-20e3)
+        scene = Scene(mesh, ft, mat, heat_options=HeatOptions(mode="steady"),
+                      newton=NewtonOptions(tangent=wrong, eps_f=1e-6, max_iter=80,
+                                           acceleration=acc, stagnation=None),
+                      stepping=TimeStepping(verbose=False),
+                      thermal_bcs=[Temperature(1, 50.0), Temperature(2, 0.0)],
+                      mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 26e3)])
+        info = scene.step()
+        out[acc] = (info.newton.iterations, scene.u.x.array.copy())
+    n_plain, u_plain = out[None]
+    n_and, u_and = out["anderson"]
+    assert n_plain > 25
+    assert n_and < 0.3 * n_plain and n_and < out["aitken"][0], (n_plain, out["aitken"][0], n_and)
+    assert np.abs(u_and - u_plain).max() < 1e-5 * np.abs(u_plain).max()
+
+
 class NoisyElastic:
     """A thermo-elastic material whose stress carries a deterministic 'noise' that is
     not a smooth function of the strain (as a DEM RVE's is at the level of its grain

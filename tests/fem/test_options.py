@@ -27,6 +27,17 @@ def test_newton_options_map_to_scene_arguments():
     assert a.warm_start and not a.predictor and a.plots and a.storage == "/scratch"
 
 
+def test_anderson_switch():
+    p = argparse.ArgumentParser()
+    options.add_newton(p)
+    o = options.newton_options(p.parse_args(["--anderson", "3"]))
+    assert (o.acceleration, o.anderson_depth) == ("anderson", 3)
+    with pytest.raises(ValueError, match="exclude each other"):
+        options.newton_options(p.parse_args(["--anderson", "2", "--aitken"]))
+    with pytest.raises(ValueError, match="anderson_depth"):
+        NewtonOptions(acceleration="anderson", anderson_depth=0)
+
+
 def test_newton_options_refuse_an_unknown_field():
     p = argparse.ArgumentParser()
     options.add_newton(p)

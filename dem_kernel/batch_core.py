@@ -389,7 +389,7 @@ class BatchCore:
                 self._set_load(rves, g, T, cont)
         raise RuntimeError("pair list keeps overflowing")
 
-    def apply(self, grad_du, temperature, active=None, start: str = "committed") -> Response:
+    def apply(self, grad_du, temperature, active=None, start="committed") -> Response:
         """Trial response to a displacement-gradient increment and a temperature.
 
         Parameters
@@ -401,7 +401,7 @@ class BatchCore:
             Absolute temperature of each RVE (grain sizes follow Eq. 16).
         active : (n,) bool, optional
             RVEs to recompute; the others keep (and return) their committed response.
-        start : {"committed", "trial"}
+        start : {"committed", "trial"} or (n,) bool
             "committed" (default): every RVE starts again from its committed state, so
             the trial depends on ``grad_du`` alone. "trial": an RVE computed by the last
             ``apply`` continues from that trial state and is loaded only by the
@@ -409,15 +409,14 @@ class BatchCore:
             change); the others start from their committed state. Newton iterations
             then cost a short relaxation of a small perturbation instead of a whole
             ramp, at the price of a trial that depends (through friction) on the path
-            of the iterates. See ``docs/performance.md``.
+            of the iterates. See ``docs/performance.md``. A boolean array: "trial" for the
+            RVEs it flags, "committed" for the others.
 
         Returns
         -------
         Response
         """
-        if start not in ("committed", "trial"):
-            raise ValueError(f"start must be 'committed' or 'trial', got {start!r}")
-        cont = self._dirty.copy() if start == "trial" else np.zeros(self.n_rve, bool)
+        cont = self.continued(start)
         self._dirty[:] = False          # a failed call leaves nothing to commit
         g, T, act = self._check_inputs(grad_du, temperature, active)
         rves = np.flatnonzero(act).astype(np.int64)
@@ -442,6 +441,20 @@ class BatchCore:
         self._g_trial[act] = g[act]
         self._dirty[:] = act
         return Response(**{k: v.copy() for k, v in self._resp_t.items()}, **info)
+
+    def continued(self, start) -> np.ndarray:
+        """(n,) bool: the RVEs an ``apply(start=start)`` continues from their trial
+        state (those of the last ``apply`` that ``start`` asks to continue)."""
+        if isinstance(start, str):
+            if start not in ("committed", "trial"):
+                raise ValueError(f"start must be 'committed', 'trial' or an array of "
+                                 f"{self.n_rve} booleans, got {start!r}")
+            return self._dirty.copy() if start == "trial" else np.zeros(self.n_rve, bool)
+        mask = np.asarray(start)
+        if mask.dtype != bool or mask.shape != (self.n_rve,):
+            raise ValueError(f"start must be 'committed', 'trial' or an array of "
+                             f"{self.n_rve} booleans, got shape {mask.shape} {mask.dtype}")
+        return self._dirty & mask
 
     def _idle_info(self) -> dict:
         """The per-RVE run information of RVEs that take no DEM step."""

@@ -63,6 +63,7 @@ parser.add_argument("--beta", type=cli.nonnegative_float, nargs="+", default=Non
 demo.add_cycling(parser, cycles=(1, 20), n=(2, 8), steps=(3, 10), dt_hours=(10, 3))
 options.add_newton(parser, stall_atol_rel=1e-2)
 options.add_dem(parser, warm_start=False)
+options.add_jump_tol(parser)
 options.add_resume(parser, "a phase")
 parser.add_argument("--out", default="output/anisotropy", help="output folder")
 options.add_plots(parser)
@@ -156,7 +157,8 @@ def run(key: str, beta: float) -> dict:
                   lambda s: DEMMaterial(dem_kernel.RVEBatch.from_packing(
                       packings[key], s.n_points, params, storage=args.storage),
                       skip_tol=args.skip_tol, skip_tangent=tangents[key],
-                      warm_start=args.warm_start, page_out_idle=args.storage is not None,
+                      warm_start=args.warm_start, jump_tol=args.jump_tol,
+                      page_out_idle=args.storage is not None,
                       balance=args.balance),
                   stepping=TimeStepping(dt=dt, verbose=rank0 and args.verbose),
                   thermal_bcs=thermal, mechanical_bcs=mechanical,

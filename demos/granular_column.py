@@ -101,6 +101,7 @@ options.add_dem(parser, warm_start=False,
                 warm_start_why=": with friction 0.5 the iterates' path changes the CV case's "
                                "NSR rise by 12 %%")
 options.add_rve_solver(parser)
+options.add_jump_tol(parser)
 options.add_resume(parser, "a phase")
 options.add_plots(parser)
 args = parser.parse_args()
@@ -174,7 +175,8 @@ def make_material(beta):
         return (lambda s: DEMMaterial(dem_kernel.RVEBatch.from_packing(
                     packing, s.n_points, params, storage=args.storage),
                     skip_tol=args.skip_tol, skip_tangent=isotropic_mandel(test.K, test.G),
-                    warm_start=args.warm_start, page_out_idle=args.storage is not None,
+                    warm_start=args.warm_start, jump_tol=args.jump_tol,
+                    page_out_idle=args.storage is not None,
                     balance=args.balance,
                     tangent=rve_tangent)), tangent
     return ThermoElastic(2.5e6, 0.6, beta, conductivity=args.conductivity,

@@ -183,7 +183,7 @@ class CostBalancer:
         except ValueError as e:
             err = e
         _raise_everywhere(comm, err)
-        cont = batch._dirty & (start == "trial")
+        cont = batch.continued(start)
         done = np.flatnonzero(run)
         batch._set_load(done, g, T, cont.copy())    # the ramps (apply sets them again)
         expected = (batch._nramp + self.relax_steps) * np.diff(batch.poff)

@@ -94,6 +94,18 @@ class DEMMaterial:
         slips of the iterates' path. Measured (docs/performance.md): harmless for the
         near-frictionless hollow disk (mu = 0.001: same errors, half the DEM steps), 12 %
         on the NSR rise of the column's CV case with mu = 0.5.
+    jump_tol : float, optional
+        Avalanches (docs/cases.md §3): a frictional RVE near a critical state jumps to
+        another equilibrium once its increment passes a threshold, so Newton iterates on
+        either side of it get responses kilopascals apart and no iteration removes the
+        residual. With ``jump_tol > 0``, a point whose trial stress moved between two
+        iterates of an attempt by more than ``jump_tol`` times its committed stress
+        (norms) beyond what its tangent predicts for the change of strain is marked
+        jumped: its RVE then continues from its trial for the rest of the attempt
+        (``RVEBatch.apply(start=mask)``, as ``warm_start`` does for every point), so it
+        stays on the branch it jumped to and answers the iterates smoothly. The other
+        points still restart from their commits. 0 (default): off. Counted in
+        ``jumps``.
     share_identical : bool, optional
         Compute the RVEs of points with the same history label and the same inputs once
         and copy the result to the others (module docstring). False (default): every
@@ -139,7 +151,8 @@ class DEMMaterial:
     def __init__(self, batch, skip_tol: float = 0.0, skip_tangent=None,
                  warm_start: bool = False, share_identical: bool = False,
                  share_tol: float = 1e-12, page_out_idle: bool = False,
-                 tangent: str = "affine", balance: str = "cost", comm=None):
+                 tangent: str = "affine", balance: str = "cost", comm=None,
+                 jump_tol: float = 0.0):
         if tangent not in ("affine", "relaxed"):
             raise ValueError(f"tangent must be 'affine' or 'relaxed', got {tangent!r}")
         if tangent == "relaxed" and getattr(batch, "kind_name", "disk") != "disk":
@@ -154,8 +167,12 @@ class DEMMaterial:
         self.tangent_fallbacks = 0             # relaxed tangents replaced by Eq. 18
         if not (np.isfinite(skip_tol) and skip_tol >= 0):
             raise ValueError(f"skip_tol must be a finite number >= 0, got {skip_tol!r}")
+        if not (np.isfinite(jump_tol) and jump_tol >= 0):
+            raise ValueError(f"jump_tol must be a finite number >= 0, got {jump_tol!r}")
         self.batch = batch
         self.warm_start = bool(warm_start)
+        self.jump_tol = float(jump_tol)
+        self.jumps = 0                         # points marked jumped (jump_tol)
         self.share_identical = bool(share_identical)
         if not (np.isfinite(share_tol) and share_tol >= 0):
             raise ValueError(f"share_tol must be a finite number >= 0, got {share_tol!r}")
@@ -184,6 +201,7 @@ class DEMMaterial:
                        else np.arange(n))
         self._label_t = self._label             # labels of the current trials
         self._ran = np.zeros(n, bool)           # points run by DEM in this attempt
+        self._jumped = np.zeros(n, bool)        # ... that jumped (jump_tol): continued
         self._trial = None
         self.page_out_idle = bool(page_out_idle)
         if self.page_out_idle:
@@ -228,13 +246,19 @@ class DEMMaterial:
             # a point that ran once in this Newton attempt keeps running: an active set
             # that changes between iterations can make Newton cycle between two states
             act &= (load >= self.skip_tol) | self._ran
-        start = "trial" if (self.warm_start and self._trial is not None) else "committed"
+        previous = self._trial
+        start = "committed"
+        if previous is not None:
+            start = "trial" if self.warm_start else (self._jumped.copy() if
+                                                     self._jumped.any() else start)
         self._trial = None
         run, copied = act, None
         if self.share_identical:
             # one representative per (label, active, bitwise input); a continued trial
             # (warm start) carries the labels of the last update
-            base = self._label_t if start == "trial" else self._label
+            cont = np.broadcast_to(np.asarray(start == "trial") if isinstance(start, str)
+                                   else start, (n,))
+            base = np.where(cont, self._label_t, self._label)
             if self.share_tol > 0:      # equal within share_tol (round-off of assembly)
                 qg = np.rint(total.reshape(n, -1) / self.share_tol).astype(np.int64)
                 qT = np.rint(temperature * (self.beta if self.beta > 0 else 1.0)
@@ -279,11 +303,31 @@ class DEMMaterial:
         if np.any(idle):
             self._extrapolate(resp, idle, total, temperature)
             self.skipped += int(idle.sum())
+        if self.jump_tol > 0 and previous is not None:
+            self._mark_jumps(resp, previous, act, total)
         self._trial = (resp, act, total, temperature)
         self._ran |= act
         self.last_steps = np.asarray(r.steps)
         self.total_steps += int(np.sum(r.steps))
         return resp.copy()
+
+    def _mark_jumps(self, resp, previous, act, total) -> None:
+        """Mark the points whose stress jumped between the ``previous`` trial and
+        ``resp`` (see ``jump_tol``): ``|sigma - sigma_prev - D_prev : d eps| >
+        jump_tol |sigma_committed|``."""
+        p_resp, p_act, p_total, _ = previous
+        pts = np.flatnonzero(act & p_act & ~self._jumped)
+        if pts.size == 0:
+            return
+        de = total[pts] - p_total[pts]
+        de = stress_to_mandel(0.5 * (de + de.swapaxes(1, 2)))
+        pred = p_resp.stress[pts] + mandel_to_stress(
+            np.einsum("nab,nb->na", p_resp.tangent[pts], de))
+        dev = np.linalg.norm((resp.stress[pts] - pred).reshape(pts.size, -1), axis=1)
+        scale = np.linalg.norm(self._committed.stress[pts].reshape(pts.size, -1), axis=1)
+        new = pts[dev > self.jump_tol * scale]
+        self._jumped[new] = True
+        self.jumps += int(new.size)
 
     def _extrapolate(self, resp, pts, total, temperature, tangent=None):
         """Response at points ``pts`` through the tangent, without DEM:
@@ -336,8 +380,9 @@ class DEMMaterial:
 
         None with ``warm_start`` once the attempt has a trial: the next update continues
         it, and no later update can repeat it (each continues the last trial, and the
-        slips of the iterates' path pile up in it)."""
-        if self.warm_start and self._trial is not None:
+        slips of the iterates' path pile up in it); the same once a point has jumped
+        (``jump_tol``)."""
+        if self._trial is not None and (self.warm_start or self._jumped.any()):
             return None
         return self._ran.copy()
 
@@ -346,6 +391,7 @@ class DEMMaterial:
         starts from the committed states, as the marked one did (with ``warm_start``
         only the attempt's first update has a mark)."""
         self._ran[:] = mark
+        self._jumped[:] = False
         self._trial = None
 
     def discard(self) -> None:
@@ -353,6 +399,7 @@ class DEMMaterial:
         RVE states."""
         self.batch.discard()
         self._ran[:] = False
+        self._jumped[:] = False
         self._trial = None
 
     def commit(self) -> None:
@@ -369,6 +416,7 @@ class DEMMaterial:
         self._label = self._label_t
         self._committed = resp
         self._ran[:] = False
+        self._jumped[:] = False
         self._trial = None
 
     def outputs(self) -> dict[str, np.ndarray]:
@@ -399,6 +447,7 @@ class DEMMaterial:
                                               "heat_capacity")))
         self._label_t = self._label
         self._ran = np.zeros(self.n_points, bool)
+        self._jumped = np.zeros(self.n_points, bool)
         self._trial = None
 
     def snapshot(self):

@@ -120,6 +120,16 @@ def add_rve_solver(parser: argparse.ArgumentParser) -> None:
                              "increment, explicit where it fails (implicit)")
 
 
+def add_jump_tol(parser: argparse.ArgumentParser, default: float = 0.0) -> None:
+    """``--jump-tol`` (``DEMMaterial(jump_tol=...)``: RVEs that jump to another
+    equilibrium between Newton iterates continue from their trial)."""
+    parser.add_argument("--jump-tol", type=cli.nonnegative_float, default=default,
+                        help="an RVE whose stress jumps between two Newton iterates by more "
+                             "than this times its stress (an avalanche) continues from its "
+                             f"trial for the rest of the attempt, >= 0 (default {default:g}; "
+                             "0: off)")
+
+
 def add_balance(parser: argparse.ArgumentParser) -> None:
     """``--balance`` (``DEMMaterial(balance=...)``, :mod:`fe2dem.balance`)."""
     parser.add_argument("--balance", choices=("cost", "mesh"), default="cost",

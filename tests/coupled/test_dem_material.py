@@ -389,3 +389,36 @@ def test_page_out_idle_points_keeps_results_and_releases_them(packing, tmp_path)
     assert released == [2, 2, 2]                  # the idle pair, after each commit
     with pytest.raises(ValueError, match="storage"):
         make(packing, n, page_out_idle=True)
+
+
+def test_jumped_points_continue_from_their_trial(packing):
+    """``jump_tol``: a point whose stress moved between two updates of an attempt by
+    more than its tangent predicts is marked jumped and continues from its trial (no
+    re-run from the commit); the others restart from their commits, bit for bit; a
+    new attempt (discard) forgets the marks."""
+    g1 = np.zeros((3, 2, 2))
+    g1[:, 0, 1] = g1[:, 1, 0] = 1e-4
+    g2 = g1.copy()
+    g2[:2, 0, 0] = -3e-4                        # points 0, 1 move, point 2 does not
+    T = np.zeros(3)
+    plain = make(packing, 3)
+    plain.update(g1, T)
+    s2 = plain.update(g2, T).stress
+    steps2 = plain.last_steps.copy()
+    m = make(packing, 3, jump_tol=1e-12)        # every departure from the tangent counts
+    m.update(g1, T)
+    assert m.attempt_mark() is not None and m.jumps == 0
+    assert np.array_equal(m.update(g2, T).stress, s2)    # marked after this update
+    assert m.jumps == 2 and m.attempt_mark() is None
+    s3 = m.update(g2, T).stress
+    assert np.all(m.last_steps[:2] <= 2) and np.all(steps2[:2] > 20)   # continued
+    assert np.allclose(s3[:2], s2[:2], rtol=0, atol=1e-3 * np.abs(s2).max())
+    assert m.last_steps[2] == steps2[2] and np.array_equal(s3[2], s2[2])  # restarted
+    m.discard()                                 # a new attempt: from the commits again
+    assert m.attempt_mark() is not None
+    assert np.array_equal(m.update(g2, T).stress, s2)
+    loose = make(packing, 3, jump_tol=1e9)      # nothing jumps: the plain updates
+    loose.update(g1, T)
+    assert np.array_equal(loose.update(g2, T).stress, s2) and loose.jumps == 0
+    with pytest.raises(ValueError, match="jump_tol"):
+        make(packing, 3, jump_tol=-1.0)

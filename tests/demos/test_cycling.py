@@ -15,6 +15,11 @@ pytest.importorskip("dem_kernel")
 
 
 def test_column_ratchets_at_five_beta0(tmp_path):
+    """The column ratchets at 5 beta0, and Newton on its frictional RVEs ends every step
+    within a bounded number of iterations: with the demo's ``--jump-tol 0.05`` RVEs that
+    avalanche between Newton iterates continue from their trial instead of jumping back
+    and forth (measured: 3.8 iterations per step, 7 at most, 1 stalled step; with
+    ``--jump-tol 0``: 5.7, 26 and 4)."""
     s = run_demo("granular_column.py", tmp_path, "--cases", "CSR", "--n", "2", "--cycles",
                  "3", "--steps-per-phase", "2", "--beta", "5e-5")
     c = s["cases"][0]
@@ -23,25 +28,9 @@ def test_column_ratchets_at_five_beta0(tmp_path):
     assert np.all(np.diff(uy) < -1e-5), uy                  # settles > 10 µm per cycle
     assert uy[0] < 0
     assert c["void_ratio_mean_end"] < c["void_ratio_mean_initial"] - 1e-3
-    # Newton on frictional RVEs ends every step within a bounded number of iterations
-    # (measured: 5.7 per step, 26 at most, no step at a noise floor)
-    assert c["newton_iterations_max"] <= 40 and c["newton_iterations_mean"] <= 8
-    assert 0 <= c["newton_noise_floor_steps"] <= c["newton_stalled_steps"]
-
-
-def test_jumped_rves_continue_and_newton_converges_faster(tmp_path):
-    """The same column with ``--jump-tol 0.05``: RVEs that avalanche between Newton
-    iterates continue from their trial instead of jumping back and forth; the column
-    still ratchets, and Newton needs fewer iterations (measured: 3.8 per step, 7 at most,
-    1 stalled step; without: 5.7, 26, 4)."""
-    s = run_demo("granular_column.py", tmp_path, "--cases", "CSR", "--n", "2", "--cycles",
-                 "3", "--steps-per-phase", "2", "--beta", "5e-5", "--jump-tol", "0.05")
-    c = s["cases"][0]
-    uy = np.array(c["corner_uy_end_of_cycle_m"])
-    assert np.all(np.diff(uy) < -1e-5) and uy[0] < 0, uy
-    assert c["void_ratio_mean_end"] < c["void_ratio_mean_initial"] - 1e-3
     assert c["newton_iterations_max"] <= 12 and c["newton_iterations_mean"] <= 5
     assert c["newton_stalled_steps"] <= 2
+    assert 0 <= c["newton_noise_floor_steps"] <= c["newton_stalled_steps"]
 
 
 def test_ellipse_fabric_evolves_at_ten_beta0(tmp_path):

@@ -328,6 +328,9 @@ class DEMMaterial:
         new = pts[dev > self.jump_tol * scale]
         self._jumped[new] = True
         self.jumps += int(new.size)
+        timers = getattr(self.batch, "timers", None)
+        if timers is not None and new.size:
+            timers.count("rve_jumps", int(new.size))
 
     def _extrapolate(self, resp, pts, total, temperature, tangent=None):
         """Response at points ``pts`` through the tangent, without DEM:

@@ -63,7 +63,7 @@ PARTS = ("heat", "assembly", "linear", "dem_ramp", "dem_relaxation", "homogenisa
 #: counters: DEM steps of the macro RVE updates (the first two), then the implicit RVE
 #: updates' Newton iterations, factorisations and fallbacks to the explicit one
 COUNTS = ("dem_ramp_steps", "dem_relaxation_steps", "dem_implicit_iterations",
-          "dem_implicit_factorisations", "dem_implicit_fallbacks")
+          "dem_implicit_factorisations", "dem_implicit_fallbacks", "rve_jumps")
 _N_STEPS = 2
 _MEMORY = ("peak_rss", "baseline", "dem_state", "fe_data")
 
@@ -216,8 +216,10 @@ class Timers:
                              int(rows[:, 1 + n_p + i].sum())
                              for i, k in enumerate(COUNTS[:_N_STEPS])},
                "dem_implicit": {k.replace("dem_implicit_", ""):
-                                int(rows[:, 1 + n_p + _N_STEPS + i].sum())
-                                for i, k in enumerate(COUNTS[_N_STEPS:])},
+                                int(rows[:, 1 + n_p + i].sum())
+                                for i, k in enumerate(COUNTS) if k.startswith("dem_implicit_")},
+               # Gauss points marked jumped (DEMMaterial(jump_tol)), all attempts
+               "rve_jumps": int(rows[:, 1 + n_p + COUNTS.index("rve_jumps")].sum()),
                "memory_bytes": mem, "ranks": len(rows), "sections_entered": self.entries}
         if len(rows) > 1:
             out["per_rank_time_s"] = per_rank

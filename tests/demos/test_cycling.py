@@ -31,6 +31,7 @@ def test_column_ratchets_at_five_beta0(tmp_path):
     assert c["newton_iterations_max"] <= 12 and c["newton_iterations_mean"] <= 5
     assert c["newton_stalled_steps"] <= 2
     assert 0 <= c["newton_noise_floor_steps"] <= c["newton_stalled_steps"]
+    assert s["breakdown"]["rve_jumps"] > 0                  # jumped RVEs were continued
 
 
 def test_ellipse_fabric_evolves_at_ten_beta0(tmp_path):

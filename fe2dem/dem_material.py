@@ -163,6 +163,7 @@ class DEMMaterial:
         if tangent == "relaxed" and hasattr(batch, "implicit_tangent"):
             batch.implicit_tangent = True      # a polished / implicit update returns it
         self._balancer = _balancer(balance, comm, batch)
+        self._comm = comm
         self.balance = balance
         self.tangent_fallbacks = 0             # relaxed tangents replaced by Eq. 18
         if not (np.isfinite(skip_tol) and skip_tol >= 0):
@@ -385,9 +386,20 @@ class DEMMaterial:
         it, and no later update can repeat it (each continues the last trial, and the
         slips of the iterates' path pile up in it); the same once a point has jumped
         (``jump_tol``)."""
-        if self._trial is not None and (self.warm_start or self._jumped.any()):
+        if self._trial is not None and (self.warm_start or self._jumped_anywhere()):
             return None
         return self._ran.copy()
+
+    def _jumped_anywhere(self) -> bool:
+        """Has a point jumped in this attempt, on any rank (the solver's choice of
+        iterate to go back to is collective)?"""
+        if self.jump_tol == 0.0:
+            return False
+        if self._comm is None:
+            from mpi4py import MPI
+            self._comm = MPI.COMM_WORLD
+        from mpi4py import MPI
+        return bool(self._comm.allreduce(bool(self._jumped.any()), op=MPI.LOR))
 
     def rewind(self, mark) -> None:
         """Back to an :meth:`attempt_mark` of the current attempt: the next update

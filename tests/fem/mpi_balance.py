@@ -31,11 +31,17 @@ class UnitDiffusivity(DEMMaterial):
         return r
 
 
-def run(balance, warm):
-    steps0 = sum(timing.RUN.counts.values())
+def _dem_steps():
+    """DEM steps so far (ramp and relaxation) of this rank."""
+    return timing.RUN.counts["dem_ramp_steps"] + timing.RUN.counts["dem_relaxation_steps"]
+
+
+def run(balance, warm, jump_tol=0.0):
+    steps0 = _dem_steps()
     scene = Scene(mesh, ft,
                   lambda s: UnitDiffusivity(dem_kernel.RVEBatch.from_packing(
-                      packing, s.n_points, params), warm_start=warm, balance=balance),
+                      packing, s.n_points, params), warm_start=warm, balance=balance,
+                      jump_tol=jump_tol),
                   stepping=TimeStepping(dt=0.01, verbose=False),
                   thermal_bcs=[Temperature(bar.LEFT, 0.0), Temperature(bar.RIGHT, 100.0)],
                   mechanical_bcs=[Roller(bar.LEFT, 0), Roller(bar.RIGHT, 0),
@@ -44,15 +50,16 @@ def run(balance, warm):
     m = scene.material
     moved = m._balancer.moved if m._balancer is not None else 0
     out = (scene.u.x.array.copy(), np.array(scene.stress, copy=True), m.total_steps,
-           moved, sum(timing.RUN.counts.values()) - steps0)
+           moved, _dem_steps() - steps0, m.jumps)
     scene.close()
     return out
 
 
 result = {"size": comm.size}
-for warm in (False, True):
-    mesh_run, cost_run = run("mesh", warm), run("cost", warm)
-    key = "warm" if warm else "cold"
+# "jump": every point whose stress departs from its tangent's prediction continues from
+# its trial (DEMMaterial(jump_tol) with a tiny tolerance), the marks decided per point
+for key, warm, jump in (("cold", False, 0.0), ("warm", True, 0.0), ("jump", False, 1e-12)):
+    mesh_run, cost_run = run("mesh", warm, jump), run("cost", warm, jump)
     result[key] = {
         "u_equal": comm.allreduce(bool(np.array_equal(mesh_run[0], cost_run[0])), MPI.LAND),
         "stress_equal": comm.allreduce(bool(np.array_equal(mesh_run[1], cost_run[1])),
@@ -61,6 +68,7 @@ for warm in (False, True):
         "moved": comm.allreduce(cost_run[3]),
         "work_mesh": comm.allgather(mesh_run[4]),
         "work_cost": comm.allgather(cost_run[4]),
+        "jumps": comm.allreduce(cost_run[5]),
     }
 if comm.rank == 0:
     print("RESULT " + json.dumps(result))

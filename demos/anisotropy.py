@@ -19,9 +19,9 @@
 # 2 x 3 steps of 10 h, beta = 1e-5) or ``--paper`` (8 x 8 cells, 20 cycles of 2 x 10
 # steps of 3 h, beta = 5e-5 and 1e-4). It runs the same under ``mpirun -n N``. The fast
 # default uses the smaller beta. At beta = 5e-5 the first step of RVE B (vertical
-# ellipses) failed after six Newton cuts (avalanching RVEs) until ``--jump-tol 0.05``
+# ellipses) failed after six Newton cuts (avalanching RVEs) until ``--jump-tol 0.02``
 # (default: an RVE whose stress jumps between two Newton iterates continues from that
-# trial; docs/cases.md §3); it now takes 11 iterations per step.
+# trial; docs/cases.md §3); it now takes 10 iterations per step.
 
 # +
 from __future__ import annotations
@@ -65,7 +65,7 @@ parser.add_argument("--beta", type=cli.nonnegative_float, nargs="+", default=Non
 demo.add_cycling(parser, cycles=(1, 20), n=(2, 8), steps=(3, 10), dt_hours=(10, 3))
 options.add_newton(parser, stall_atol_rel=1e-2)
 options.add_dem(parser, warm_start=False)
-options.add_jump_tol(parser, 0.05)
+options.add_jump_tol(parser, 0.02)
 options.add_resume(parser, "a phase")
 parser.add_argument("--out", default="output/anisotropy", help="output folder")
 options.add_plots(parser)

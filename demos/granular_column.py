@@ -42,10 +42,10 @@
 # accepts the best iterate once halving the increment did not change its residual, and
 # ``--stall-committed`` lets the next steps end at the committed state's own residual
 # (docs/cases.md §3). Such an RVE, re-run from its commit at every Newton iterate, lands
-# on one side of its threshold or the other: ``--jump-tol 0.05`` (default) lets an RVE
-# whose stress jumped between two iterates by more than 5 % of its stress continue from
-# that trial for the rest of the attempt, so Newton converges past it (5 beta0: 21 -> 7
-# iterations per step). ``--skip-tol`` keeps the RVEs that are barely loaded out of the DEM.
+# on one side of its threshold or the other: ``--jump-tol 0.02`` (default) lets an RVE
+# whose stress jumped between two iterates by more than 2 % of its stress continue from
+# that trial for the rest of the attempt, so Newton converges past it (5 beta0: 21 -> 8
+# iterations per step, and the paper's 8 x 8 column runs without step cuts). ``--skip-tol`` keeps the RVEs that are barely loaded out of the DEM.
 
 # +
 from __future__ import annotations
@@ -105,7 +105,7 @@ options.add_dem(parser, warm_start=False,
                 warm_start_why=": with friction 0.5 the iterates' path changes the CV case's "
                                "NSR rise by 12 %%")
 options.add_rve_solver(parser)
-options.add_jump_tol(parser, 0.05)
+options.add_jump_tol(parser, 0.02)
 options.add_resume(parser, "a phase")
 options.add_plots(parser)
 args = parser.parse_args()

@@ -16,10 +16,10 @@ pytest.importorskip("dem_kernel")
 
 def test_column_ratchets_at_five_beta0(tmp_path):
     """The column ratchets at 5 beta0, and Newton on its frictional RVEs ends every step
-    within a bounded number of iterations: with the demo's ``--jump-tol 0.05`` RVEs that
+    within a bounded number of iterations: with the demo's ``--jump-tol 0.02`` RVEs that
     avalanche between Newton iterates continue from their trial instead of jumping back
-    and forth (measured: 3.8 iterations per step, 7 at most, 1 stalled step; with
-    ``--jump-tol 0``: 5.7, 26 and 4)."""
+    and forth (measured: 3.5 iterations per step, 6 at most, no stalled step; 0.05: 3.8,
+    7, 1; with ``--jump-tol 0``: 5.7, 26 and 4)."""
     s = run_demo("granular_column.py", tmp_path, "--cases", "CSR", "--n", "2", "--cycles",
                  "3", "--steps-per-phase", "2", "--beta", "5e-5")
     c = s["cases"][0]

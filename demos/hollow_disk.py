@@ -37,6 +37,7 @@ from mpi4py import MPI
 
 from fe2dem import Pressure, Scene, Temperature, ThermoElastic, cli, options
 from fe2dem import analytical as an
+from fe2dem.balance import imbalance
 from fe2dem.demo import comm, gather, rank0, say, total
 from fe2dem import demo
 from fe2dem.scene_options import HeatOptions, TimeStepping
@@ -218,13 +219,13 @@ def run_case(T0: float) -> dict:
 
 def dem_work(scene) -> dict:
     """DEM steps (all ranks), DEM state memory and the busiest rank's share of the steps
-    over the mean: the bound on the parallel efficiency (zero for the elastic law)."""
+    over the mean: the bound on the parallel efficiency (1 for the elastic law)."""
     rank_steps = comm.allgather(int(getattr(scene.material, "total_steps", 0)))
     batch = getattr(scene.material, "batch", None)
     steps = sum(rank_steps)
     return {"dem_steps_total": int(steps),
             "dem_state_bytes": int(total(batch.memory_bytes() if batch is not None else 0)),
-            "dem_steps_imbalance": float(max(rank_steps) * len(rank_steps) / max(steps, 1))}
+            "dem_steps_imbalance": imbalance(rank_steps)}
 # -
 
 # ## Command line

@@ -104,7 +104,10 @@ class DEMMaterial:
         jumped: its RVE then continues from its trial for the rest of the attempt
         (``RVEBatch.apply(start=mask)``, as ``warm_start`` does for every point), so it
         stays on the branch it jumped to and answers the iterates smoothly. The other
-        points still restart from their commits. 0 (default): off. Counted in
+        points still restart from their commits. Only in the first attempt of a step
+        (or sub-increment): once it fails, the cut attempts run every point from its
+        commit (an avalanche still under way kept moving the continued RVEs, and the
+        residual rose from one iterate to the next). 0 (default): off. Counted in
         ``jumps``.
     share_identical : bool, optional
         Compute the RVEs of points with the same history label and the same inputs once
@@ -203,6 +206,7 @@ class DEMMaterial:
         self._label_t = self._label             # labels of the current trials
         self._ran = np.zeros(n, bool)           # points run by DEM in this attempt
         self._jumped = np.zeros(n, bool)        # ... that jumped (jump_tol): continued
+        self._attempts = 0                      # Newton attempts since the last commit
         self._trial = None
         self.page_out_idle = bool(page_out_idle)
         if self.page_out_idle:
@@ -304,7 +308,7 @@ class DEMMaterial:
         if np.any(idle):
             self._extrapolate(resp, idle, total, temperature)
             self.skipped += int(idle.sum())
-        if self.jump_tol > 0 and previous is not None:
+        if self.jump_tol > 0 and previous is not None and self._attempts <= 1:
             self._mark_jumps(resp, previous, act, total)
         self._trial = (resp, act, total, temperature)
         self._ran |= act
@@ -361,7 +365,7 @@ class DEMMaterial:
         n = self.n_points
         grad_du = self._grad(grad_du)
         temperature = np.ascontiguousarray(temperature, dtype=float).reshape(n)
-        self.discard()
+        self._forget_trial()
         resp = self._committed.copy()
         self._extrapolate(resp, np.ones(n, bool), grad_du + self._pending, temperature,
                           tangent)
@@ -411,7 +415,13 @@ class DEMMaterial:
 
     def discard(self) -> None:
         """Forget the trial: nothing to commit, the next update starts from the committed
-        RVE states."""
+        RVE states. Newton calls it before every attempt: a second attempt since the
+        last commit (the first failed and the increment was cut) continues no jumped
+        point (``jump_tol``): the noise-floor tests take over."""
+        self._attempts += 1
+        self._forget_trial()
+
+    def _forget_trial(self) -> None:
         self.batch.discard()
         self._ran[:] = False
         self._jumped[:] = False
@@ -432,6 +442,7 @@ class DEMMaterial:
         self._committed = resp
         self._ran[:] = False
         self._jumped[:] = False
+        self._attempts = 0
         self._trial = None
 
     def outputs(self) -> dict[str, np.ndarray]:
@@ -463,6 +474,7 @@ class DEMMaterial:
         self._label_t = self._label
         self._ran = np.zeros(self.n_points, bool)
         self._jumped = np.zeros(self.n_points, bool)
+        self._attempts = 0
         self._trial = None
 
     def snapshot(self):

@@ -395,7 +395,8 @@ def test_jumped_points_continue_from_their_trial(packing):
     """``jump_tol``: a point whose stress moved between two updates of an attempt by
     more than its tangent predicts is marked jumped and continues from its trial (no
     re-run from the commit); the others restart from their commits, bit for bit; a
-    new attempt (discard) forgets the marks."""
+    new attempt (discard) forgets the marks, and a second attempt since the last commit
+    (a cut) marks none."""
     g1 = np.zeros((3, 2, 2))
     g1[:, 0, 1] = g1[:, 1, 0] = 1e-4
     g2 = g1.copy()
@@ -417,6 +418,15 @@ def test_jumped_points_continue_from_their_trial(packing):
     m.discard()                                 # a new attempt: from the commits again
     assert m.attempt_mark() is not None
     assert np.array_equal(m.update(g2, T).stress, s2)
+    m.discard()                                 # a second attempt since the commit (the
+    m.update(g1, T)                             # first failed): no point continues
+    m.update(g2, T)
+    assert m.jumps == 2 and m.attempt_mark() is not None
+    m.commit()                                  # the next step's first attempt marks again
+    m.discard()
+    m.update(g1, T)
+    m.update(g2, T)
+    assert m.jumps == 4
     loose = make(packing, 3, jump_tol=1e9)      # nothing jumps: the plain updates
     loose.update(g1, T)
     assert np.array_equal(loose.update(g2, T).stress, s2) and loose.jumps == 0

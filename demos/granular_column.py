@@ -44,8 +44,10 @@
 # (docs/cases.md §3). Such an RVE, re-run from its commit at every Newton iterate, lands
 # on one side of its threshold or the other: ``--jump-tol 0.02`` (default) lets an RVE
 # whose stress jumped between two iterates by more than 2 % of its stress continue from
-# that trial for the rest of the attempt, so Newton converges past it (5 beta0: 21 -> 8
-# iterations per step, and the paper's 8 x 8 column runs without step cuts). ``--skip-tol`` keeps the RVEs that are barely loaded out of the DEM.
+# that trial for the rest of the attempt, so Newton converges past it (fast default at 5
+# beta0: 21 -> 8 iterations per step; the paper's CSR at 5 beta0 runs to the end, the
+# other cases still stop at a collapse, docs/cases.md §3). ``--skip-tol`` keeps the RVEs
+# that are barely loaded out of the DEM.
 
 # +
 from __future__ import annotations

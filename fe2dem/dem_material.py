@@ -66,10 +66,16 @@ def _balancer(balance, comm, batch):
         raise ValueError(f"balance must be one of {BALANCE_MODES}, got {balance!r}")
     if balance != "cost" or int(getattr(batch, "dim", 2)) != 2:
         return None
+    comm = _world(comm)
+    return CostBalancer(comm, int(batch.n_rve)) if comm.size > 1 else None
+
+
+def _world(comm):
+    """``comm``, or COMM_WORLD if None (mpi4py imported only when asked)."""
     if comm is None:
         from mpi4py import MPI
         comm = MPI.COMM_WORLD
-    return CostBalancer(comm, int(batch.n_rve)) if comm.size > 1 else None
+    return comm
 
 
 class DEMMaterial:
@@ -252,10 +258,9 @@ class DEMMaterial:
             # that changes between iterations can make Newton cycle between two states
             act &= (load >= self.skip_tol) | self._ran
         previous = self._trial
-        start = "committed"
-        if previous is not None:
-            start = "trial" if self.warm_start else (self._jumped.copy() if
-                                                     self._jumped.any() else start)
+        # warm start: every point continues its trial; else the jumped ones (none
+        # without a previous trial in this attempt: the marks go with it)
+        start = "trial" if (self.warm_start and previous is not None) else self._jumped.copy()
         self._trial = None
         run, copied = act, None
         if self.share_identical:
@@ -333,9 +338,7 @@ class DEMMaterial:
         new = pts[dev > self.jump_tol * scale]
         self._jumped[new] = True
         self.jumps += int(new.size)
-        timers = getattr(self.batch, "timers", None)
-        if timers is not None and new.size:
-            timers.count("rve_jumps", int(new.size))
+        self.batch.timers.count("rve_jumps", int(new.size))
 
     def _extrapolate(self, resp, pts, total, temperature, tangent=None):
         """Response at points ``pts`` through the tangent, without DEM:
@@ -399,10 +402,8 @@ class DEMMaterial:
         iterate to go back to is collective)?"""
         if self.jump_tol == 0.0:
             return False
-        if self._comm is None:
-            from mpi4py import MPI
-            self._comm = MPI.COMM_WORLD
         from mpi4py import MPI
+        self._comm = _world(self._comm)
         return bool(self._comm.allreduce(bool(self._jumped.any()), op=MPI.LOR))
 
     def rewind(self, mark) -> None:

@@ -190,8 +190,7 @@ class NewtonSolver:
             if p.ksp.getConvergedReason() < 0:
                 p.last_failure = f"linear solve failed ({p.ksp.getConvergedReason()})"
                 return False
-            self._correct(accel, first=it == 0 or predicted, rising=it > 0
-                          and nrm > residuals[-2])
+            self._correct(accel, first=it == 0, rising=it > 0 and nrm > residuals[-2])
         return False
 
     def _floors(self, r0: float):

@@ -60,8 +60,9 @@ SECTIONS = ("heat", "assembly", "linear", "dem", "homogenisation", "tangent", "d
 #: the parts of the breakdown, in order; they add up to the wall time
 PARTS = ("heat", "assembly", "linear", "dem_ramp", "dem_relaxation", "homogenisation",
          "tangent", "data", "output", "rest")
-#: counters: DEM steps of the macro RVE updates (the first two), then the implicit RVE
-#: updates' Newton iterations, factorisations and fallbacks to the explicit one
+#: counters: DEM steps of the macro RVE updates (the first two), the implicit RVE
+#: updates' Newton iterations, factorisations and fallbacks to the explicit one, and the
+#: Gauss points marked jumped (``DEMMaterial(jump_tol)``)
 COUNTS = ("dem_ramp_steps", "dem_relaxation_steps", "dem_implicit_iterations",
           "dem_implicit_factorisations", "dem_implicit_fallbacks", "rve_jumps")
 _N_STEPS = 2

@@ -7,6 +7,7 @@ from fe2dem import (ConvergenceError, DisplacementField, Pressure, Roller, Scene
                     Temperature, ThermoElastic, Traction)
 from fe2dem.scene_options import HeatOptions, NewtonOptions, TimeStepping
 from fe2dem.spaces import Spaces
+from fe2dem.tangent import isotropic_mandel
 from meshes import column
 
 E, NU, BETA = 1e7, 0.3, 1e-4
@@ -301,27 +302,35 @@ def test_jacobian_reused_for_constant_tangent():
     assert s_mat.mechanics.n_factorizations == s_mat.history[0].newton.iterations
 
 
-def test_aitken_accelerates_a_too_stiff_tangent():
-    """A tangent three times too stiff makes Newton linear (factor 2/3 per iteration);
-    Aitken relaxation of the corrections converges in far fewer iterations to the same
-    solution."""
-    from fe2dem import Pressure, Scene, Temperature, ThermoElastic
+def _heated_ring(wrong_tangent, accelerations, outer_pressure=20e3, **newton):
+    """Newton iterations and displacements of one steady thermo-elastic step of a hollow
+    disk (E = 8.8 MPa, nu = 0.372, 50 °C inside) with the tangent ``wrong_tangent(K, G)``,
+    for each of ``accelerations``."""
     from meshes import hollow_disk
 
     mesh, _, ft = hollow_disk.build(3, 12, order=2)
     E, nu = 8.8e6, 0.372
     K, G = E / (2 * (1 - nu)), E / (2 * (1 + nu))
-    stiff = 3.0 * np.array([[K + G, K - G, 0], [K - G, K + G, 0], [0, 0, 2 * G]])
     out = {}
-    for acc in (None, "aitken"):
+    for acc in accelerations:
         mat = ThermoElastic(E, nu, 1e-4, initial_stress=-20e3)
         scene = Scene(mesh, ft, mat, heat_options=HeatOptions(mode="steady"),
-                      newton=NewtonOptions(tangent=stiff, eps_f=1e-6, max_iter=80, acceleration=acc),
+                      newton=NewtonOptions(tangent=wrong_tangent(K, G), eps_f=1e-6,
+                                           max_iter=80, acceleration=acc, **newton),
                       stepping=TimeStepping(verbose=False),
                       thermal_bcs=[Temperature(1, 50.0), Temperature(2, 0.0)],
-                      mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)])
+                      mechanical_bcs=[Pressure(1, 20e3), Pressure(2, outer_pressure)])
         info = scene.step()
         out[acc] = (info.newton.iterations, scene.u.x.array.copy())
+    return out, (mesh, ft, E, nu)
+
+
+def test_aitken_accelerates_a_too_stiff_tangent():
+    """A tangent three times too stiff makes Newton linear (factor 2/3 per iteration);
+    Aitken relaxation of the corrections converges in far fewer iterations to the same
+    solution."""
+    out, (mesh, ft, E, nu) = _heated_ring(lambda K, G: 3.0 * isotropic_mandel(K, G),
+                                          (None, "aitken"))
     (n_plain, u_plain), (n_aitken, u_aitken) = out[None], out["aitken"]
     assert n_plain > 25
     assert n_aitken < 0.4 * n_plain, (n_plain, n_aitken)
@@ -336,25 +345,9 @@ def test_anderson_removes_two_error_modes():
     two linear error modes of opposite signs (factors -2/3 and +2/3): Aitken's single
     factor cannot remove both; Anderson mixing of the last two corrections does, to the
     same solution."""
-    from fe2dem import Pressure, Scene, Temperature, ThermoElastic
-    from meshes import hollow_disk
-
-    mesh, _, ft = hollow_disk.build(3, 12, order=2)
-    E, nu = 8.8e6, 0.372
-    K, G = E / (2 * (1 - nu)), E / (2 * (1 + nu))
-    Kt, Gt = 0.6 * K, 3.0 * G
-    wrong = np.array([[Kt + Gt, Kt - Gt, 0], [Kt - Gt, Kt + Gt, 0], [0, 0, 2 * Gt]])
-    out = {}
-    for acc in (None, "aitken", "anderson"):
-        mat = ThermoElastic(E, nu, 1e-4, initial_stress=-20e3)
-        scene = Scene(mesh, ft, mat, heat_options=HeatOptions(mode="steady"),
-                      newton=NewtonOptions(tangent=wrong, eps_f=1e-6, max_iter=80,
-                                           acceleration=acc, stagnation=None),
-                      stepping=TimeStepping(verbose=False),
-                      thermal_bcs=[Temperature(1, 50.0), Temperature(2, 0.0)],
-                      mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 26e3)])
-        info = scene.step()
-        out[acc] = (info.newton.iterations, scene.u.x.array.copy())
+    out, _ = _heated_ring(lambda K, G: isotropic_mandel(0.6 * K, 3.0 * G),
+                          (None, "aitken", "anderson"), outer_pressure=26e3,
+                          stagnation=None)
     n_plain, u_plain = out[None]
     n_and, u_and = out["anderson"]
     assert n_plain > 25

@@ -4,9 +4,11 @@
 graph partition; the hollow disk with ``--partition graph`` too) and ``--balance cost``
 (RVE updates spread by their DEM cost, :mod:`fe2dem.balance`), the DEM steps each rank
 ran counted by the run's timers (``summary.json`` breakdown, ``per_rank_dem_steps``),
-and max / mean over the ranks. ``--efficiency``: also one rank, and the two-rank
-efficiency wall(1) / (2 wall(2)) of each demo (the runs' own wall time, imports left
-out).
+and max / mean over the ranks. ``--efficiency``: also the two-rank
+efficiency wall(1) / (2 wall(2)) of each demo with one Numba thread per rank (one core
+against two; the runs' own wall time, imports left out), and the same without the
+breakdown's ``rest`` (mesh, set-up, Numba cache loads, Newton bookkeeping: a fixed
+second or two that dominates the demos' short fast defaults).
 
     scripts/in-env python3 benchmarks/imbalance.py [--ranks 2 8 32] [--balance mesh cost]
                                                   [--efficiency] [--quick]
@@ -49,14 +51,16 @@ def options(demo: str, ranks: int, quick: bool) -> list[str]:
     return many if ranks > 2 else (fast if quick else two)
 
 
-def measure(demo: str, ranks: int, balance: str, quick: bool) -> dict:
+def measure(demo: str, ranks: int, balance: str, quick: bool,
+            threads: int | None = None) -> dict:
     s = run_demo(options(demo, ranks, quick) + ["--balance", balance], ranks=ranks,
-                 demo=demo)
+                 demo=demo, threads=threads)
     b = s["breakdown"]
     steps = b.get("per_rank_dem_steps", [sum(b["dem_steps"].values())])
     return dict(demo=demo.removesuffix(".py"), ranks=ranks, balance=balance,
                 steps_imbalance=round(imbalance(steps), 4), total_steps=sum(steps),
-                wall_s=round(b["wall_s"], 2), steps_per_rank=" ".join(map(str, steps)))
+                wall_s=round(b["wall_s"], 2), rest_s=round(b["time_s"]["rest"], 2),
+                steps_per_rank=" ".join(map(str, steps)))
 
 
 def main(argv=None):
@@ -67,7 +71,7 @@ def main(argv=None):
     parser.add_argument("--balance", nargs="+", choices=("mesh", "cost"),
                         default=["mesh", "cost"], help="partitions of the DEM work")
     parser.add_argument("--efficiency", action="store_true",
-                        help="also 1 rank: two-rank efficiency with --balance cost")
+                        help="also 1 rank: two-rank efficiency (1 thread per rank, --balance cost)")
     parser.add_argument("--quick", action="store_true", help="shorter 2-rank runs")
     args = parser.parse_args(argv)
     if any(r < 2 for r in args.ranks):
@@ -81,19 +85,20 @@ def main(argv=None):
         print(f"imbalance {ranks} ranks " + " ".join(
             f"{r['demo']}[{r['balance']}]={r['steps_imbalance']:.3f}" for r in rows
             if r["ranks"] == ranks) + " (max/mean DEM steps per rank)", flush=True)
-    if args.efficiency:
+    if args.efficiency:             # one Numba thread per rank: 1 core against 2
         for demo in DEMOS:
-            one = measure(demo, 1, "cost", args.quick)
-            two = next((r for r in rows if r["ranks"] == 2 and r["balance"] == "cost"
-                        and r["demo"] == one["demo"]), None) or measure(demo, 2, "cost",
-                                                                         args.quick)
+            one = measure(demo, 1, "cost", args.quick, threads=1)
+            two = measure(demo, 2, "cost", args.quick, threads=1)
+            work_1, work_2 = (r["wall_s"] - r["rest_s"] for r in (one, two))
             eff.append(dict(demo=one["demo"], wall_1_s=one["wall_s"], wall_2_s=two["wall_s"],
                             efficiency=round(one["wall_s"] / (2 * two["wall_s"]), 3),
+                            work_efficiency=round(work_1 / (2 * work_2), 3),
                             steps_imbalance_2=two["steps_imbalance"]))
             print(f"  {eff[-1]}", flush=True)
         write_csv(RESULTS / "imbalance_efficiency.csv", eff)
-        print("efficiency_2_ranks " + " ".join(f"{e['demo']}={e['efficiency']:.2f}"
-                                               for e in eff) + " (balance cost)")
+        print("efficiency_2_ranks " + " ".join(
+            f"{e['demo']}={e['efficiency']:.2f}/{e['work_efficiency']:.2f}" for e in eff)
+            + " (balance cost; whole run / without the set-up and bookkeeping 'rest')")
     write_csv(RESULTS / "imbalance.csv", rows)
 
 

@@ -300,44 +300,58 @@ def leapfrog(s, v, th, om, invm, invI, f, tq, hinv, damp, dt, disp):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def fire_power(v, om, f, tq):
-    """Power of the forces on the current velocities, P = sum f.v + tq om (FIRE)."""
+def fire_sums(v, om, f, tq, invm, invI):
+    """The grain sums a FIRE step needs, in one pass at the velocities before the step:
+    (sum |f|, power ``P = f.v + tq om``, ``v.M.v``, ``F.M^-1.F``; rotations locked where
+    ``invI`` = 0)."""
+    sum_f = 0.0
     P = 0.0
+    vmv = 0.0
+    fmf = 0.0
     for p in range(v.shape[0]):
-        P += f[p, 0] * v[p, 0] + f[p, 1] * v[p, 1] + tq[p] * om[p]
-    return P
+        fx = f[p, 0]
+        fy = f[p, 1]
+        t = tq[p]
+        f2 = fx * fx + fy * fy
+        sum_f += math.sqrt(f2)
+        P += fx * v[p, 0] + fy * v[p, 1] + t * om[p]
+        vmv += (v[p, 0] * v[p, 0] + v[p, 1] * v[p, 1]) / invm[p]
+        if invI[p] > 0.0:
+            vmv += om[p] * om[p] / invI[p]
+        fmf += f2 * invm[p] + t * t * invI[p]
+    return sum_f, P, vmv, fmf
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def fire_update(s, v, th, om, invm, invI, f, tq, hinv, dt, alpha, mix, disp):
-    """One FIRE step (Bitzek et al. 2006; semi-implicit Euler as in FIRE 2.0, Guénolé et
-    al. 2020): ``v += dt F/m``, then, when ``mix``, ``v <- (1 - alpha) v + alpha |v| F^``
-    in the kinetic-energy metric (translations and spins together), then ``x += dt v``.
-    Returns (sum |f|, max accumulated displacement)."""
-    n = s.shape[0]
-    sum_f = 0.0
-    vn2 = 0.0
-    fn2 = 0.0
-    for p in range(n):
-        fx = f[p, 0]
-        fy = f[p, 1]
-        sum_f += math.sqrt(fx * fx + fy * fy)
-        v[p, 0] += fx * invm[p] * dt
-        v[p, 1] += fy * invm[p] * dt
-        om[p] += tq[p] * invI[p] * dt
-        if mix:
-            vn2 += (v[p, 0] ** 2 + v[p, 1] ** 2) / invm[p]
-            fn2 += (fx * fx + fy * fy) * invm[p] + tq[p] * tq[p] * invI[p]
-            if invI[p] > 0.0:
-                vn2 += om[p] * om[p] / invI[p]
-    cv, cf = fire_mixing(mix, alpha, vn2, fn2)
+def fire_move(s, v, th, om, invm, invI, f, tq, hinv, dt, A, B, disp):
+    """``v <- A v + B M^-1 F`` (translations and spins), then ``x += dt v``; returns the
+    largest accumulated displacement."""
     dmax = 0.0
-    for p in range(n):
-        v[p, 0] = cv * v[p, 0] + cf * f[p, 0] * invm[p]
-        v[p, 1] = cv * v[p, 1] + cf * f[p, 1] * invm[p]
-        om[p] = cv * om[p] + cf * tq[p] * invI[p]
+    for p in range(s.shape[0]):
+        v[p, 0] = A * v[p, 0] + B * f[p, 0] * invm[p]
+        v[p, 1] = A * v[p, 1] + B * f[p, 1] * invm[p]
+        om[p] = A * om[p] + B * tq[p] * invI[p]
         dmax = max(dmax, move(p, s, v, th, om, hinv, dt, disp))
-    return sum_f, dmax
+    return dmax
+
+
+@njit(cache=True, inline="always")
+def fire_coefficients(P, vmv, fmf, dt_c, alpha):
+    """One FIRE velocity update as ``v <- A v + B M^-1 F`` (Bitzek et al. 2006;
+    semi-implicit Euler as in FIRE 2.0, Guénolé et al. 2020); shared by 2D and 3D.
+
+    P > 0: ``v' = v + dt_c M^-1 F``, then ``v <- (1 - alpha) v' + alpha |v'| F^`` in the
+    kinetic-energy metric, where ``|v'|^2 = v.M.v + 2 dt_c P + dt_c^2 F.M^-1.F``
+    (``M M^-1 F = F``), so one pass over the grains before the update gives every sum.
+    P <= 0: the velocities are zeroed and no mixing: ``v <- dt_c M^-1 F``.
+    """
+    if P <= 0.0:
+        return 0.0, dt_c
+    if fmf <= 0.0:                  # no force acts: nothing to mix with
+        return 1.0, dt_c
+    vv = vmv + 2.0 * dt_c * P + dt_c * dt_c * fmf
+    cf = alpha * math.sqrt(vv / fmf)
+    return 1.0 - alpha, (1.0 - alpha) * dt_c + cf
 
 
 @njit(cache=True, error_model="numpy")
@@ -510,16 +524,6 @@ def pairs_stale(mats, dmax, a, a_rb, rmax_ref, skin):
     return 2.0 * dmax + defo * (cut + skin) + 2.0 * abs(a - a_rb) * rmax_ref > skin
 
 
-@njit(cache=True, inline="always")
-def fire_mixing(mix, alpha, vn2, fn2):
-    """FIRE's velocity mixing v <- cv v + cf F / m (Bitzek et al. 2006):
-    cv = 1 - alpha, cf = alpha |v| / |F| in the mass-weighted norms ``vn2 = v.M.v``,
-    ``fn2 = F.M^-1.F``; (1, 0) where ``mix`` is off or no force acts."""
-    if mix and fn2 > 0.0:
-        return 1.0 - alpha, alpha * math.sqrt(vn2 / fn2)
-    return 1.0, 0.0
-
-
 @njit(cache=True, inline="always", error_model="numpy")
 def fire_adapt(P, dt, dt_c, dt_max, alpha, n_pos):
     """FIRE's step and mixing after a step of power ``P`` = F.v (Guénolé et al. 2020,
@@ -545,17 +549,11 @@ def fire_step(g, ws, dt, dt_c, dt_max, alpha, n_pos):
     ``dt_max``, velocities zeroed when the power turns negative); returns
     (sum |f|, max displacement, dt_c, alpha, n_pos) with the step it used."""
     f, tq, disp = ws[0], ws[1], ws[2]
-    v = g.v
-    om = g.om
-    P = fire_power(v, om, f, tq)
+    sum_f, P, vmv, fmf = fire_sums(g.v, g.om, f, tq, g.invm, g.invI)
     dt_c, alpha, n_pos = fire_adapt(P, dt, dt_c, dt_max, alpha, n_pos)
-    if P <= 0.0:
-        for p in range(v.shape[0]):
-            v[p, 0] = 0.0
-            v[p, 1] = 0.0
-            om[p] = 0.0
-    sum_f, dmax = fire_update(g.s, v, g.th, om, g.invm, g.invI, f, tq, ws[9][1], dt_c,
-                              alpha, P > 0.0, disp)
+    A, B = fire_coefficients(P, vmv, fmf, dt_c, alpha)
+    dmax = fire_move(g.s, g.v, g.th, g.om, g.invm, g.invI, f, tq, ws[9][1], dt_c, A, B,
+                     disp)
     return sum_f, dmax, dt_c, alpha, n_pos
 
 

@@ -25,7 +25,7 @@ from .cell3d import (branch3, cell_scalars, inv3_into, matmul3_into, polar3_into
                      ramp_F3)
 from .contacts import STATUS_NOT_CONVERGED
 from .contacts3d import rebuild_pairs3
-from .integrate import fire_adapt, fire_mixing, step_status
+from .integrate import fire_adapt, fire_coefficients, step_status
 
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
@@ -202,50 +202,54 @@ def leapfrog3(s, v, om, invm, invI, f, tq, hinv, damp, dt, disp):
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def fire_update3(s, v, om, invm, invI, f, tq, hinv, dt, alpha, mix, disp):
-    """One FIRE step (semi-implicit Euler, velocity mixing in the kinetic-energy metric
-    when ``mix``), as :func:`dem_kernel.integrate.fire_update`; returns (sum |f|, max
-    displacement)."""
-    n = s.shape[0]
+def fire_sums3(v, om, f, tq, invm, invI):
+    """(sum |f|, power ``P = f.v + tq.om``, ``v.M.v``, ``F.M^-1.F``) before a FIRE step,
+    one pass (:func:`dem_kernel.integrate.fire_sums`)."""
     sum_f = 0.0
-    vn2 = 0.0
-    fn2 = 0.0
-    for p in range(n):
-        sum_f += math.sqrt(f[p, 0] ** 2 + f[p, 1] ** 2 + f[p, 2] ** 2)
+    P = 0.0
+    vmv = 0.0
+    fmf = 0.0
+    for p in range(v.shape[0]):
+        f2 = f[p, 0] ** 2 + f[p, 1] ** 2 + f[p, 2] ** 2
+        sum_f += math.sqrt(f2)
+        fmf += f2 * invm[p]
+        v2 = 0.0
+        w2 = 0.0
         for c in range(3):
-            v[p, c] += f[p, c] * invm[p] * dt
-            om[p, c] += tq[p, c] * invI[p] * dt
-            if mix:
-                vn2 += v[p, c] * v[p, c] / invm[p]
-                fn2 += f[p, c] * f[p, c] * invm[p] + tq[p, c] * tq[p, c] * invI[p]
-                if invI[p] > 0.0:
-                    vn2 += om[p, c] * om[p, c] / invI[p]
-    cv, cf = fire_mixing(mix, alpha, vn2, fn2)
+            P += f[p, c] * v[p, c] + tq[p, c] * om[p, c]
+            v2 += v[p, c] * v[p, c]
+            w2 += om[p, c] * om[p, c]
+            fmf += tq[p, c] * tq[p, c] * invI[p]
+        vmv += v2 / invm[p]
+        if invI[p] > 0.0:
+            vmv += w2 / invI[p]
+    return sum_f, P, vmv, fmf
+
+
+@njit(cache=True, error_model="numpy", fastmath=_FAST)
+def fire_move3(s, v, om, invm, invI, f, tq, hinv, dt, A, B, disp):
+    """``v <- A v + B M^-1 F`` (translations and spins), then ``x += dt v``; returns the
+    largest accumulated displacement."""
     dmax = 0.0
-    for p in range(n):
+    for p in range(s.shape[0]):
         for c in range(3):
-            v[p, c] = cv * v[p, c] + cf * f[p, c] * invm[p]
-            om[p, c] = cv * om[p, c] + cf * tq[p, c] * invI[p]
+            v[p, c] = A * v[p, c] + B * f[p, c] * invm[p]
+            om[p, c] = A * om[p, c] + B * tq[p, c] * invI[p]
         dmax = max(dmax, move3(p, s, v, hinv, dt, disp))
-    return sum_f, dmax
+    return dmax
 
 
 @njit(cache=True, error_model="numpy")
 def fire_step3(s, v, om, invm, invI, f, tq, hinv, disp, dt, fire):
     """One FIRE update of an RVE; ``fire`` = (dt_c, dt_max, alpha, n_pos) (step adapted
-    between dt/50 and dt_max, velocities zeroed when the power F.v turns negative).
+    between dt/50 and dt_max, velocities zeroed when the power F.v turns negative; the
+    update of :func:`dem_kernel.integrate.fire_coefficients`).
     Returns (sum |f|, max displacement, dt_c, alpha, n_pos)."""
     dt_c, dt_max, alpha, n_pos = fire
-    P = 0.0
-    for p in range(s.shape[0]):
-        for c in range(3):
-            P += f[p, c] * v[p, c] + tq[p, c] * om[p, c]
+    sum_f, P, vmv, fmf = fire_sums3(v, om, f, tq, invm, invI)
     dt_c, alpha, n_pos = fire_adapt(P, dt, dt_c, dt_max, alpha, n_pos)
-    if P <= 0.0:
-        v[:, :] = 0.0
-        om[:, :] = 0.0
-    sum_f, dmax = fire_update3(s, v, om, invm, invI, f, tq, hinv, dt_c, alpha, P > 0.0,
-                               disp)
+    A, B = fire_coefficients(P, vmv, fmf, dt_c, alpha)
+    dmax = fire_move3(s, v, om, invm, invI, f, tq, hinv, dt_c, A, B, disp)
     return sum_f, dmax, dt_c, alpha, n_pos
 
 

@@ -242,6 +242,30 @@ class RVEBatch(ImplicitUpdate, BatchCore, BatchIO, BatchProbes):
     def _rve_fields(self):
         return [self.dt, self.z_p, self.skin]
 
+    def _record_grains(self):
+        """Per-grain constants of a work record (:mod:`dem_kernel.records`)."""
+        cols = [self.rx, self.reach_ref, self.invm, self.invI]
+        return cols if self.kind == KIND_DISK else cols + [self.ry, self.ep]
+
+    def _record_rves(self):
+        """Per-RVE constants of a work record."""
+        return [self.z_p, self.solid_area_ref, self.dt, self.skin, self.dt_crit]
+
+    def _guest_fields(self, template, grains, rve_constants):
+        """Grains, per-RVE constants and empty states of a guest batch
+        (:meth:`BatchCore._guest`), from the columns of the two lists above."""
+        self.kind, self.kind_name = template.kind, template.kind_name
+        self._zeros = np.zeros
+        self.pair_dtype = pair_dtype(int(np.diff(self.poff).max()))
+        self.rx, self.reach_ref, self.invm, self.invI = grains[:4]
+        self.ry, self.ep = ((grains[4], grains[5]) if self.kind != KIND_DISK
+                            else (np.zeros(1), np.ones(1)))
+        self.z_p, self.solid_area_ref, self.dt, self.skin, self.dt_crit = rve_constants
+        self.committed, self.trial = (
+            MechState(self.n_particles, int(off[-1]), self.n_rve, with_velocity=False,
+                      pairs=self.pair_dtype) for off in (self.coff_c, self.coff))
+        self._alloc_implicit()
+
     def snapshot(self) -> dict:
         """In-memory copy of the committed state of every RVE (for undoing commits).
 

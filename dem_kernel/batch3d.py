@@ -194,6 +194,23 @@ class RVEBatch3D(BatchCore, BatchIO3D):
     def _rve_fields(self):
         return [self.dt, self.skin]
 
+    def _record_grains(self):
+        """Per-sphere constants of a work record (:mod:`dem_kernel.records`)."""
+        return [self.rad, self.invm, self.invI]
+
+    def _record_rves(self):
+        """Per-RVE constants of a work record."""
+        return [self.solid_ref, self.dt, self.skin, self.dt_crit]
+
+    def _guest_fields(self, template, grains, rve_constants):
+        """Grains, per-RVE constants and empty states of a guest batch
+        (:meth:`~dem_kernel.batch_core.BatchCore._guest`)."""
+        self.kind_name = template.kind_name
+        self.rad, self.invm, self.invI = grains
+        self.solid_ref, self.dt, self.skin, self.dt_crit = rve_constants
+        self.committed, self.trial = (MechState3(self.n_particles, int(off[-1]), self.n_rve)
+                                      for off in (self.coff_c, self.coff))
+
     def to_packing(self, r: int = 0, trial: bool = False) -> Packing:
         """Packing of RVE ``r`` at its committed (or trial) state, at T_ref radii."""
         st = self.trial if trial else self.committed

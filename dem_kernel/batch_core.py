@@ -18,7 +18,10 @@ A dimension supplies, as :class:`dem_kernel.batch.RVEBatch` (2D) and
 ``grain_table(st)``, ``_Outputs``, ``_empty_outputs()``
     the kernels' grain table (with the pair-slot layout of state ``st``) and outputs;
 ``_grain_fields()``, ``_rve_fields()``
-    per-particle and per-RVE constants two RVEs must share for ``copy_trial``.
+    per-particle and per-RVE constants two RVEs must share for ``copy_trial``;
+``_record_grains()``, ``_record_rves()``, ``_guest_fields()``
+    the grain and per-RVE constants a work record carries, and their inverse
+    (:mod:`dem_kernel.records`, :meth:`BatchCore._guest`).
 
 The states (``committed``, ``trial``) give ``arrays()``, ``particle_arrays()`` and
 ``large_arrays()``; ``_layouts()`` pairs each with its pair-slot offsets.
@@ -196,6 +199,30 @@ class BatchCore:
         self.history_label = np.array([first.setdefault(id(p), r)
                                        for r, p in enumerate(packings)], dtype=np.int64)
         self._next_label = self.n_rve
+
+    @classmethod
+    def _guest(cls, template, n, caps, caps_c, grains, rve_constants):
+        """An RVE batch built from work records rather than packings (the alternate
+        constructor of :func:`dem_kernel.records.guest_batch`): ``len(n)`` RVEs of
+        ``n`` grains, trial and committed pair slots ``caps`` and ``caps_c``, the
+        parameters and timers of ``template`` (a batch of the same class), grains and
+        per-RVE constants from the records' columns (``_guest_fields``, the inverse of
+        ``_record_grains`` / ``_record_rves``), empty states and responses."""
+        b = cls.__new__(cls)
+        b.params, b.timers, b.store = template.params, template.timers, None
+        b.n_rve = len(n)
+        b.poff, b.coff, b.coff_c = (np.concatenate([[0], np.cumsum(c)]).astype(np.int64)
+                                    for c in (n, caps, caps_c))
+        b.n_particles = int(b.poff[-1])
+        b._guest_fields(template, grains, rve_constants)
+        b._alloc_load()
+        b._alloc_work()
+        b._resp_c, b._resp_t = b._empty_response(), b._empty_response()
+        b._out_c, b._out_t = b._empty_outputs(), b._empty_outputs()
+        b._dirty = np.zeros(b.n_rve, bool)
+        b.history_label = np.arange(b.n_rve, dtype=np.int64)
+        b._next_label = b.n_rve
+        return b
 
     def _alloc_work(self, nworkers=None):
         """Per-worker scratch of the relaxation (``_Workspace`` fields; first axis =

@@ -12,21 +12,21 @@ for bit the owner's own (``tests/dem/test_records.py``).
 
 Records are float64 vectors (integers, exact below 2**53) laid out RVE by RVE, so that
 the records of any RVEs concatenate: a buffer received from several processes is one
-stream. An (m, k) int64 *header* per batch of records gives their lengths. Disk and
-superellipse batches (2D); not :class:`dem_kernel.RVEBatch3D`.
+stream. An (m, k) int64 *header* per batch of records gives their lengths. Disk,
+superellipse (:class:`dem_kernel.RVEBatch`) and sphere (:class:`dem_kernel.RVEBatch3D`)
+batches: what a record holds per grain, per pair and per RVE is the batch class's
+(``_record_grains``, ``_record_rves``, the states' ``particle_arrays``), and a guest
+batch is built by the class's own ``_guest``.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .geometry import KIND_DISK
-from .state import MechState, pair_dtype
 
 #: work header columns: particles, pair slots, committed pairs, trial pairs, continued
 WORK_HEADER = 5
 #: result header columns: particles, trial pairs, status, steps
 RESULT_HEADER = 4
-_RVE_WORK = 24      # z_p solid_area_ref dt skin dt_crit | h_c T_c | g T | h_t T_t g_trial
 
 
 def span(off, length) -> np.ndarray:
@@ -55,37 +55,64 @@ class Layout:
         return span(self.field[:, f], self.lengths[:, f])
 
 
-def _grain_columns(batch) -> int:
-    return 4 if batch.kind == KIND_DISK else 6
+def _width(a) -> int:
+    """Columns of one row of ``a`` (entries per particle, pair or RVE)."""
+    return int(np.prod(a.shape[1:]))
 
 
-def _work_layout(header, k_grains) -> Layout:
+class _Widths:
+    """Columns of the records of a batch's class: per grain (its constants, its state:
+    ``particle_arrays``), per pair (i, j, tangential force) and per RVE (constants and
+    the work fields h_c T_c | g T | h_t T_t g_trial, d x d matrices)."""
+
+    def __init__(self, batch):
+        st = batch.trial
+        d2 = batch.dim ** 2
+        self.d2 = d2
+        self.grain = len(batch._record_grains())
+        self.state = sum(_width(a) for a in st.particle_arrays())
+        self.pair = 2 + _width(st.ft)
+        self.consts = len(batch._record_rves())
+        self.rve = self.consts + 4 * d2 + 3
+
+
+def _work_layout(header, w: _Widths) -> Layout:
     n, _, m_c, m_t, cont = np.asarray(header, np.int64).reshape(-1, WORK_HEADER).T
-    return Layout(np.stack([k_grains * n, 3 * n, 3 * n * cont, 3 * m_c, 3 * m_t,
-                            np.full_like(n, _RVE_WORK)], axis=1))
+    return Layout(np.stack([w.grain * n, w.state * n, w.state * n * cont, w.pair * m_c,
+                            w.pair * m_t, np.full_like(n, w.rve)], axis=1))
 
 
 def _per_rve_fields(batch):
     """(dict, key, width) of the response and outputs arrays, in a fixed order."""
-    return [(d, k, int(np.prod(d[k].shape[1:]))) for d in (batch._resp_t, batch._out_t)
-            for k in sorted(d)]
+    return [(d, k, _width(d[k])) for d in (batch._resp_t, batch._out_t) for k in sorted(d)]
 
 
-def _result_layout(header, width) -> Layout:
+def _result_layout(header, w: _Widths, width) -> Layout:
     n, m_t = np.asarray(header, np.int64).reshape(-1, RESULT_HEADER).T[:2]
-    return Layout(np.stack([3 * n, 3 * m_t, np.full_like(n, width)], axis=1))
+    return Layout(np.stack([w.state * n, w.pair * m_t, np.full_like(n, width)], axis=1))
 
 
 def _state_rows(st, pidx):
-    return np.column_stack([st.s[pidx], st.th[pidx]])
+    return np.column_stack([a[pidx].reshape(pidx.size, _width(a))
+                            for a in st.particle_arrays()])
 
 
 def _pair_rows(st, cidx):
-    return np.column_stack([st.pi[cidx], st.pj[cidx], st.ft[cidx]])
+    return np.column_stack([st.pi[cidx], st.pj[cidx],
+                            st.ft[cidx].reshape(cidx.size, _width(st.ft))])
+
+
+def _columns(rv, widths):
+    """Split the per-RVE rows ``rv`` (m, k) into consecutive fields of ``widths``."""
+    out, col = [], 0
+    for w in widths:
+        out.append(rv[:, col:col + w])
+        col += w
+    return out
 
 
 def pack_work(batch, rves, grad_du, temperature, cont):
-    """Work records of RVEs ``rves`` of ``batch`` under loads ``grad_du`` (n, 2, 2),
+    """Work records of RVEs ``rves`` of ``batch`` under loads ``grad_du`` (n, d, d),
     ``temperature`` (n,); ``cont`` (n,) bool: the RVE continues from its trial state.
     Returns (header (m, 5) int64, buffer float64, record lengths (m,))."""
     rves = np.asarray(rves, np.int64)
@@ -94,89 +121,76 @@ def pack_work(batch, rves, grad_du, temperature, cont):
     c, t = batch.committed, batch.trial
     cf = np.asarray(cont, bool)[rves].astype(np.int64)
     header = np.stack([n, cap, c.npair[rves], t.npair[rves] * cf, cf], axis=1)
-    k = _grain_columns(batch)
-    lay = _work_layout(header, k)
+    w = _Widths(batch)
+    lay = _work_layout(header, w)
     buf = np.zeros(lay.size)
     pidx = span(batch.poff[rves], n)
-    cols = [batch.rx, batch.reach_ref, batch.invm, batch.invI]
-    if k == 6:
-        cols += [batch.ry, batch.ep]
-    buf[lay.index(0)] = np.column_stack([a[pidx] for a in cols]).ravel()
+    buf[lay.index(0)] = np.column_stack([a[pidx] for a in batch._record_grains()]).ravel()
     buf[lay.index(1)] = _state_rows(c, pidx).ravel()
     buf[lay.index(2)] = _state_rows(t, span(batch.poff[rves], n * cf)).ravel()
     buf[lay.index(3)] = _pair_rows(c, span(batch.coff_c[rves], header[:, 2])).ravel()
     buf[lay.index(4)] = _pair_rows(t, span(batch.coff[rves], header[:, 3])).ravel()
-    m = rves.size
+    m, d2 = rves.size, w.d2
     buf[lay.index(5)] = np.concatenate([
-        np.stack([batch.z_p[rves], batch.solid_area_ref[rves], batch.dt[rves],
-                  batch.skin[rves], batch.dt_crit[rves]], axis=1),
-        c.h[rves].reshape(m, 4), c.T[rves, None],
-        np.asarray(grad_du, float)[rves].reshape(m, 4),
+        np.stack([a[rves] for a in batch._record_rves()], axis=1),
+        c.h[rves].reshape(m, d2), c.T[rves, None],
+        np.asarray(grad_du, float)[rves].reshape(m, d2),
         np.asarray(temperature, float)[rves, None],
-        t.h[rves].reshape(m, 4), t.T[rves, None], batch._g_trial[rves].reshape(m, 4)],
+        t.h[rves].reshape(m, d2), t.T[rves, None], batch._g_trial[rves].reshape(m, d2)],
         axis=1).ravel()
     return header, buf, lay.record
 
 
 def _fill_state(st, poff, coff, rves_n, rows, pair_rows, npair):
-    """Write state rows (s, th) and pair rows (pi, pj, ft) of RVEs with ``rves_n``
-    particles and ``npair`` pairs at offsets ``poff``, ``coff``."""
+    """Write state rows (``particle_arrays`` side by side) and pair rows (i, j, tangential
+    force) of RVEs with ``rves_n`` particles and ``npair`` pairs at offsets ``poff``,
+    ``coff``."""
     pidx = span(poff, rves_n)
-    st.s[pidx] = rows[:, :2]
-    st.th[pidx] = rows[:, 2]
+    col = 0
+    for a in st.particle_arrays():
+        k = _width(a)
+        a[pidx] = rows[:, col:col + k].reshape((pidx.size,) + a.shape[1:])
+        col += k
     cidx = span(coff, npair)
     st.pi[cidx] = pair_rows[:, 0].astype(st.pi.dtype)
     st.pj[cidx] = pair_rows[:, 1].astype(st.pj.dtype)
-    st.ft[cidx] = pair_rows[:, 2]
+    st.ft[cidx] = pair_rows[:, 2:].reshape((cidx.size,) + st.ft.shape[1:])
 
 
 def guest_batch(template, header, buf):
-    """A batch of the RVEs of work records (:func:`pack_work`), with the parameters,
-    grain kind and timers of ``template`` (a batch of the same material). Returns
-    (batch, grad_du (m, 2, 2), temperature (m,)); ``batch._dirty`` flags the RVEs
-    that continue from their trial state (run it with ``apply(start="trial")``)."""
+    """A batch of the RVEs of work records (:func:`pack_work`), with the class,
+    parameters, grain kind and timers of ``template`` (a batch of the same material).
+    Returns (batch, grad_du (m, d, d), temperature (m,)); ``batch._dirty`` flags the
+    RVEs that continue from their trial state (run it with ``apply(start="trial")``)."""
     header = np.asarray(header, np.int64).reshape(-1, WORK_HEADER)
-    k = _grain_columns(template)
-    lay = _work_layout(header, k)
+    w = _Widths(template)
+    lay = _work_layout(header, w)
     n, cap, m_c, m_t, cont = header.T
-    m = header.shape[0]
-    b = object.__new__(type(template))
-    b.params, b.kind, b.kind_name = template.params, template.kind, template.kind_name
-    b.timers, b.store, b._zeros = template.timers, None, np.zeros
-    b.n_rve = m
-    b.poff = np.concatenate([[0], np.cumsum(n)]).astype(np.int64)
-    b.coff = np.concatenate([[0], np.cumsum(cap)]).astype(np.int64)       # the owner's
-    b.coff_c = np.concatenate([[0], np.cumsum((1.1 * m_c).astype(np.int64) + 16)])
-    b.n_particles = N = int(b.poff[-1])
-    b.pair_dtype = pair_dtype(int(n.max()))
-    g = buf[lay.index(0)].reshape(N, k)
-    b.rx, b.reach_ref, b.invm, b.invI = (np.ascontiguousarray(g[:, i]) for i in range(4))
-    b.ry, b.ep = ((np.ascontiguousarray(g[:, 4]), np.ascontiguousarray(g[:, 5])) if k == 6
-                  else (np.zeros(1), np.ones(1)))
-    rv = buf[lay.index(5)].reshape(m, _RVE_WORK)
-    b.z_p, b.solid_area_ref, b.dt, b.skin, b.dt_crit = (rv[:, i].copy() for i in range(5))
-    b.committed, b.trial = (MechState(N, int(off[-1]), m, with_velocity=False,
-                                      pairs=b.pair_dtype) for off in (b.coff_c, b.coff))
-    _fill_state(b.committed, b.poff[:-1], b.coff_c[:-1], n, buf[lay.index(1)].reshape(-1, 3),
-                buf[lay.index(3)].reshape(-1, 3), m_c)
+    m, d = header.shape[0], template.dim
+    N = int(n.sum())
+    g = buf[lay.index(0)].reshape(N, w.grain)
+    rv = buf[lay.index(5)].reshape(m, w.rve)
+    consts, h_c, T_c, g_in, T_in, h_t, T_t, g_t = _columns(
+        rv, [w.consts, w.d2, 1, w.d2, 1, w.d2, 1, w.d2])
+    b = type(template)._guest(
+        template, n, cap, (1.1 * m_c).astype(np.int64) + 16,
+        [np.ascontiguousarray(g[:, i]) for i in range(w.grain)],
+        [consts[:, i].copy() for i in range(w.consts)])
+    _fill_state(b.committed, b.poff[:-1], b.coff_c[:-1], n,
+                buf[lay.index(1)].reshape(-1, w.state), buf[lay.index(3)].reshape(-1, w.pair),
+                m_c)
     b.committed.npair[:] = m_c
-    b.committed.h[:] = rv[:, 5:9].reshape(m, 2, 2)
-    b.committed.T[:] = rv[:, 9]
-    _fill_state(b.trial, b.poff[:-1], b.coff[:-1], n * cont, buf[lay.index(2)].reshape(-1, 3),
-                buf[lay.index(4)].reshape(-1, 3), m_t)
+    b.committed.h[:] = h_c.reshape(m, d, d)
+    b.committed.T[:] = T_c[:, 0]
+    _fill_state(b.trial, b.poff[:-1], b.coff[:-1], n * cont,
+                buf[lay.index(2)].reshape(-1, w.state), buf[lay.index(4)].reshape(-1, w.pair),
+                m_t)
     b.trial.npair[:] = m_t
-    b.trial.h[:] = rv[:, 15:19].reshape(m, 2, 2)
-    b.trial.T[:] = rv[:, 19]
-    b._alloc_load()
-    b._alloc_implicit()
-    b._alloc_work()
-    b._g_trial[:] = rv[:, 20:24].reshape(m, 2, 2)
-    b._resp_c, b._resp_t = b._empty_response(), b._empty_response()
-    b._out_c, b._out_t = b._empty_outputs(), b._empty_outputs()
+    b.trial.h[:] = h_t.reshape(m, d, d)
+    b.trial.T[:] = T_t[:, 0]
+    b._g_trial[:] = g_t.reshape(m, d, d)
     b._dirty = cont.astype(bool)
-    b.history_label = np.arange(m, dtype=np.int64)
-    b._next_label = m
-    return b, rv[:, 10:14].reshape(m, 2, 2).copy(), rv[:, 14].copy()
+    return b, g_in.reshape(m, d, d).copy(), T_in[:, 0].copy()
 
 
 def pack_results(guest):
@@ -185,23 +199,24 @@ def pack_results(guest):
     m = guest.n_rve
     n = np.diff(guest.poff)
     t = guest.trial
+    w = _Widths(guest)
     fields = _per_rve_fields(guest)
-    width = 6 + sum(w for _, _, w in fields)
+    width = w.d2 + 2 + sum(k for _, _, k in fields)
     header = np.stack([n, t.npair, guest._status, guest._steps], axis=1).astype(np.int64)
-    lay = _result_layout(header, width)
+    lay = _result_layout(header, w, width)
     buf = np.zeros(lay.size)
     buf[lay.index(0)] = _state_rows(t, np.arange(guest.n_particles)).ravel()
     buf[lay.index(1)] = _pair_rows(t, span(guest.coff[:-1], t.npair)).ravel()
     buf[lay.index(2)] = np.concatenate(
-        [t.h.reshape(m, 4), t.T[:, None], guest._ratio[:, None]]
-        + [d[key].reshape(m, w) for d, key, w in fields], axis=1).ravel()
+        [t.h.reshape(m, w.d2), t.T[:, None], guest._ratio[:, None]]
+        + [d[key].reshape(m, k) for d, key, k in fields], axis=1).ravel()
     return header, buf, lay.record
 
 
 def take_results(batch, rves, grad_du, header, buf) -> None:
     """Write result records (:func:`pack_results`, in the order of ``rves``) into
     ``batch``: trial states, responses, outputs, steps, status and the load
-    ``grad_du`` (n, 2, 2) of its last update; the RVEs then have a trial to commit.
+    ``grad_du`` (n, d, d) of its last update; the RVEs then have a trial to commit.
     Call after the batch's own ``apply`` of the update (which resets what it did
     not compute). Pair lists grow where a result needs more slots."""
     rves = np.asarray(rves, np.int64)
@@ -211,24 +226,27 @@ def take_results(batch, rves, grad_du, header, buf) -> None:
     n, m_t, status, steps = header.T
     while np.any(m_t > np.diff(batch.coff)[rves]):
         batch._grow_pairs()
+    w = _Widths(batch)
     fields = _per_rve_fields(batch)
-    width = 6 + sum(w for _, _, w in fields)
-    lay = _result_layout(header, width)
+    width = w.d2 + 2 + sum(k for _, _, k in fields)
+    lay = _result_layout(header, w, width)
     t = batch.trial
-    _fill_state(t, batch.poff[rves], batch.coff[rves], n, buf[lay.index(0)].reshape(-1, 3),
-                buf[lay.index(1)].reshape(-1, 3), m_t)
+    _fill_state(t, batch.poff[rves], batch.coff[rves], n,
+                buf[lay.index(0)].reshape(-1, w.state), buf[lay.index(1)].reshape(-1, w.pair),
+                m_t)
     t.npair[rves] = m_t
-    m = rves.size
+    m, d = rves.size, batch.dim
     rv = buf[lay.index(2)].reshape(m, width)
-    t.h[rves] = rv[:, :4].reshape(m, 2, 2)
-    t.T[rves] = rv[:, 4]
-    batch._ratio[rves] = rv[:, 5]
-    col = 6
-    for d, key, w in fields:
-        d[key][rves] = rv[:, col:col + w].reshape((m,) + d[key].shape[1:])
-        col += w
+    h, T, ratio, *out = _columns(rv, [w.d2, 1, 1] + [k for _, _, k in fields])
+    t.h[rves] = h.reshape(m, d, d)
+    t.T[rves] = T[:, 0]
+    batch._ratio[rves] = ratio[:, 0]
+    for (dct, key, _), col in zip(fields, out):
+        dct[key][rves] = col.reshape((m,) + dct[key].shape[1:])
     batch._status[rves] = status
     batch._steps[rves] = steps
     batch._g_trial[rves] = np.asarray(grad_du, float)[rves]
     batch._dirty[rves] = True
-    batch.implicit_info["implicit"][rves] = False    # their tangents stayed with the guest
+    implicit = getattr(batch, "implicit_info", None)     # 2D disks: Newton on the RVE
+    if implicit is not None:
+        implicit["implicit"][rves] = False     # their tangents stayed with the guest

@@ -98,7 +98,8 @@ def dem_rves(T0: float):
     E_c, nu_c = 9 * K * G / (3 * K + G), (3 * K - 2 * G) / (2 * (3 * K + G))
     say(f"sphere-path element tests at gamma = {gamma:.2e}: K = {K:.4g} Pa, G = {G:.4g} Pa "
         f"(axes spread {100 * spread:.1f} %): E = {E_c:.4g} Pa, nu = {nu_c:.3f}")
-    return (lambda s: DEMMaterial(make_batch(packing, s.n_points, params)),
+    return (lambda s: DEMMaterial(make_batch(packing, s.n_points, params),
+                                  balance=args.balance),
             isotropic_mandel(K, G, dim=3), E_c, nu_c)
 
 
@@ -210,6 +211,7 @@ def command_line():
                         help="shear strain of the element tests that give E and nu of the "
                              "closed form (dem), in (0, 0.05] (default: beta T0 / 4)")
     options.add_newton(parser)
+    options.add_balance(parser)
     options.add_output(parser, "output/hollow_sphere")
     return parser
 

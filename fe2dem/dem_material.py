@@ -42,8 +42,7 @@ partition, and the results come back to the ranks that own the Gauss points
 (:mod:`fe2dem.balance`); the states, commits and checkpoints stay with their owners and
 the answer is the unbalanced one bit for bit. Every rank must then call ``update``
 together (as the macro solver does). ``balance="mesh"``: each rank computes its own
-points. On one rank, and for 3D batches (whose records are not written yet), both are
-the same.
+points (2D and 3D batches alike). On one rank both are the same.
 """
 
 from __future__ import annotations
@@ -60,11 +59,11 @@ _I_MANDEL = {2: np.array([1.0, 1.0, 0.0]), 3: np.array([1.0, 1.0, 1.0, 0.0, 0.0,
 
 def _balancer(balance, comm, batch):
     """The :class:`~fe2dem.balance.CostBalancer` of ``balance="cost"`` on more than one
-    rank (2D batches), else None."""
+    rank, else None."""
     from .balance import BALANCE_MODES, CostBalancer
     if balance not in BALANCE_MODES:
         raise ValueError(f"balance must be one of {BALANCE_MODES}, got {balance!r}")
-    if balance != "cost" or int(getattr(batch, "dim", 2)) != 2:
+    if balance != "cost":
         return None
     comm = _world(comm)
     return CostBalancer(comm, int(batch.n_rve)) if comm.size > 1 else None

@@ -4,14 +4,17 @@ bit the trial, the commit and the warm-started next trial it would have computed
 import numpy as np
 import pytest
 
-from dem_kernel import DEMParams, Packing, RVEBatch, packing_path
+from dem_kernel import DEMParams, Packing, RVEBatch, RVEBatch3D, packing_path
 from dem_kernel import records
 
 
-def loads(n, scale=1.0):
-    g = np.zeros((n, 2, 2))
+def loads(n, scale=1.0, dim=2):
+    g = np.zeros((n, dim, dim))
     g[:, 0, 1] = scale * 1e-4 * (1 + np.arange(n))
     g[:, 0, 0] = -scale * 5e-5
+    if dim == 3:                            # a spin about x as well: the rigid rotation
+        g[:, 1, 2] = scale * 2e-4           # turns the contact histories
+        g[:, 2, 1] = -scale * 2e-4
     return g, 2.0 * np.arange(n)
 
 
@@ -33,8 +36,8 @@ def same_state(a, b):
     for st_a, st_b in ((a.committed, b.committed), (a.trial, b.trial)):
         for r in range(a.n_rve):
             pa = slice(a.poff[r], a.poff[r + 1])
-            assert np.array_equal(st_a.s[pa], st_b.s[pa])
-            assert np.array_equal(st_a.th[pa], st_b.th[pa])
+            for x, y in zip(st_a.particle_arrays(), st_b.particle_arrays()):
+                assert np.array_equal(x[pa], y[pa])
             m = st_a.npair[r]
             assert m == st_b.npair[r]
             for name in ("pi", "pj", "ft"):
@@ -48,13 +51,16 @@ def same_state(a, b):
     assert np.array_equal(a._steps, b._steps) and np.array_equal(a._status, b._status)
 
 
-@pytest.mark.parametrize("kind", ["disk", "ellipse"])
+@pytest.mark.parametrize("kind", ["disk", "ellipse", "sphere"])
 def test_remote_update_is_the_owners_bit_for_bit(random100, kind):
-    packing = (random100 if kind == "disk" else
-               Packing.load(packing_path("ellipses_random_400_20kPa.h5")))
-    params = DEMParams(beta=1e-5, max_steps=300)
-    own, ref = (RVEBatch.from_packing(packing, 4, params) for _ in range(2))
-    g, T = loads(4)
+    packing = {"disk": random100,
+               "ellipse": Packing.load(packing_path("ellipses_random_400_20kPa.h5")),
+               "sphere": Packing.load(packing_path("spheres_random_500_20kPa_mu05.h5"))}[kind]
+    params = DEMParams(beta=1e-5, max_steps=300, mu=0.5)
+    cls = RVEBatch3D if kind == "sphere" else RVEBatch
+    own, ref = (cls.from_packing(packing, 4, params) for _ in range(2))
+    dim = own.dim
+    g, T = loads(4, dim=dim)
     away = np.array([1, 3])
     ref.apply(g, T)
     remote_apply(own, away, g, T)
@@ -64,12 +70,14 @@ def test_remote_update_is_the_owners_bit_for_bit(random100, kind):
     own.commit()
     same_state(ref, own)
     # the next update from the trial (warm start): the trial states travel too
-    g2, T2 = loads(4, 1.5)
+    g2, T2 = loads(4, 1.5, dim)
     ref.apply(g2, T2)
     remote_apply(own, away, g2, T2)
     ref.apply(1.2 * g2, T2, start="trial")
     remote_apply(own, np.array([0, 3]), 1.2 * g2, T2, start="trial")
     same_state(ref, own)
+    assert any(np.any(own.trial.ft[own.coff[r]:own.coff[r] + own.trial.npair[r]] != 0)
+               for r in range(4))          # the histories travelled, not only zeros
 
 
 def test_results_grow_the_owners_pair_lists(random100):

@@ -11,7 +11,7 @@ breakdown's ``rest`` (mesh, set-up, Numba cache loads, Newton bookkeeping: a fix
 second or two that dominates the demos' short fast defaults).
 
     scripts/in-env python3 benchmarks/imbalance.py [--ranks 2 8 32] [--balance mesh cost]
-                                                  [--efficiency] [--quick]
+                                                  [--efficiency] [--quick] [--demos ...]
 
 Two ranks: each demo's default settings (``--quick``: the column one cycle of CSR and
 CVR, anisotropy RVE A). More ranks run oversubscribed on the machine's cores (the step
@@ -73,12 +73,15 @@ def main(argv=None):
     parser.add_argument("--efficiency", action="store_true",
                         help="also 1 rank: two-rank efficiency (1 thread per rank, --balance cost)")
     parser.add_argument("--quick", action="store_true", help="shorter 2-rank runs")
+    parser.add_argument("--demos", nargs="+", choices=[d.removesuffix(".py") for d in DEMOS],
+                        default=None, help="the demos to run (default all four)")
     args = parser.parse_args(argv)
+    demos = [d for d in DEMOS if args.demos is None or d.removesuffix(".py") in args.demos]
     if any(r < 2 for r in args.ranks):
         parser.error("--ranks: give rank counts >= 2")
     rows, eff = [], []
     for ranks in args.ranks:
-        for demo in DEMOS:
+        for demo in demos:
             for balance in args.balance:
                 rows.append(measure(demo, ranks, balance, args.quick))
                 print(f"  {rows[-1]}", flush=True)
@@ -86,7 +89,7 @@ def main(argv=None):
             f"{r['demo']}[{r['balance']}]={r['steps_imbalance']:.3f}" for r in rows
             if r["ranks"] == ranks) + " (max/mean DEM steps per rank)", flush=True)
     if args.efficiency:             # one Numba thread per rank: 1 core against 2
-        for demo in DEMOS:
+        for demo in demos:
             one = measure(demo, 1, "cost", args.quick, threads=1)
             two = measure(demo, 2, "cost", args.quick, threads=1)
             work_1, work_2 = (r["wall_s"] - r["rest_s"] for r in (one, two))

@@ -7,8 +7,15 @@ their committed states, trials, checkpoints and snapshots as before. What
 1. every RVE to update has an expected cost: its DEM steps, x its particles. The steps
    of an update are the load ramp, known before it runs (``RVEBatch._set_load``:
    the increment over ``strain_per_step``), and the relaxation after it, taken as that
-   of the RVE's last update (0 before its first). All ranks gather all costs (one
-   ``Allgatherv``);
+   of the RVE's last update. All ranks gather all costs (one ``Allgatherv``). An RVE
+   that has not relaxed yet has no such figure: when most of an update's RVEs are new
+   (the first update of a run) and there are at least 16 x ``sample_every`` of them, a
+   *sample*, every ``sample_every``-th new RVE of each rank, runs first on its owner, and the relaxation of the others is predicted by
+   least squares, fitted to every rank's sample, in the deviatoric, volumetric and
+   thermal strains of their increments and their ramp lengths (:func:`_features`; the
+   ramp length alone can predict it badly, and even run against it: the heated RVEs of
+   a hollow sphere ramp long and hardly relax); otherwise a new RVE is given the mean
+   relaxation of the known ones;
 2. every rank computes the same assignment (:func:`assign`): if the owners' loads are
    within ``tol`` of their mean nothing moves; otherwise each rank keeps its own RVEs,
    largest first, while they fit under the mean load, and the rest go, largest first,
@@ -41,6 +48,10 @@ from dem_kernel import records
 
 #: choices of ``DEMMaterial(balance=...)``
 BALANCE_MODES = ("cost", "mesh")
+#: fewest RVEs of a first-update sample (fewer new RVEs than this x sample_every: the
+#: ramp alone; a larger share of the work in the sample would carry the mesh partition's
+#: imbalance into the update)
+_MIN_SAMPLES = 16
 
 
 def imbalance(loads) -> float:
@@ -140,19 +151,63 @@ class CostBalancer:
     ----------
     relax_steps : (n_rve,) int
         Relaxation steps (after the ramp) of each local RVE's last update.
-    moved, updates : int
-        RVE updates this rank handed to others; updates balanced so far.
+    known : (n_rve,) bool
+        The RVEs that relaxed at least once (``relax_steps`` is theirs).
+    sample_every : int
+        Every how many-th new RVE of a rank runs first when most are new.
+    moved, updates, sampled : int
+        RVE updates this rank handed to others; updates balanced so far; RVE updates
+        run first as a sample.
     last_imbalance : (float, float)
         Expected max/mean of the owners' loads and of the assigned loads, last update.
     """
 
-    def __init__(self, comm, n_rve: int, tol: float = 0.02):
+    def __init__(self, comm, n_rve: int, tol: float = 0.02, sample_every: int = 8):
         if not (np.isfinite(tol) and tol >= 0):
             raise ValueError(f"balance tolerance must be a finite number >= 0, got {tol!r}")
-        self.comm, self.tol = comm, float(tol)
+        if int(sample_every) != sample_every or sample_every < 2:
+            raise ValueError(f"sample_every must be an integer >= 2, got {sample_every!r}")
+        self.comm, self.tol, self.sample_every = comm, float(tol), int(sample_every)
         self.relax_steps = np.zeros(int(n_rve), np.int64)
-        self.moved = self.updates = 0
+        self.known = np.zeros(int(n_rve), bool)
+        self.moved = self.updates = self.sampled = 0
         self.last_imbalance = (1.0, 1.0)
+
+    def _expected_relaxation(self, batch, run, g, T, cont):
+        """Relaxation steps expected of each RVE of this update (the last ones, or a
+        prediction for RVEs that never relaxed: module doc, step 1), and the sample run
+        first as ``(rves, result records)`` (``None`` when there is none)."""
+        comm = self.comm
+        new = run & ~self.known
+        n_new, n_run = (comm.allreduce(int(a.sum())) for a in (new, run))
+        relax = self.relax_steps.astype(float)
+        if n_new == 0:
+            return relax, None
+        sample = None
+        if 2 * n_new > n_run and n_new >= _MIN_SAMPLES * self.sample_every:
+            rves = np.flatnonzero(new)[::self.sample_every]   # mostly new: a sample first
+            err, steps = None, np.zeros(0)
+            try:
+                if rves.size:
+                    guest = _run_guest(batch, *records.pack_work(batch, rves, g, T, cont)[:2])
+                    steps = np.maximum(guest._steps - guest._nramp, 0).astype(float)
+                    sample = (rves, records.pack_results(guest))
+            except ValueError as e:
+                err = e
+            _raise_everywhere(comm, err)
+            X = np.concatenate(comm.allgather(_features(batch, rves[:steps.size])))
+            y = np.concatenate(comm.allgather(steps))
+            self.sampled += rves.size
+            if y.size > 2 * X.shape[1]:
+                c = np.linalg.lstsq(X, y, rcond=None)[0]
+                relax[new] = np.maximum(_features(batch, np.flatnonzero(new)) @ c, 0.0)
+            elif y.size:
+                relax[new] = y.mean()
+            return relax, sample
+        known = run & self.known        # a few new ones: the known ones' mean (0: none)
+        total, count = comm.allreduce(np.array([relax[known].sum(), known.sum()], float))
+        relax[new] = total / count if count else 0.0
+        return relax, sample
 
     def _plan(self, expected, run):
         """(RVEs kept, RVEs sent and their ranks) of this update's active RVEs, from
@@ -186,8 +241,12 @@ class CostBalancer:
         cont = batch.continued(start)
         done = np.flatnonzero(run)
         batch._set_load(done, g, T, cont.copy())    # the ramps (apply sets them again)
-        expected = (batch._nramp + self.relax_steps) * np.diff(batch.poff)
-        kept, away, dest = self._plan(expected, run)
+        relax, sample = self._expected_relaxation(batch, run, g, T, cont)
+        expected = (batch._nramp + relax) * np.diff(batch.poff)
+        rest = run.copy()
+        if sample is not None:
+            rest[sample[0]] = False
+        kept, away, dest = self._plan(expected, rest)
         hdr, buf, lens = records.pack_work(batch, away, g, T, cont)
         w_hdr, w_buf, w_from = _send(comm, hdr, buf, lens, dest, comm.size)
         here = np.zeros(batch.n_rve, bool)
@@ -196,9 +255,7 @@ class CostBalancer:
         try:
             resp = batch.apply(grad_du, temperature, active=here, start=start)
             if w_hdr.shape[0]:
-                guest, g_in, T_in = records.guest_batch(batch, w_hdr, w_buf)
-                guest.apply(g_in, T_in, start="trial" if guest._dirty.any() else "committed")
-                result = records.pack_results(guest)
+                result = records.pack_results(_run_guest(batch, w_hdr, w_buf))
         except ValueError as e:
             err = e
         _raise_everywhere(comm, err)
@@ -209,10 +266,36 @@ class CostBalancer:
         r_hdr, r_buf, _ = _send(comm, *result, src, comm.size)
         records.take_results(batch, away, g, r_hdr, r_buf)
         _patch(resp, batch, away)
+        if sample is not None:
+            records.take_results(batch, sample[0], g, sample[1][0], sample[1][1])
+            _patch(resp, batch, sample[0])
         self.relax_steps[done] = np.maximum(resp.steps[done] - batch._nramp[done], 0)
+        self.known[done] = True
         self.moved += away.size
         self.updates += 1
         return resp
+
+
+def _features(batch, rves) -> np.ndarray:
+    """(m, 5) regressors of the relaxation steps of RVEs ``rves`` after the ramp that
+    ``batch._set_load`` set: 1, the deviatoric and the volumetric strain of the
+    increment (``U - I``, d x d), its thermal strain ``|a1 / a0 - 1|`` (Eq. 16) and the
+    ramp length. On the hollow disk's first update at 8 ranks they explain R^2 = 0.76
+    of the variance of the relaxation, the ramp length alone 0.14."""
+    d = batch.dim
+    eps = batch._U[rves] - np.eye(d)
+    vol = np.trace(eps, axis1=1, axis2=2) / d
+    dev = np.sqrt(((eps - vol[:, None, None] * np.eye(d)) ** 2).sum(axis=(1, 2)))
+    thermal = np.abs(batch._a1[rves] / batch._a0[rves] - 1.0)
+    return np.column_stack([np.ones(len(rves)), dev, vol, thermal, batch._nramp[rves]])
+
+
+def _run_guest(batch, header, buf):
+    """The batch of the work records (header, buf), updated: the RVEs that continue
+    from their trial state do, the others start from their committed state."""
+    guest, g_in, T_in = records.guest_batch(batch, header, buf)
+    guest.apply(g_in, T_in, start="trial" if guest._dirty.any() else "committed")
+    return guest
 
 
 def _patch(resp, batch, rves) -> None:

@@ -77,3 +77,38 @@ def test_balance_option_on_one_rank_is_the_plain_batch():
     assert np.array_equal(a.stress, b.stress)
     with pytest.raises(ValueError, match="balance"):
         mk("graph")
+
+
+def test_first_update_runs_a_sample_and_predicts_the_rest():
+    """``CostBalancer`` on one rank (COMM_SELF): the first update, whose RVEs have never
+    relaxed, runs a sample first in a guest batch, and every trial is the plain batch's
+    bit for bit; the cost model fitted to the sample predicts the relaxation steps of
+    the RVEs outside it; a second update, all RVEs known, runs no sample."""
+    dem_kernel = pytest.importorskip("dem_kernel")
+    from mpi4py import MPI
+    from fe2dem.balance import CostBalancer, _features
+    packing = dem_kernel.Packing.load(dem_kernel.packing_path("disks_random_100_20kPa.h5"))
+    params = dem_kernel.DEMParams(mu=0.5, beta=1e-4)
+    n = 64
+    plain, balanced = (dem_kernel.RVEBatch.from_packing(packing, n, params) for _ in range(2))
+    rng = np.random.default_rng(3)
+    g = np.zeros((n, 2, 2))
+    g[:, 0, 1] = rng.uniform(0, 2e-4, n)                  # shear of varying size
+    g[:, 0, 0] = g[:, 1, 1] = -rng.uniform(0, 1e-4, n)    # and compression
+    T = rng.uniform(0, 10, n)                             # and heating
+    bal = CostBalancer(MPI.COMM_SELF, n, sample_every=4)
+    ref = plain.apply(g, T)
+    got = bal.apply(balanced, g, T, np.ones(n, bool))
+    assert bal.sampled == n // 4
+    for k in ("stress", "tangent", "steps", "status"):
+        assert np.array_equal(getattr(ref, k), getattr(got, k)), k
+    relax = np.maximum(ref.steps - plain._nramp, 0).astype(float)
+    X = _features(plain, np.arange(n))
+    fit = np.linalg.lstsq(X[::4], relax[::4], rcond=None)[0]      # the sample's fit
+    rest = np.arange(n) % 4 != 0
+    r = np.corrcoef(X[rest] @ fit, relax[rest])[0, 1]
+    assert r > 0.6, r
+    balanced.commit()
+    plain.commit()
+    bal.apply(balanced, 0.5 * g, T, np.ones(n, bool))
+    assert bal.sampled == n // 4 and bal.known.all()

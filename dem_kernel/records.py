@@ -193,23 +193,26 @@ def guest_batch(template, header, buf):
     return b, g_in.reshape(m, d, d).copy(), T_in[:, 0].copy()
 
 
-def pack_results(guest):
-    """Result records of every RVE of a batch after its ``apply``: (header (m, 4)
-    int64, buffer float64, record lengths (m,))."""
-    m = guest.n_rve
-    n = np.diff(guest.poff)
+def pack_results(guest, rves=None):
+    """Result records of RVEs ``rves`` (default all) of a batch after its ``apply``
+    (or of trials written into it by :func:`take_results`): (header (m, 4) int64,
+    buffer float64, record lengths (m,))."""
+    rves = np.arange(guest.n_rve) if rves is None else np.asarray(rves, np.int64)
+    m = rves.size
+    n = np.diff(guest.poff)[rves]
     t = guest.trial
     w = _Widths(guest)
     fields = _per_rve_fields(guest)
     width = w.d2 + 2 + sum(k for _, _, k in fields)
-    header = np.stack([n, t.npair, guest._status, guest._steps], axis=1).astype(np.int64)
+    header = np.stack([n, t.npair[rves], guest._status[rves], guest._steps[rves]],
+                      axis=1).astype(np.int64)
     lay = _result_layout(header, w, width)
     buf = np.zeros(lay.size)
-    buf[lay.index(0)] = _state_rows(t, np.arange(guest.n_particles)).ravel()
-    buf[lay.index(1)] = _pair_rows(t, span(guest.coff[:-1], t.npair)).ravel()
+    buf[lay.index(0)] = _state_rows(t, span(guest.poff[rves], n)).ravel()
+    buf[lay.index(1)] = _pair_rows(t, span(guest.coff[rves], t.npair[rves])).ravel()
     buf[lay.index(2)] = np.concatenate(
-        [t.h.reshape(m, w.d2), t.T[:, None], guest._ratio[:, None]]
-        + [d[key].reshape(m, k) for d, key, k in fields], axis=1).ravel()
+        [t.h[rves].reshape(m, w.d2), t.T[rves, None], guest._ratio[rves, None]]
+        + [d[key][rves].reshape(m, k) for d, key, k in fields], axis=1).ravel()
     return header, buf, lay.record
 
 

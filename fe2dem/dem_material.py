@@ -32,7 +32,9 @@ inputs that differ by round-off; 0: bit for bit) and copies its trial to the oth
 have computed, bit for bit. Labels split as soon as inputs differ (or a point is skipped
 while the others run), so histories that diverged are never shared again. Useful where
 many points see the same loading (uniform fields, symmetric or unloaded regions); costs
-a sort of the inputs per update.
+a sort of the inputs per update. Under MPI the sets span the ranks: the labels are then
+hashes of the RVEs' contents and inputs (the same on every rank), each set is computed
+on one rank and its result sent to the others (:mod:`fe2dem.sharing`).
 
 Balancing the DEM work between MPI ranks
 ----------------------------------------
@@ -53,6 +55,8 @@ from .material import (MANDEL_SIZE, MaterialResponse, mandel_to_stress, stress_t
                        tensor_to_mandel)
 from dem_kernel.contacts import STATUS_UNSTABLE
 
+from .sharing import RankSharing, row_hash
+
 #: the unit tensor in Mandel form, by dimension
 _I_MANDEL = {2: np.array([1.0, 1.0, 0.0]), 3: np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0])}
 
@@ -67,6 +71,36 @@ def _balancer(balance, comm, batch):
         return None
     comm = _world(comm)
     return CostBalancer(comm, int(batch.n_rve)) if comm.size > 1 else None
+
+
+def _rank_sharing(share_identical, comm):
+    """The :class:`~fe2dem.sharing.RankSharing` of ``share_identical`` on more than one
+    rank, else None."""
+    if not share_identical:
+        return None
+    comm = _world(comm)
+    return RankSharing(comm) if comm.size > 1 else None
+
+
+def _content_labels(batch) -> np.ndarray:
+    """History labels that mean the same on every rank: RVEs with equal
+    ``history_label`` (identical states) get a hash of their grains and committed
+    state, so that identical RVEs on different ranks have equal labels."""
+    import hashlib
+    lab = np.asarray(batch.history_label)
+    out = np.empty(lab.size, np.int64)
+    st = batch.committed
+    for value in np.unique(lab):           # one per distinct initial state (packing)
+        rves = np.flatnonzero(lab == value)
+        r = int(rves[0])
+        p = slice(batch.poff[r], batch.poff[r + 1])
+        c = slice(batch.coff_c[r], batch.coff_c[r] + st.npair[r])
+        h = hashlib.blake2b(digest_size=8)
+        for a in (*(g[p] for g in batch._record_grains()), *(a[p] for a in st.particle_arrays()),
+                  st.pi[c], st.pj[c], st.ft[c], st.h[r], st.T[r:r + 1]):
+            h.update(np.ascontiguousarray(a).tobytes())
+        out[rves] = np.frombuffer(h.digest(), np.int64)[0]
+    return out
 
 
 def _world(comm):
@@ -206,7 +240,9 @@ class DEMMaterial:
         self._relax_tangent(self._committed, np.ones(n, bool), trial=False)
         self._rve_stress = self._committed.stress.copy()   # stress of each RVE's own state
         # history labels: equal labels = identical RVE, pending load and temperature
-        self._label = (np.asarray(batch.history_label).copy() if self.share_identical
+        self._sharing = _rank_sharing(self.share_identical, comm)
+        self._label = (_content_labels(batch) if self._sharing is not None
+                       else np.asarray(batch.history_label).copy() if self.share_identical
                        else np.arange(n))
         self._label_t = self._label             # labels of the current trials
         self._ran = np.zeros(n, bool)           # points run by DEM in this attempt
@@ -263,29 +299,16 @@ class DEMMaterial:
         self._trial = None
         run, copied = act, None
         if self.share_identical:
-            # one representative per (label, active, bitwise input); a continued trial
-            # (warm start) carries the labels of the last update
-            cont = np.broadcast_to(np.asarray(start == "trial") if isinstance(start, str)
-                                   else start, (n,))
-            base = np.where(cont, self._label_t, self._label)
-            if self.share_tol > 0:      # equal within share_tol (round-off of assembly)
-                qg = np.rint(total.reshape(n, -1) / self.share_tol).astype(np.int64)
-                qT = np.rint(temperature * (self.beta if self.beta > 0 else 1.0)
-                             / self.share_tol).astype(np.int64)
-            else:                       # bit for bit
-                qg, qT = total.reshape(n, -1).view(np.int64), temperature.view(np.int64)
-            key = np.concatenate([base[:, None], act[:, None].astype(np.int64), qg,
-                                  qT[:, None]], axis=1)
-            _, first, group = np.unique(key, axis=0, return_index=True, return_inverse=True)
-            group = group.reshape(n)
-            rep = first[group]
-            copied = act & (rep != np.arange(n))
-            run = act & ~copied
+            run, copied, rep, names = self._groups(total, temperature, act, start)
+            if self._sharing is not None:
+                run = self._sharing.split(names, run)
         if self._balancer is None:
             r = self.batch.apply(total, temperature, active=run, start=start)
         else:
             r = self._balancer.apply(self.batch, total, temperature, run, start)
         if copied is not None:
+            if self._sharing is not None:
+                self.shared += int(self._sharing.deliver(self.batch, r, total).size)
             dst = np.flatnonzero(copied)
             if dst.size:
                 src = rep[dst]
@@ -294,7 +317,7 @@ class DEMMaterial:
                           r.converged, r.unbalanced, r.status):
                     a[dst] = a[src]
                 r.steps[dst] = 0
-            self._label_t = group
+            self._label_t = names
         status = np.asarray(r.status)
         if np.any(status == STATUS_UNSTABLE):
             self.batch.discard()
@@ -319,6 +342,29 @@ class DEMMaterial:
         self.last_steps = np.asarray(r.steps)
         self.total_steps += int(np.sum(r.steps))
         return resp.copy()
+
+    def _groups(self, total, temperature, act, start):
+        """Groups of identical points (``share_identical``): one representative per
+        (label, active, input bit for bit or within ``share_tol``); a continued trial
+        (warm start) carries the labels of the last update. Returns (points to run,
+        points copied, each point's representative, each point's group name: a hash
+        of its key, the same on every rank, and its label after a commit)."""
+        n = self.n_points
+        cont = np.broadcast_to(np.asarray(start == "trial") if isinstance(start, str)
+                               else start, (n,))
+        base = np.where(cont, self._label_t, self._label)
+        if self.share_tol > 0:          # equal within share_tol (round-off of assembly)
+            qg = np.rint(total.reshape(n, -1) / self.share_tol).astype(np.int64)
+            qT = np.rint(temperature * (self.beta if self.beta > 0 else 1.0)
+                         / self.share_tol).astype(np.int64)
+        else:                           # bit for bit
+            qg, qT = total.reshape(n, -1).view(np.int64), temperature.view(np.int64)
+        key = np.concatenate([base[:, None], act[:, None].astype(np.int64), qg,
+                              qT[:, None]], axis=1)
+        _, first, group = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        rep = first[group.reshape(n)]
+        copied = act & (rep != np.arange(n))
+        return act & ~copied, copied, rep, row_hash(key)
 
     def _mark_jumps(self, resp, previous, act, total) -> None:
         """Mark the points whose stress jumped between the ``previous`` trial and

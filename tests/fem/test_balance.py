@@ -112,3 +112,19 @@ def test_first_update_runs_a_sample_and_predicts_the_rest():
     plain.commit()
     bal.apply(balanced, 0.5 * g, T, np.ones(n, bool))
     assert bal.sampled == n // 4 and bal.known.all()
+
+
+def test_row_hash_names_equal_rows_alike_and_tells_others_apart():
+    """fe2dem.sharing.row_hash: the group names of identical Gauss points across ranks:
+    equal rows give equal names (in any order of the rows), rows that differ in one
+    entry or by a swap of two entries give different ones."""
+    from fe2dem.sharing import row_hash
+    rng = np.random.default_rng(0)
+    rows = rng.integers(-2**62, 2**62, (500, 7))
+    h = row_hash(rows)
+    assert h.dtype == np.int64 and np.unique(h).size == 500
+    assert np.array_equal(row_hash(rows[::-1]), h[::-1])
+    near = rows.copy()
+    near[:, 3] += 1
+    swapped = rows[:, [1, 0, 2, 3, 4, 5, 6]]
+    assert not np.any(row_hash(near) == h) and not np.any(row_hash(swapped) == h)

@@ -73,3 +73,31 @@ def test_cost_balanced_dem_equals_the_mesh_partition_bit_for_bit():
         mesh_imb = max(c["work_mesh"]) / np.mean(c["work_mesh"])
         cost_imb = max(c["work_cost"]) / np.mean(c["work_cost"])
         assert cost_imb < mesh_imb and cost_imb <= 1.05, (key, c)
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(shutil.which("mpirun") is None, reason="mpirun not available")
+def test_bar_shares_identical_points_across_ranks(tmp_path):
+    """demos/bar_1d.py, case 2 (heated from both ends: the points at x and at L - x are
+    identical, and ``--share-identical`` runs one RVE update for all of them) under
+    mpirun -n 2, whose mesh partition puts the two halves on different ranks: the
+    serial run's DEM steps, not twice as many (each group is computed on one rank and
+    its result sent to the others; 28 014 against 14 007 without), and its stresses and
+    errors to round-off."""
+    opts = ["--cases", "2", "--no-plots"]
+    demo = os.path.join(os.path.dirname(__file__), "..", "..", "demos", "bar_1d.py")
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
+    out = {}
+    for ranks in (1, 2):
+        folder = tmp_path / f"r{ranks}"
+        cmd = [sys.executable, demo, "--out", str(folder), *opts]
+        if ranks > 1:
+            cmd = ["mpirun", "-n", str(ranks), *cmd]
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+        assert p.returncode == 0, p.stdout + p.stderr
+        out[ranks] = json.loads((folder / "summary.json").read_text())
+    steps = {r: sum(s["breakdown"]["dem_steps"].values()) for r, s in out.items()}
+    assert steps[2] == steps[1] > 0, steps
+    c1, c2 = out[1]["cases"][0], out[2]["cases"][0]
+    for key in ("thermal_stress_t_end_Pa", "error_T_max_rel", "error_sigma_x_max_rel"):
+        assert c2[key] == pytest.approx(c1[key], rel=1e-9), key

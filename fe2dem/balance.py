@@ -10,12 +10,12 @@ their committed states, trials, checkpoints and snapshots as before. What
    of the RVE's last update. All ranks gather all costs (one ``Allgatherv``). An RVE
    that has not relaxed yet has no such figure: when most of an update's RVEs are new
    (the first update of a run) and there are at least 16 x ``sample_every`` of them, a
-   *sample*, every ``sample_every``-th new RVE of each rank, runs first on its owner, and the relaxation of the others is predicted by
-   least squares, fitted to every rank's sample, in the deviatoric, volumetric and
-   thermal strains of their increments and their ramp lengths (:func:`_features`; the
-   ramp length alone can predict it badly, and even run against it: the heated RVEs of
-   a hollow sphere ramp long and hardly relax); otherwise a new RVE is given the mean
-   relaxation of the known ones;
+   *sample*, every ``sample_every``-th new RVE of each rank, runs first on its owner,
+   and the relaxation of the others is predicted by least squares, fitted to every
+   rank's sample, in the deviatoric, volumetric and thermal strains of their increments
+   and their ramp lengths (:func:`_features`; the ramp length alone can predict it
+   badly, and even run against it: the heated RVEs of a hollow sphere ramp long and
+   hardly relax); otherwise a new RVE is given the mean relaxation of the known ones;
 2. every rank computes the same assignment (:func:`assign`): if the owners' loads are
    within ``tol`` of their mean nothing moves; otherwise each rank keeps its own RVEs,
    largest first, while they fit under the mean load, and the rest go, largest first,

@@ -49,6 +49,8 @@ points (2D and 3D batches alike). On one rank both are the same.
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 
 from .material import (MANDEL_SIZE, MaterialResponse, mandel_to_stress, stress_to_mandel,
@@ -86,7 +88,6 @@ def _content_labels(batch) -> np.ndarray:
     """History labels that mean the same on every rank: RVEs with equal
     ``history_label`` (identical states) get a hash of their grains and committed
     state, so that identical RVEs on different ranks have equal labels."""
-    import hashlib
     lab = np.asarray(batch.history_label)
     out = np.empty(lab.size, np.int64)
     st = batch.committed

@@ -195,7 +195,7 @@ class CostBalancer:
             except ValueError as e:
                 err = e
             _raise_everywhere(comm, err)
-            X = np.concatenate(comm.allgather(_features(batch, rves[:steps.size])))
+            X = np.concatenate(comm.allgather(_features(batch, rves)))
             y = np.concatenate(comm.allgather(steps))
             self.sampled += rves.size
             if y.size > 2 * X.shape[1]:
@@ -264,11 +264,9 @@ class CostBalancer:
                       np.zeros(0, np.int64))
         src = np.repeat(np.arange(comm.size), w_from)
         r_hdr, r_buf, _ = _send(comm, *result, src, comm.size)
-        records.take_results(batch, away, g, r_hdr, r_buf)
-        _patch(resp, batch, away)
+        take_into(resp, batch, away, g, r_hdr, r_buf)
         if sample is not None:
-            records.take_results(batch, sample[0], g, sample[1][0], sample[1][1])
-            _patch(resp, batch, sample[0])
+            take_into(resp, batch, sample[0], g, *sample[1][:2])
         self.relax_steps[done] = np.maximum(resp.steps[done] - batch._nramp[done], 0)
         self.known[done] = True
         self.moved += away.size
@@ -296,6 +294,14 @@ def _run_guest(batch, header, buf):
     guest, g_in, T_in = records.guest_batch(batch, header, buf)
     guest.apply(g_in, T_in, start="trial" if guest._dirty.any() else "committed")
     return guest
+
+
+def take_into(resp, batch, rves, grad_du, header, buf) -> None:
+    """Write the result records (header, buf) of RVEs ``rves`` computed elsewhere into
+    ``batch`` (:func:`dem_kernel.records.take_results`) and into ``resp``, the
+    ``Response`` of the batch's own ``apply`` of the update."""
+    records.take_results(batch, rves, grad_du, header, buf)
+    _patch(resp, batch, rves)
 
 
 def _patch(resp, batch, rves) -> None:

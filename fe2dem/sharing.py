@@ -28,6 +28,8 @@ import numpy as np
 
 from dem_kernel import records
 
+from .balance import _send, take_into
+
 _MIX = (np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB))
 
 
@@ -96,17 +98,14 @@ class RankSharing:
         """Send the results of this rank's points that other ranks share and write the
         ones received into ``batch`` and ``resp`` (after the update); returns the points
         served from elsewhere."""
-        from .balance import _patch, _send
         send_pts, dest, receive, sender = self._plan
         comm = self.comm
         hdr, buf, lens = records.pack_results(batch, send_pts)
         r_hdr, r_buf, _ = _send(comm, hdr, buf, lens, dest, comm.size)
         # records arrive by sending rank, each in the order of this rank's own list
         got = receive[np.argsort(sender, kind="stable")]
-        records.take_results(batch, got, grad_du, r_hdr, r_buf)
-        _patch(resp, batch, got)
-        resp.steps[got] = 0
-        batch._steps[got] = 0
+        r_hdr[:, 3] = 0                 # steps: the copies ran none here
+        take_into(resp, batch, got, grad_du, r_hdr, r_buf)
         self.received += got.size
         self._plan = None
         return got

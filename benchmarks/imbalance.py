@@ -51,10 +51,11 @@ def options(demo: str, ranks: int, quick: bool) -> list[str]:
     return many if ranks > 2 else (fast if quick else two)
 
 
-def measure(demo: str, ranks: int, balance: str, quick: bool,
-            threads: int | None = None) -> dict:
+def measure(demo: str, ranks: int, balance: str, quick: bool) -> dict:
+    """One run, one Numba thread per rank (what dem_kernel gives each rank of an mpirun
+    on this node anyway; the one-rank run of ``--efficiency`` then uses one core)."""
     s = run_demo(options(demo, ranks, quick) + ["--balance", balance], ranks=ranks,
-                 demo=demo, threads=threads)
+                 demo=demo, threads=1)
     b = s["breakdown"]
     steps = b.get("per_rank_dem_steps", [sum(b["dem_steps"].values())])
     return dict(demo=demo.removesuffix(".py"), ranks=ranks, balance=balance,
@@ -88,10 +89,12 @@ def main(argv=None):
         print(f"imbalance {ranks} ranks " + " ".join(
             f"{r['demo']}[{r['balance']}]={r['steps_imbalance']:.3f}" for r in rows
             if r["ranks"] == ranks) + " (max/mean DEM steps per rank)", flush=True)
-    if args.efficiency:             # one Numba thread per rank: 1 core against 2
+    if args.efficiency:             # one core against two
         for demo in demos:
-            one = measure(demo, 1, "cost", args.quick, threads=1)
-            two = measure(demo, 2, "cost", args.quick, threads=1)
+            one = measure(demo, 1, "cost", args.quick)
+            two = next((r for r in rows if r["ranks"] == 2 and r["balance"] == "cost"
+                        and r["demo"] == one["demo"]), None) or measure(demo, 2, "cost",
+                                                                         args.quick)
             work_1, work_2 = (r["wall_s"] - r["rest_s"] for r in (one, two))
             eff.append(dict(demo=one["demo"], wall_1_s=one["wall_s"], wall_2_s=two["wall_s"],
                             efficiency=round(one["wall_s"] / (2 * two["wall_s"]), 3),

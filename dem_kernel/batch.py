@@ -83,15 +83,11 @@ class RVEBatch(ImplicitUpdate, BatchCore, BatchIO, BatchProbes):
         self.kind = KIND_DISK if self.kind_name == "disk" else KIND_SUPERELLIPSE
         sizes = self._start(packings, params, storage)
         params = self.params
-        n_rve, N = self.n_rve, self.n_particles
         self._set_grains(packings, sizes, lock_rotation)
         # ---- states
         self._zeros = self.store.zeros if self.store is not None else np.zeros
         self.pair_dtype = pair_dtype(int(sizes.max()))
-        self.committed = MechState(N, 0, n_rve, with_velocity=False, alloc=self._zeros,
-                                   pairs=self.pair_dtype)
-        self.trial = MechState(N, 0, n_rve, with_velocity=False, alloc=self._zeros,
-                               pairs=self.pair_dtype)
+        self.committed, self.trial = self._new_state(0), self._new_state(0)
         frac = {}                               # fractional positions per distinct packing
         for r, p in enumerate(packings):
             sl = slice(self.poff[r], self.poff[r + 1])
@@ -261,10 +257,14 @@ class RVEBatch(ImplicitUpdate, BatchCore, BatchIO, BatchProbes):
         self.ry, self.ep = ((grains[4], grains[5]) if self.kind != KIND_DISK
                             else (np.zeros(1), np.ones(1)))
         self.z_p, self.solid_area_ref, self.dt, self.skin, self.dt_crit = rve_constants
-        self.committed, self.trial = (
-            MechState(self.n_particles, int(off[-1]), self.n_rve, with_velocity=False,
-                      pairs=self.pair_dtype) for off in (self.coff_c, self.coff))
+        self.committed, self.trial = (self._new_state(int(off[-1]))
+                                      for off in (self.coff_c, self.coff))
         self._alloc_implicit()
+
+    def _new_state(self, n_slots: int) -> MechState:
+        """An empty state of this batch's grains and RVEs with ``n_slots`` pair slots."""
+        return MechState(self.n_particles, n_slots, self.n_rve, with_velocity=False,
+                         alloc=self._zeros, pairs=self.pair_dtype)
 
     def snapshot(self) -> dict:
         """In-memory copy of the committed state of every RVE (for undoing commits).

@@ -70,11 +70,9 @@ class RVEBatch3D(BatchCore, BatchIO3D):
             raise ValueError(f"an RVE holds at most {MAX_SPHERES} spheres")
         self.kind_name = "sphere"
         sizes = self._start(packings, params, storage)
-        params, n_rve, N = self.params, self.n_rve, self.n_particles
+        params = self.params
         self._set_grains(packings, sizes, lock_rotation)
-        alloc = self.store.zeros if self.store is not None else np.zeros
-        self.committed = MechState3(N, 0, n_rve, alloc)
-        self.trial = MechState3(N, 0, n_rve, alloc)
+        self.committed, self.trial = self._new_state(0), self._new_state(0)
         for r, p in enumerate(packings):
             s = p.positions @ np.linalg.inv(p.cell).T
             self.committed.s[self.poff[r]:self.poff[r + 1]] = s - np.floor(s)
@@ -208,8 +206,14 @@ class RVEBatch3D(BatchCore, BatchIO3D):
         self.kind_name = template.kind_name
         self.rad, self.invm, self.invI = grains
         self.solid_ref, self.dt, self.skin, self.dt_crit = rve_constants
-        self.committed, self.trial = (MechState3(self.n_particles, int(off[-1]), self.n_rve)
+        self.committed, self.trial = (self._new_state(int(off[-1]))
                                       for off in (self.coff_c, self.coff))
+
+    def _new_state(self, n_slots: int) -> MechState3:
+        """An empty state of this batch's spheres and RVEs with ``n_slots`` pair slots
+        (file-backed where the batch has a store)."""
+        alloc = self.store.zeros if self.store is not None else np.zeros
+        return MechState3(self.n_particles, n_slots, self.n_rve, alloc)
 
     def to_packing(self, r: int = 0, trial: bool = False) -> Packing:
         """Packing of RVE ``r`` at its committed (or trial) state, at T_ref radii."""

@@ -12,6 +12,10 @@ Every RVE gets a small shear-compression increment and runs a fixed number of DE
   threads; touching contacts per second are printed as well;
 * particle-steps per second;
 * timings are the best of two runs (the cores may be shared with other work);
+* a second disk row, ``heated``: the same RVEs heated by 50 K at zero strain (beta =
+  1e-4, 1e-4 strain per ramp step), the state of the paper's hollow disk at its inner
+  wall at T0 = 50: the contacts slide, in unpredictable directions, where the first
+  row's small shear leaves them sticking;
 * bytes per particle of the batch (both states, pair lists, shapes, scratch), against
   the paper's 672 B theoretical (§2.3.4).
 
@@ -38,13 +42,16 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import dem_throughput3d  # noqa: E402
 
 
-def run(batch, steps, threads, repeats=2):
+def run(batch, steps, threads, repeats=2, T=0.0):
+    """Time ``steps`` DEM steps of every RVE of ``batch`` on ``threads`` threads: a
+    small shear-compression increment (``T`` = 0) or heating by ``T`` at zero strain."""
     numba.set_num_threads(threads)
     n = batch.n_rve
     g = np.zeros((n, 2, 2))
-    g[:, 0, 1] = 1e-5
-    g[:, 0, 0] = -1e-5
-    T = np.zeros(n)
+    if T == 0.0:
+        g[:, 0, 1] = 1e-5
+        g[:, 0, 0] = -1e-5
+    T = np.full(n, float(T))
     batch.params.max_steps = 20          # warm-up (compilation, worker scratch)
     batch.apply(g, T)
     batch.params.max_steps = steps
@@ -95,12 +102,21 @@ def main(argv=None):
     for threads in sorted({1, min(2, maxthreads)}):
         row = run(batch, steps, threads)
         row["bytes_per_particle"] = bpp
+        row["state"] = "sheared"
         rows.append(row)
         print(f"threads={threads}: {row['pair_evals_per_s']:.3e} pair evals/s "
               f"({row['pair_evals_per_s_per_core']:.3e} per core), "
               f"{row['touching_contacts_per_s']:.3e} touching contacts/s, "
               f"{row['particle_steps_per_s']:.3e} particle-steps/s, wall {row['wall_s']:.2f} s, "
               f"{row['pairs_per_particle']:.2f} pairs/particle", flush=True)
+    hot = RVEBatch.from_packing(p, n_rve, DEMParams(mu=0.001, ftol=1e-300, max_steps=steps,
+                                                    beta=1e-4, strain_per_step=1e-4))
+    row = run(hot, steps, 1, T=50.0)
+    row.update(bytes_per_particle=bpp, state="heated")
+    rows.append(row)
+    print(f"heated 50 K, threads=1: {row['pair_evals_per_s']:.3e} pair evals/s, "
+          f"{row['touching_contacts_per_s']:.3e} touching contacts/s, "
+          f"{1e6 * row['wall_s'] / steps / n_rve:.2f} us per RVE step", flush=True)
     # ellipses (aspect 1.5, warm-started common normal), for information
     ell = packing_path("ellipses_random_400_20kPa.h5")
     if os.path.exists(ell):
@@ -111,6 +127,7 @@ def main(argv=None):
             row = run(eb, 200, threads)
             row["bytes_per_particle"] = eb.memory_bytes() / eb.n_particles
             row["shape"] = "ellipse"
+            row["state"] = "sheared"
             rows.append(row)
             print(f"ellipses threads={threads}: {row['pair_evals_per_s']:.3e} pair evals/s "
                   f"({row['pair_evals_per_s_per_core']:.3e} per core), "
@@ -124,11 +141,13 @@ def main(argv=None):
         w = csv.DictWriter(f, fieldnames=list(rows[-1]))
         w.writeheader()
         w.writerows(rows)
-    disk = [r for r in rows if r["shape"] == "disk"]
+    disk = [r for r in rows if r["shape"] == "disk" and r["state"] == "sheared"]
+    heated = next(r for r in rows if r["state"] == "heated")
     speedup = disk[-1]["pair_evals_per_s"] / disk[0]["pair_evals_per_s"]
     print(f"bytes per particle: {bpp:.1f} (paper theory: 672); csv: {path}")
     print(f"dem_throughput contact_evals_per_s_per_core={rows[0]['pair_evals_per_s_per_core']:.3e} "
-          f"speedup_2_threads={speedup:.2f} bytes_per_particle={bpp:.1f}")
+          f"speedup_2_threads={speedup:.2f} bytes_per_particle={bpp:.1f} "
+          f"heated_touching_per_s_per_core={heated['touching_contacts_per_s']:.3e}")
 
 
 if __name__ == "__main__":

@@ -141,10 +141,7 @@ def contact_force(ft_k, delta, nx, ny, dux, duy, law):
     fn = kn * delta
     fs = ft_k - kt * (dux * tx + duy * ty)
     fmax = mu * fn
-    if fs > fmax:
-        fs = fmax
-    elif fs < -fmax:
-        fs = -fmax
+    fs = min(max(fs, -fmax), fmax)      # Coulomb limit, branch-free (sliding is random)
     return fn, fs, fn * nx + fs * tx, fn * ny + fs * ty
 
 

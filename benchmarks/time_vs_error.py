@@ -15,6 +15,12 @@ and 10 % stress error.
     python benchmarks/time_vs_error.py --quick   # a few minutes
     python benchmarks/time_vs_error.py           # full sweep
     python benchmarks/time_vs_error.py --case hollow_sphere [--quick]   # 3D (~10 minutes)
+    python benchmarks/time_vs_error.py --quick --baseline OLD.csv   # both fronts
+
+``--baseline OLD.csv``: the CSV of an earlier run (another commit, run on the same
+machine just before) — its Pareto fronts are drawn beside this run's, and for each
+stress-error level the fastest run of both is printed with their ratio: whether the front
+moved.
 
 ``--case hollow_sphere``: ``demos/hollow_sphere.py --material dem`` (72 hexahedra, 500-
 sphere dense RVEs tested at mu = 0.5, T0 = 10 °C) against mesh, grains per RVE, DEM and
@@ -30,6 +36,7 @@ error is the discretisation error alone, the floor under the DEM runs.
 from __future__ import annotations
 
 import argparse
+import csv
 from pathlib import Path
 
 from _runner import run_demo, write_csv
@@ -40,6 +47,8 @@ RESULTS = Path(__file__).resolve().parent / "results"
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="reduced sweep")
+    ap.add_argument("--baseline", type=Path, default=None,
+                    help="CSV of an earlier run: its fronts are drawn and compared")
     ap.add_argument("--case", choices=("hollow_disk", "hollow_sphere"), default="hollow_disk",
                     help="the 2D hollow disk and the bar (default) or the 3D hollow sphere")
     args = ap.parse_args()
@@ -92,22 +101,19 @@ def main():
     rows += bar_rows(args.quick)
     write_csv(RESULTS / "time_vs_error.csv", rows)
 
-    fronts = {}
-    for case in ("hollow_disk", "bar"):
-        dem = sorted((r for r in rows if r["material"] == "dem" and r["case"] == case),
-                     key=lambda r: r["wall_s"])
-        front, best = [], float("inf")
-        for r in dem:
-            if r["error_stress"] < best:
-                front.append(r)
-                best = r["error_stress"]
-        fronts[case] = front
+    old = read_rows(args.baseline) if args.baseline else []
+    fronts = {case: pareto_front(rows, case) for case in ("hollow_disk", "bar")}
+    old_fronts = {case: pareto_front(old, case) for case in fronts}
+    for case, front in fronts.items():
         for tol in (0.01, 0.05, 0.10):
-            ok = [r for r in dem if r["error_stress"] <= tol]
-            pick = ok[0] if ok else None
+            pick = fastest_under(front, tol)
             print(f"{case}: fastest DEM run under {100 * tol:.0f} % stress error: "
                   + (f"{pick['knob']} ({pick['setting']}), {pick['wall_s']} s, "
                      f"{100 * pick['error_stress']:.2f} %" if pick else "none"))
+            was = fastest_under(old_fronts[case], tol)
+            if old and pick and was:
+                print(f"    baseline: {was['knob']} ({was['setting']}), {was['wall_s']} s: "
+                      f"this run {was['wall_s'] / pick['wall_s']:.2f}x faster")
     try:
         import matplotlib
         matplotlib.use("Agg")
@@ -128,6 +134,11 @@ def main():
             front = fronts[case]
             ax.loglog([r["wall_s"] for r in front], [100 * r["error_stress"] for r in front],
                       "k--", label="Pareto front (DEM)")
+            if old_fronts[case]:
+                ax.loglog([r["wall_s"] for r in old_fronts[case]],
+                          [100 * r["error_stress"] for r in old_fronts[case]], ":",
+                          color="0.5", marker="x",
+                          label=f"Pareto front (DEM), baseline {args.baseline.name}")
             ax.set_title(case.replace("_", " "))
             ax.set_xlabel("wall time of the case [s]")
             ax.set_ylabel(ylabel)
@@ -136,6 +147,34 @@ def main():
         fig.savefig(RESULTS / "time_vs_error.png", dpi=120)
     except ImportError:
         pass
+
+
+def pareto_front(rows: list[dict], case: str) -> list[dict]:
+    """The DEM runs of ``case`` that no faster run beats on stress error, fastest
+    first."""
+    dem = sorted((r for r in rows if r["material"] == "dem" and r["case"] == case),
+                 key=lambda r: r["wall_s"])
+    front, best = [], float("inf")
+    for r in dem:
+        if r["error_stress"] < best:
+            front.append(r)
+            best = r["error_stress"]
+    return front
+
+
+def fastest_under(front: list[dict], tol: float) -> dict | None:
+    """The fastest run of a Pareto front with a stress error of at most ``tol``."""
+    return next((r for r in front if r["error_stress"] <= tol), None)
+
+
+def read_rows(path: Path) -> list[dict]:
+    """Rows of an earlier run's CSV, wall time and stress error as floats."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        r["wall_s"] = float(r["wall_s"])
+        r["error_stress"] = float(r["error_stress"])
+    return rows
 
 
 def bar_rows(quick: bool) -> list[dict]:

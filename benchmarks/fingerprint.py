@@ -10,9 +10,9 @@ again from the committed and then from the trial state (warm start), share a tri
 (``copy_trial``) and commit. Printed per batch: short SHA-1 digests of the stresses,
 tangents, DEM step counts, committed response and outputs, and the batch's bytes.
 
-Compare runs compiled from their own sources: Numba's cache does not see edits in
-functions inlined from other files, so give each checkout its own ``NUMBA_CACHE_DIR``
-(or ``touch dem_kernel/*.py``) before comparing.
+Each version runs the kernels compiled from its own sources: Numba's cache does not
+see edits in functions inlined from other files, so dem_kernel keeps its cache in a
+folder keyed by a hash of its sources (``dem_kernel/numba_cache.py``).
 """
 from __future__ import annotations
 

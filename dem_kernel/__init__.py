@@ -7,7 +7,11 @@ Pure NumPy + Numba + h5py (no DOLFINx). Public API::
     from dem_kernel import square_packing, random_disk_packing   # (dem_kernel.generate)
     from dem_kernel import RVEBatch3D, make_batch, fcc_packing, random_sphere_packing  # 3D
 """
-from .params import DEMParams
+from .numba_cache import use_keyed_cache as _use_keyed_cache
+
+_use_keyed_cache()      # before any kernel is defined: a cache keyed by these sources
+
+from .params import DEMParams  # noqa: E402
 from .packing import Packing, PackingFileError
 from .generate import square_packing, random_disk_packing, random_ellipse_packing
 from .batch import RVEBatch, Response, stress_to_mandel, tangent_to_mandel

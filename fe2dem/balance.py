@@ -25,7 +25,8 @@ their committed states, trials, checkpoints and snapshots as before. What
    state, trial state if the update continues it, load; :mod:`dem_kernel.records`)
    in one ``Alltoallv``; each rank runs its own RVEs in its batch and its guests in a
    batch built from their records, and sends the results back (``Alltoallv``), which
-   the owners write into their batches as trials.
+   the owners write into their batches as trials. An update that moves nothing (every
+   rank knows it from the same assignment) exchanges no records.
 
 The owner's batch thus holds, after an update, exactly the trial it would have computed
 itself (the DEM of an RVE does not depend on the rest of its batch): ``commit``,
@@ -179,7 +180,7 @@ class CostBalancer:
         first as ``(rves, result records)`` (``None`` when there is none)."""
         comm = self.comm
         new = run & ~self.known
-        n_new, n_run = (comm.allreduce(int(a.sum())) for a in (new, run))
+        n_new, n_run = comm.allreduce(np.array([new.sum(), run.sum()], np.int64))
         relax = self.relax_steps.astype(float)
         if n_new == 0:
             return relax, None
@@ -210,8 +211,8 @@ class CostBalancer:
         return relax, sample
 
     def _plan(self, expected, run):
-        """(RVEs kept, RVEs sent and their ranks) of this update's active RVEs, from
-        their ``expected`` costs (n_rve,)."""
+        """(RVEs kept, RVEs sent and their ranks, whether any rank sends any) of this
+        update's active RVEs, from their ``expected`` costs (n_rve,)."""
         comm, P = self.comm, self.comm.size
         local = np.flatnonzero(run)
         counts = np.asarray(comm.allgather(local.size), np.int64)
@@ -225,7 +226,7 @@ class CostBalancer:
         mine = worker[lo:lo + local.size]
         away = np.flatnonzero(mine != comm.rank)
         order = away[np.argsort(mine[away], kind="stable")]
-        return local[mine == comm.rank], local[order], mine[order]
+        return local[mine == comm.rank], local[order], mine[order], bool(np.any(worker != owner))
 
     def apply(self, batch, grad_du, temperature, active, start="committed"):
         """``batch.apply(grad_du, temperature, active, start)``, computed where
@@ -246,9 +247,12 @@ class CostBalancer:
         rest = run.copy()
         if sample is not None:
             rest[sample[0]] = False
-        kept, away, dest = self._plan(expected, rest)
-        hdr, buf, lens = records.pack_work(batch, away, g, T, cont)
-        w_hdr, w_buf, w_from = _send(comm, hdr, buf, lens, dest, comm.size)
+        kept, away, dest, moves = self._plan(expected, rest)
+        if moves:
+            hdr, buf, lens = records.pack_work(batch, away, g, T, cont)
+            w_hdr, w_buf, w_from = _send(comm, hdr, buf, lens, dest, comm.size)
+        else:
+            w_hdr, w_buf, w_from = np.zeros((0, 1)), None, np.zeros(comm.size, np.int64)
         here = np.zeros(batch.n_rve, bool)
         here[kept] = True
         resp = result = None
@@ -262,9 +266,10 @@ class CostBalancer:
         if result is None:
             result = (np.zeros((0, records.RESULT_HEADER), np.int64), np.zeros(0),
                       np.zeros(0, np.int64))
-        src = np.repeat(np.arange(comm.size), w_from)
-        r_hdr, r_buf, _ = _send(comm, *result, src, comm.size)
-        take_into(resp, batch, away, g, r_hdr, r_buf)
+        if moves:
+            src = np.repeat(np.arange(comm.size), w_from)
+            r_hdr, r_buf, _ = _send(comm, *result, src, comm.size)
+            take_into(resp, batch, away, g, r_hdr, r_buf)
         if sample is not None:
             take_into(resp, batch, sample[0], g, *sample[1][:2])
         self.relax_steps[done] = np.maximum(resp.steps[done] - batch._nramp[done], 0)

@@ -60,6 +60,7 @@ def save_checkpoint(scene, prefix) -> None:
         f.attrs["n_points"] = scene.spaces.n_points
         f.attrs["accepted_residual"] = scene.mechanics.newton.accepted_residual
         f.attrs["equilibrated"] = bool(scene.mechanics.equilibrated)
+        f.attrs["stabilizing"] = bool(scene.mechanics.newton.stabilizing)
         for name, fn in _fields(scene).items():
             f["fields/" + name] = fn.x.array
         f["T_gauss"] = np.asarray(scene.T_gauss)
@@ -97,6 +98,7 @@ def load_checkpoint(scene, prefix) -> None:
         t, step = f.attrs["t"], int(f.attrs["step_index"])
         accepted = float(f.attrs.get("accepted_residual", 0.0))
         equilibrated = bool(f.attrs.get("equilibrated", step > 0))
+        stabilizing = bool(f.attrs.get("stabilizing", False))
     material = scene.material
     load = optional_method(material, "load")
     if load is not None:
@@ -110,5 +112,6 @@ def load_checkpoint(scene, prefix) -> None:
     scene.step_index = step
     mech = scene.mechanics          # what the Newton solver knows of the committed state
     mech.newton.accepted_residual, mech.equilibrated = accepted, equilibrated
+    mech.newton.stabilizing = stabilizing
     mech.set_loads(scene.t)
     mech.loads_committed = mech.load_values()

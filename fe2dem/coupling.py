@@ -51,6 +51,7 @@ class StepInfo:
                 f"  |R0| = {r0:.3e}  |R|/|R0| = {rel:.2e}"
                 f"{' (stalled)' if self.newton.stalled else ''}"
                 f"{f' (noise floor {self.newton.noise_floor:.3g})' if self.newton.noise_floor else ''}"
+                f"{f' (stabilized {self.newton.stabilization:.2g})' if self.newton.stabilized else ''}"
                 f"  {self.wall:.2f} s")
 
 

@@ -166,6 +166,9 @@ def record_boundary(hist: dict, scene, info, sides: dict, corner) -> None:
     # ||R|| accepted by the noise-floor test (0: none; older checkpoints have no list)
     hist.setdefault("noise_floor", [0.0] * (len(hist["stalled"]) - 1)).append(
         float(info.newton.noise_floor))
+    # damper force / internal force of a stabilised step (0: none; NewtonOptions.stabilize)
+    hist.setdefault("stabilization", [0.0] * (len(hist["stalled"]) - 1)).append(
+        float(info.newton.stabilization if info.newton.stabilized else 0.0))
 
 
 # ------------------------------------------------------------------ resumable cases

@@ -4,7 +4,11 @@ Residual and Jacobian (paper Eqs. 10, 20b-21d), with the stress and the tangent 
 from quadrature Functions in Mandel form (``eps_m(v) = [e_xx, e_yy, sqrt2 e_xy]``)::
 
     R(u; v)  = ∫ eps_m(v) . sigma_q dx - ∫ v . b dx - ∫ v . t_bar ds + ∫ p v . n ds
-    J(du; v) = ∫ eps_m(v) . D_q eps_m(du) dx
+               [+ s ∫ eps_m(v) . D_q eps_m(u - u_n) dx]
+    J(du; v) = (1 [+ s]) ∫ eps_m(v) . D_q eps_m(du) dx
+
+The bracketed terms are a viscous stabilisation, off (c = 0) unless a step fails at its
+last cut and ``NewtonOptions.stabilize`` is set (:meth:`MechanicsProblem.set_stabilization`).
 
 assembled with :mod:`dolfinx.fem.petsc`, one direct LU solve per iteration. Newton's
 iterations, stopping tests (Eq. 22), step cutting and roll-back are
@@ -190,8 +194,15 @@ class MechanicsProblem:
             pc = fem.Constant(mesh, 0.0)
             self._pres.append((c, pc))
             F += pc * ufl.inner(v, n) * ds(c.tag)
-        self._F = fem.form(F)
-        self._J = fem.form(ufl.inner(eps_mandel(v), ufl.dot(self.D, eps_mandel(du))) * dx)
+        # viscous stabilisation: a stress s D_q (eps - eps_n) beside the material's
+        # (set_stabilization; s = 0 otherwise)
+        self._c_stab = fem.Constant(mesh, 0.0)
+        stab = self._c_stab * ufl.inner(eps_mandel(v),
+                                        ufl.dot(self.D, eps_mandel(self.u - self.u_n))) * dx
+        self._fstab = fem.form(stab)
+        self._F = fem.form(F + stab)
+        self._J = fem.form((1.0 + self._c_stab)
+                           * ufl.inner(eps_mandel(v), ufl.dot(self.D, eps_mandel(du))) * dx)
 
     def _setup_solver(self) -> None:
         """Vector, matrix and the direct solver (rigid body modes if nothing is fixed)."""
@@ -284,6 +295,43 @@ class MechanicsProblem:
             if self._r_init is not None:
                 b.axpy(-1.0, self._r_init)
         return b
+
+    def set_stabilization(self, s: float) -> float:
+        """Switch the viscous stabilisation on (``s`` > 0) or off (0): a viscous stress
+        ``s D_q (eps - eps_n)`` (``D_q`` the Newton tangent at each Gauss point, ``eps_n``
+        the committed strain) acts beside the material's, so the residual gains
+        ``s ∫ eps_m(v) . D_q eps_m(u - u_n) dx`` and the Jacobian is ``(1 + s)`` times
+        the plain one. A step whose structure softens faster than the load can follow
+        (a granular column collapsing) has no equilibrium near its committed state; with
+        the viscous stress every point's response is monotone once ``s D_q`` exceeds its
+        softening, the step has one, and the committed state carries the viscous
+        stress's force (:meth:`stabilization_force_norm`). A stress on the strain
+        increment, not a damper on the displacement: it does not favour long-wave
+        modes over localised ones. Returns s."""
+        if not (np.isfinite(s) and s >= 0):
+            raise ValueError(f"stabilisation factor must be a finite number >= 0, got {s!r}")
+        if float(s) != float(self._c_stab.value):
+            self._c_stab.value = float(s)
+            self._D_assembled = None               # refactorise J with the new factor
+        return float(s)
+
+    @property
+    def stabilization(self) -> float:
+        """The factor s of :meth:`set_stabilization` (0: off)."""
+        return float(self._c_stab.value)
+
+    def stabilization_force_norm(self) -> float:
+        """||s ∫ eps_m(v) . D_q eps_m(u - u_n) dx|| over the free dofs: the force the
+        viscous stress carries in the current iterate (0 when off)."""
+        if self.stabilization == 0.0:
+            return 0.0
+        with self.timers("assembly"):
+            f = fpetsc.assemble_vector(self._fstab)
+            f.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        fpetsc.set_bc(f, self.dirichlet_bcs, alpha=0.0)
+        nrm = f.norm()
+        f.destroy()
+        return nrm
 
     def internal_force_norm(self) -> float:
         """||∫ eps_m(v) . sigma_q dx|| over all dofs, reactions included (a force scale

@@ -12,7 +12,10 @@ the residual: RVEs that jumped to other equilibria; accepted) or the stagnation 
 (failed). A step that fails (non-finite values,
 ``max_iter`` reached, no progress, growth by ``divergence`` times ``R_0``) is retried
 with half the increment (loads at the intermediate time, Gauss-point temperatures
-interpolated linearly), up to ``max_cuts`` times; then :class:`ConvergenceError` is
+interpolated linearly), up to ``max_cuts`` times; then, with
+``NewtonOptions.stabilize``, the rest of the step is tried again with a viscous damper
+(:meth:`fe2dem.mechanics.MechanicsProblem.set_stabilization`) and ``max_cuts`` more
+cuts, else (or if that fails too) :class:`ConvergenceError` is
 raised and the committed sub-increments are undone. The options are a
 :class:`fe2dem.scene_options.NewtonOptions`.
 """
@@ -35,6 +38,11 @@ from .spaces import set_values
 _ITERATE_ALONE = object()
 
 
+#: a stabilised step whose damper force stayed below this fraction of the internal
+#: force norm lets the next step start without the damper
+STABILIZE_OFF = 1e-3
+
+
 class ConvergenceError(RuntimeError):
     """Newton did not converge even after the allowed step cuts."""
 
@@ -48,6 +56,8 @@ class NewtonResult:
     increments: int = 0                    # committed sub-increments
     stalled: bool = False                  # accepted by the stall test, not by Eq. 22
     noise_floor: float = 0.0               # ||R|| accepted by the noise-floor test (0: none)
+    stabilized: bool = False               # part of the step committed with the damper
+    stabilization: float = 0.0             # largest damper force / internal force norm
 
     @property
     def relative_residual(self) -> float:
@@ -69,6 +79,9 @@ class NewtonSolver:
         self.attempt_best = np.inf
         #: ||R|| at which the last attempt was accepted by the noise-floor test (0: not)
         self.attempt_noise = 0.0
+        #: the next step starts with the damper (NewtonOptions.stabilize): the last one
+        #: needed it and still committed with a damper force above STABILIZE_OFF
+        self.stabilizing = False
 
     # -- one load step -----------------------------------------------------------------
     def solve_step(self, t_old: float, t_new: float, T_old: np.ndarray,
@@ -97,6 +110,10 @@ class NewtonSolver:
         if self._zero_increment(t_new, T_old, T_new):
             return self._hold(t_new, result)
         saved, t_done = None, t_old
+        cuts_left = self.options.max_cuts
+        if self.stabilizing and self.options.stabilize is not None:
+            p.set_stabilization(self.options.stabilize)
+            result.stabilized = True
         try:
             s, ds, cut_from = 0.0, 1.0, None
             while s < 1.0:
@@ -108,7 +125,13 @@ class NewtonSolver:
                     cut_from = self.attempt_noise or None
                     if s_new < 1.0 and saved is None:    # the first partial commit
                         saved = self._save_committed()
+                    damped = p.stabilization > 0.0
+                    if damped:
+                        result.stabilization = max(result.stabilization,
+                                                   p.stabilization_force_norm()
+                                                   / max(p.internal_force_norm(), 1e-300))
                     p.commit()
+                    p.equilibrated = not damped     # the damper's force is out of balance
                     self.accepted_residual = float(result.residuals[-1])
                     s, t_done = s_new, t
                     result.increments += 1
@@ -116,12 +139,22 @@ class NewtonSolver:
                 result.cuts += 1
                 cut_from = self.attempt_best
                 p.u.x.array[:] = p.u_n.x.array
-                if result.cuts > self.options.max_cuts:
-                    raise self._give_up(t_old, t_new, ds, result)
+                cuts_left -= 1
+                if cuts_left < 0:
+                    if self.options.stabilize is None or result.stabilized:
+                        raise self._give_up(t_old, t_new, ds, result)
+                    # the rest of the step again, with the damper and a new cut budget
+                    p.set_stabilization(self.options.stabilize)
+                    result.stabilized, cuts_left = True, self.options.max_cuts
+                    ds, cut_from = 1.0 - s, None
+                    continue
                 ds *= 0.5
         except BaseException:
             self._undo(saved, t_old, t_done)
             raise
+        finally:
+            p.set_stabilization(0.0)
+        self.stabilizing = result.stabilized and result.stabilization > STABILIZE_OFF
         return result
 
     def _give_up(self, t_old, t_new, ds, result) -> ConvergenceError:

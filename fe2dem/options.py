@@ -61,6 +61,12 @@ def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
     parser.add_argument("--anderson", type=cli.nonnegative_int, default=0, metavar="DEPTH",
                         help="Anderson mixing of the last DEPTH Newton corrections (the "
                              "secant information of the iterates; 0: off, the default)")
+    parser.add_argument("--stabilize", type=cli.float_in(0, 100, include_hi=True),
+                        default=None, metavar="S",
+                        help="a step that fails at its last cut is tried again with a "
+                             "viscous damper of S times the material's stiffness, in "
+                             "(0, 100] (a column that softens faster than its load; the "
+                             "damper's force is reported per step; default: off)")
 
 
 def newton_options(args: argparse.Namespace, **more) -> NewtonOptions:
@@ -73,6 +79,7 @@ def newton_options(args: argparse.Namespace, **more) -> NewtonOptions:
                          stall_committed=bool(getattr(args, "stall_committed", False)),
                          noise_cut=getattr(args, "noise_cut", 0.0) or None,
                          noise_cap_rel=getattr(args, "noise_cap", NOISE_CAP),
+                         stabilize=getattr(args, "stabilize", None),
                          **_acceleration(args)).replace(**more)
 
 

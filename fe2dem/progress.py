@@ -92,7 +92,8 @@ class Progress:
         what = ""
         if info is not None:
             what = (f" t = {info.t / 3600.0:.4g} h, Newton {info.newton.iterations} its"
-                    f"{' (stalled)' if info.newton.stalled else ''}")
+                    f"{' (stalled)' if info.newton.stalled else ''}"
+                    f"{' (stabilized)' if info.newton.stabilized else ''}")
         line = (f"[{label}] step {k}/{n}{what}; {r:.3g} s/step; case left ~ "
                 f"{duration(r * (n - k))}, run left ~ "
                 f"{duration(r * (self.total - self.finished))}")

@@ -160,6 +160,16 @@ class NewtonOptions(_Record):
         the iterates; a frictional RVE's kinked response). See ``fe2dem.newton``.
     anderson_depth : int >= 1
         See ``acceleration`` (default 2).
+    stabilize : float > 0, optional
+        A step that still fails after ``max_cuts`` cuts is tried again from where it
+        stopped with a viscous damper of ``stabilize`` times the material's stiffness
+        tying every point to its committed position (and ``max_cuts`` more cuts):
+        ``MechanicsProblem.set_stabilization``. For a structure that softens faster
+        than its load can follow (a constant-volume granular column collapsing under
+        cycles at 5 beta0): the damper carries what the material cannot, and the
+        committed state is out of balance by the damper's force, reported per step as
+        ``NewtonResult.stabilization`` (its norm over the internal force norm). None
+        (default): such a step fails with ConvergenceError.
     balance_initial_stress : bool
         Subtract the residual of the initial state (committed stress, loads at t0) from
         every later residual, so that an initial stress slightly out of balance with the
@@ -186,6 +196,7 @@ class NewtonOptions(_Record):
     predictor: bool = True
     acceleration: str | None = None
     anderson_depth: int = 2
+    stabilize: float | None = None
     balance_initial_stress: bool = False
     petsc_options: dict | None = field(default=None, compare=False)
 
@@ -209,6 +220,7 @@ class NewtonOptions(_Record):
         _flag(o, "predictor", self.predictor)
         _choice(o, "acceleration", self.acceleration, ACCELERATIONS)
         _integer(o, "anderson_depth", self.anderson_depth, 1)
+        _optional(_number, o, "stabilize", self.stabilize, 0.0)
         _flag(o, "balance_initial_stress", self.balance_initial_stress)
         _petsc(o, self.petsc_options)
 

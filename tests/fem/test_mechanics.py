@@ -713,3 +713,55 @@ def test_predictor_replaces_the_first_update_and_is_never_accepted():
     assert np.allclose(s_pred, s_plain, rtol=1e-7, atol=1e-8 * np.abs(s_plain).max())
     assert calls == its and calls_plain == its_plain + 1       # one update per iteration
     assert calls >= 2
+
+
+class Snapping(ThermoElastic):
+    """nu = 0 and a compressive stress ``s(e)`` (e = -eps_yy) with a peak: elastic to
+    e1, a softening (slope -E / 5) to half the peak at e2 = 3.5 e1, then elastic
+    again. The Newton tangent stays the elastic one (as the DEM's fixed
+    tangents do)."""
+    e1 = 1e-3
+
+    def response(self, state):
+        r = super().response(state)
+        e = np.maximum(-state["eps"][:, 1, 1], 0.0)
+        e1, e2 = self.e1, 3.5 * self.e1
+        s = np.where(e <= e1, e, np.where(e <= e2, e1 - (e - e1) / 5, 0.5 * e1 + (e - e2)))
+        scale = np.divide(s, e, out=np.ones_like(e), where=e > 0)
+        r.stress = r.stress * scale[:, None, None]
+        return r
+
+
+def _snap_scene(stabilize, n_hold):
+    """A column under a top pressure ramped to 1.02 x the peak over five steps, then
+    held for ``n_hold`` steps."""
+    mesh, _, ft = column.build(2)
+    mat = Snapping(E, 0.0, BETA)
+    peak = E * Snapping.e1
+    bcs = [Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
+           Pressure(column.TOP, lambda t: 1.02 * peak * min(t, 1.0))]
+    scene = Scene(mesh, ft, mat, mechanical_bcs=bcs,
+                  newton=NewtonOptions(tangent="initial", stabilize=stabilize),
+                  stepping=TimeStepping(dt=0.2, verbose=False))
+    infos = [scene.step() for _ in range(5 + n_hold)]
+    return scene, infos
+
+
+def test_stabilization_carries_a_column_through_its_collapse():
+    """Past the peak the column has no equilibrium near its committed state (the next
+    one is on the far side of the softening branch): the plain Newton fails at every
+    cut. With the damper the step commits, out of balance by the damper's force, and
+    the held load then walks the column down the softening branch to the equilibrium
+    beyond it: e = e2 + (1.02 - 0.5) e1, where the damper carries nothing any more."""
+    with pytest.raises(ConvergenceError):
+        _snap_scene(None, 0)
+    scene, infos = _snap_scene(0.5, 20)
+    assert not any(i.newton.stabilized for i in infos[:4])
+    assert infos[4].newton.stabilized and infos[4].newton.stabilization > 1e-3
+    e_end = 3.5 * Snapping.e1 + (1.02 - 0.5) * Snapping.e1
+    eps_yy = scene.stress[:, 1, 1] / E       # on the elastic branch beyond e2: s = ...
+    top = -scene.displacement_at(np.array([0.5, 1.0]))[0][1]
+    assert abs(top - e_end) < 2e-3 * e_end, (top, e_end)
+    assert not infos[-1].newton.stabilized
+    assert np.allclose(-scene.stress[:, 1, 1], 1.02 * E * Snapping.e1, rtol=1e-6)
+    assert np.all(eps_yy < 0)

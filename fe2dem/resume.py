@@ -174,7 +174,10 @@ class CaseCheckpoints:
 #: arguments that do not change a case's results (left out of its key; ``balance``:
 #: the same results on any distribution of the RVE updates, tests/fem/test_mpi.py)
 NOT_IN_KEY = ("resume", "checkpoint_every", "verbose", "plots", "debug", "out", "storage",
-              "cases", "rves", "beta", "balance")
+              "cases", "rves", "beta", "balance",
+              # the damper acts only where a step would otherwise fail, i.e. where a run
+              # without it ends: a run without it is a prefix of the run with it
+              "stabilize")
 #: arguments added after runs were checkpointed, with the value that gives those runs'
 #: results: left out of the key at that value, so that such a run can be resumed
 LATER_DEFAULTS = {"rve_solver": "explicit", "noise_cap": 0.05, "anderson": 0, "jump_tol": 0.0}

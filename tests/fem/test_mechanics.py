@@ -732,19 +732,38 @@ class Snapping(ThermoElastic):
         return r
 
 
-def _snap_scene(stabilize, n_hold):
-    """A column under a top pressure ramped to 1.02 x the peak over five steps, then
-    held for ``n_hold`` steps."""
+def _snap_build(stabilize):
+    """A column under a top pressure ramped to 1.02 x the peak over five steps of 0.2,
+    then held."""
     mesh, _, ft = column.build(2)
-    mat = Snapping(E, 0.0, BETA)
     peak = E * Snapping.e1
     bcs = [Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
            Pressure(column.TOP, lambda t: 1.02 * peak * min(t, 1.0))]
-    scene = Scene(mesh, ft, mat, mechanical_bcs=bcs,
-                  newton=NewtonOptions(tangent="initial", stabilize=stabilize),
-                  stepping=TimeStepping(dt=0.2, verbose=False))
+    return Scene(mesh, ft, Snapping(E, 0.0, BETA), mechanical_bcs=bcs,
+                 newton=NewtonOptions(tangent="initial", stabilize=stabilize),
+                 stepping=TimeStepping(dt=0.2, verbose=False))
+
+
+def _snap_scene(stabilize, n_hold):
+    """:func:`_snap_build` run for five steps and ``n_hold`` more."""
+    scene = _snap_build(stabilize)
     infos = [scene.step() for _ in range(5 + n_hold)]
     return scene, infos
+
+
+def test_a_restart_in_the_middle_of_a_stabilized_collapse_is_exact(tmp_path):
+    """The checkpoint keeps that the next step starts with the damper."""
+    from fe2dem.checkpoint import load_checkpoint, save_checkpoint
+    ref, _ = _snap_scene(0.5, 6)
+    first, _ = _snap_scene(0.5, 2)
+    assert first.mechanics.newton.stabilizing
+    save_checkpoint(first, tmp_path / "ckpt")
+    second = _snap_build(0.5)
+    load_checkpoint(second, tmp_path / "ckpt")
+    assert second.mechanics.newton.stabilizing
+    infos = [second.step() for _ in range(4)]
+    assert all(i.newton.stabilized for i in infos)
+    assert np.array_equal(second.u.x.array, ref.u.x.array)
 
 
 def test_stabilization_carries_a_column_through_its_collapse():

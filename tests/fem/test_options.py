@@ -38,6 +38,19 @@ def test_anderson_switch():
         NewtonOptions(acceleration="anderson", anderson_depth=0)
 
 
+def test_stabilize_switch(capsys):
+    p = argparse.ArgumentParser()
+    options.add_newton(p)
+    assert options.newton_options(p.parse_args([])).stabilize is None
+    assert options.newton_options(p.parse_args(["--stabilize", "0.5"])).stabilize == 0.5
+    for bad in ("0", "-1", "nan", "101"):
+        with pytest.raises(SystemExit):
+            p.parse_args(["--stabilize", bad])
+        assert "--stabilize" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="stabilize"):
+        NewtonOptions(stabilize=0.0)
+
+
 def test_newton_options_refuse_an_unknown_field():
     p = argparse.ArgumentParser()
     options.add_newton(p)

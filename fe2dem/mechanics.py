@@ -7,7 +7,7 @@ from quadrature Functions in Mandel form (``eps_m(v) = [e_xx, e_yy, sqrt2 e_xy]`
                [+ s ∫ eps_m(v) . D_q eps_m(u - u_n) dx]
     J(du; v) = (1 [+ s]) ∫ eps_m(v) . D_q eps_m(du) dx
 
-The bracketed terms are a viscous stabilisation, off (c = 0) unless a step fails at its
+The bracketed terms are a viscous stabilisation, off (s = 0) unless a step fails at its
 last cut and ``NewtonOptions.stabilize`` is set (:meth:`MechanicsProblem.set_stabilization`).
 
 assembled with :mod:`dolfinx.fem.petsc`, one direct LU solve per iteration. Newton's

@@ -132,6 +132,15 @@ def main(argv=None):
             print(f"ellipses threads={threads}: {row['pair_evals_per_s']:.3e} pair evals/s "
                   f"({row['pair_evals_per_s_per_core']:.3e} per core), "
                   f"{row['particle_steps_per_s']:.3e} particle-steps/s", flush=True)
+        hot = RVEBatch.from_packing(pe, 8 if args.quick else 64,
+                                    DEMParams(mu=0.5, ftol=1e-300, max_steps=200, beta=1e-4,
+                                              strain_per_step=1e-4))
+        row = run(hot, 200, 1, T=50.0)
+        row.update(bytes_per_particle=eb.memory_bytes() / eb.n_particles, shape="ellipse",
+                   state="heated")
+        rows.append(row)
+        print(f"ellipses heated 50 K, threads=1: {row['pair_evals_per_s']:.3e} pair evals/s, "
+              f"{1e6 * row['wall_s'] / 200 / hot.n_rve:.2f} us per RVE step", flush=True)
     for row in rows:
         row.setdefault("shape", "disk")
     out_dir = os.path.join(os.path.dirname(__file__), "results")
@@ -142,7 +151,7 @@ def main(argv=None):
         w.writeheader()
         w.writerows(rows)
     disk = [r for r in rows if r["shape"] == "disk" and r["state"] == "sheared"]
-    heated = next(r for r in rows if r["state"] == "heated")
+    heated = next(r for r in rows if r["state"] == "heated" and r["shape"] == "disk")
     speedup = disk[-1]["pair_evals_per_s"] / disk[0]["pair_evals_per_s"]
     print(f"bytes per particle: {bpp:.1f} (paper theory: 672); csv: {path}")
     print(f"dem_throughput contact_evals_per_s_per_core={rows[0]['pair_evals_per_s_per_core']:.3e} "

@@ -10,7 +10,9 @@ Every RVE gets a small shear-compression increment and runs a fixed number of DE
 contact (Verlet-pair) evaluations per second per core, touching contacts per second,
 particle-steps per second (best of two runs), the 2-thread speed-up and the bytes per
 particle of the batch (both states, pair lists, grains, scratch, responses) after the
-frictional (mu = 0.3) trial is committed.
+frictional (mu = 0.3) trial is committed. A ``heated`` row (one thread): the same RVEs
+heated by 50 K at zero strain (beta = 1e-4, 1e-4 strain per ramp step), the state of a
+hot wall, where contacts slide and more of them touch (dem_throughput.py's heated row).
 
 Writes benchmarks/results/dem_throughput3d.csv and ends with one summary line.
 """
@@ -32,14 +34,16 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 from dem_kernel import DEMParams, Packing, RVEBatch3D, packing_path  # noqa: E402
 
 
-def run(batch, steps, threads, repeats=2):
-    """Best-of-``repeats`` timing of one ``apply`` of ``steps`` DEM steps."""
+def run(batch, steps, threads, repeats=2, T=0.0):
+    """Best-of-``repeats`` timing of one ``apply`` of ``steps`` DEM steps: a small
+    shear-compression increment (``T`` = 0) or heating by ``T`` at zero strain."""
     numba.set_num_threads(threads)
     n = batch.n_rve
     g = np.zeros((n, 3, 3))
-    g[:, 0, 1] = 1e-5
-    g[:, 0, 0] = -1e-5
-    T = np.zeros(n)
+    if T == 0.0:
+        g[:, 0, 1] = 1e-5
+        g[:, 0, 0] = -1e-5
+    T = np.full(n, float(T))
     batch.params.max_steps = 20           # warm-up (compilation, worker scratch)
     batch.apply(g, T)
     batch.params.max_steps = steps
@@ -80,10 +84,19 @@ def main(argv=None):
               f"{row['touching_contacts_per_s']:.3e} touching contacts/s, "
               f"{row['particle_steps_per_s']:.3e} particle-steps/s, wall {row['wall_s']:.2f} s, "
               f"{row['pairs_per_particle']:.2f} pairs/particle", flush=True)
+    for row in rows:
+        row["state"] = "sheared"
+    hot = RVEBatch3D.from_packing(p, n_rve, DEMParams(mu=0.3, ftol=1e-300, max_steps=steps,
+                                                      beta=1e-4, strain_per_step=1e-4))
+    heated = dict(run(hot, steps, 1, T=50.0), state="heated")
+    print(f"heated 50 K, threads=1: {heated['pair_evals_per_s']:.3e} pair evals/s, "
+          f"{heated['touching_contacts_per_s']:.3e} touching contacts/s, "
+          f"{1e6 * heated['wall_s'] / steps / n_rve:.2f} us per RVE step", flush=True)
     # memory with the frictional trial committed (the committed state keeps the pairs
     # that carry a tangential history: more of them than in the frictionless packing)
     batch.commit()
     bpp = batch.memory_bytes() / batch.n_particles
+    rows.append(heated)
     for row in rows:
         row["bytes_per_particle"] = bpp
     out_dir = os.path.join(os.path.dirname(__file__), "results")
@@ -93,11 +106,12 @@ def main(argv=None):
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    speedup = rows[-1]["pair_evals_per_s"] / rows[0]["pair_evals_per_s"]
+    speedup = rows[-2]["pair_evals_per_s"] / rows[0]["pair_evals_per_s"]
     print(f"bytes per particle: {bpp:.1f}; csv: {path}")
     print(f"dem_throughput3d contact_evals_per_s_per_core="
           f"{rows[0]['pair_evals_per_s_per_core']:.3e} speedup_2_threads={speedup:.2f} "
-          f"bytes_per_particle={bpp:.1f}")
+          f"bytes_per_particle={bpp:.1f} "
+          f"heated_touching_per_s_per_core={heated['touching_contacts_per_s']:.3e}")
 
 
 if __name__ == "__main__":

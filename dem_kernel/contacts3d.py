@@ -10,10 +10,12 @@ cut-off is below half of every perpendicular width (status -2 otherwise).
 """
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
-from .cell3d import perpendicular_widths3
-from .contacts import STATUS_CELL_TOO_SMALL, _sort_partners, _walk_bin, adopt_pairs
+from .cell3d import branch3, cell_scalars, perpendicular_widths3
+from .contacts import (STATUS_CELL_TOO_SMALL, STATUS_PAIR_OVERFLOW, _sort_partners,
+                       adopt_pairs)
 
 
 @njit(cache=True, inline="always")
@@ -47,6 +49,18 @@ def _grid(reach, h, skin, nbins):
     return cut, nb
 
 
+@njit(cache=True, inline="always")
+def _keep(pi, pj, m, a, b, close):
+    """Write the candidate (a, b) at slot m and keep it when ``close`` (no branch on the
+    outcome); returns the new count, or STATUS_PAIR_OVERFLOW if a pair is kept with
+    every slot taken."""
+    if m >= pi.shape[0]:
+        return STATUS_PAIR_OVERFLOW if close else m
+    pi[m] = a
+    pj[m] = b
+    return m + close
+
+
 @njit(cache=True, error_model="numpy")
 def build_pairs3(s, reach, h, skin, out_i, out_j, head, nxt):
     """All pairs closer than ``reach_i + reach_j + skin`` (Verlet list), sorted by (i, j).
@@ -54,6 +68,14 @@ def build_pairs3(s, reach, h, skin, out_i, out_j, head, nxt):
     ``s`` (n, 3) fractional coordinates, ``reach`` (n,) current radii, ``h`` (3, 3),
     ``out_i, out_j`` (cap,) int32 outputs, ``head`` (nb,) / ``nxt`` (n,) int32 scratch.
     Returns the number of pairs, or STATUS_PAIR_OVERFLOW / STATUS_CELL_TOO_SMALL.
+
+    Half-shell stencil: each sphere meets the later members of its own bin and every
+    member of the 13 bins of the forward half of its neighbourhood (each pair of bins
+    once), so every candidate is tested once, without a ``j > i`` branch; the pairs
+    found are kept without a branch (the count grows by the test's outcome), then
+    ordered by a counting sort on the first index and an insertion sort of each one's
+    partners. Against the full 27-bin stencil: the same list, 1.8x faster (500 spheres,
+    benchmark in docs/performance.md).
     """
     n = s.shape[0]
     cut, nb = _grid(reach, h, skin, head.shape[0])
@@ -69,22 +91,53 @@ def build_pairs3(s, reach, h, skin, out_i, out_j, head, nxt):
     d0 = 1 if nb[0] >= 3 else 0
     d1 = 1 if nb[1] >= 3 else 0
     d2 = 1 if nb[2] >= 3 else 0
-    npair = 0
+    hm = cell_scalars(h)
+    cap = out_i.shape[0]
+    pi = np.empty(cap, out_i.dtype)          # the pairs as found: (min, max), unordered
+    pj = np.empty(cap, out_j.dtype)
+    m = 0
     for i in range(n):
         b0, b1, b2 = _bin3(s, i, nb)
-        start = npair
-        for e0 in range(-d0, d0 + 1):
+        ri = reach[i] + skin
+        j = nxt[i]                          # own bin: the later (larger) members
+        while j >= 0:
+            lx, ly, lz = branch3(s, i, j, hm)
+            rr = ri + reach[j]
+            m = _keep(pi, pj, m, i, j, lx * lx + ly * ly + lz * lz < rr * rr)
+            if m < 0:
+                return m
+            j = nxt[j]
+        for e0 in range(0, d0 + 1):         # the forward half: (e0, e1, e2) > (0, 0, 0)
             c0 = (b0 + e0) % nb[0]
-            for e1 in range(-d1, d1 + 1):
-                c1 = (b1 + e1) % nb[1]
-                for e2 in range(-d2, d2 + 1):
-                    c2 = (b2 + e2) % nb[2]
-                    npair = _walk_bin(head[(c0 * nb[1] + c1) * nb[2] + c2], i, s, h, reach,
-                                      skin, nxt, out_i, out_j, npair)
-                    if npair < 0:
-                        return npair
-        _sort_partners(out_j, start, npair)
-    return npair
+            for e1 in range(-d1 if e0 > 0 else 0, d1 + 1):
+                c1 = (b1 + e1 + nb[1]) % nb[1]
+                for e2 in range(-d2 if (e0 > 0 or e1 > 0) else 1, d2 + 1):
+                    c2 = (b2 + e2 + nb[2]) % nb[2]
+                    j = head[(c0 * nb[1] + c1) * nb[2] + c2]
+                    while j >= 0:
+                        lx, ly, lz = branch3(s, i, j, hm)
+                        rr = ri + reach[j]
+                        lo = min(i, j)
+                        m = _keep(pi, pj, m, lo, i + j - lo,
+                                  lx * lx + ly * ly + lz * lz < rr * rr)
+                        if m < 0:
+                            return m
+                        j = nxt[j]
+    start = np.zeros(n + 1, np.int64)       # counting sort by the first index
+    for k in range(m):
+        start[pi[k] + 1] += 1
+    for p in range(n):
+        start[p + 1] += start[p]
+    for k in range(m):
+        a = pi[k]
+        out_i[start[a]] = a
+        out_j[start[a]] = pj[k]
+        start[a] += 1
+    first = 0
+    for p in range(n):                      # start[p] is now the end of p's partners
+        _sort_partners(out_j, first, start[p])
+        first = start[p]
+    return m
 
 
 @njit(cache=True, error_model="numpy")

@@ -277,6 +277,40 @@ def test_cell_list_matches_brute_force_in_a_sheared_cell():
     assert np.array_equal(oi[:m], i) and np.array_equal(oj[:m], j)
 
 
+def _brute_pairs(s, reach, h, skin):
+    ds = s[None, :, :] - s[:, None, :]
+    ds -= np.round(ds)
+    d = np.linalg.norm(ds @ h.T, axis=-1)
+    return np.nonzero(np.triu(d < reach[:, None] + reach[None, :] + skin, 1))
+
+
+def test_cell_list_with_few_bins_and_exact_capacity():
+    """The half-shell stencil where an axis has fewer than three bins (one bin along it:
+    every sphere meets all of its column once), and the overflow status only when a
+    pair has no slot (a list that fills its capacity exactly is not an overflow)."""
+    from dem_kernel.contacts import STATUS_PAIR_OVERFLOW
+    from dem_kernel.contacts3d import _grid, build_pairs3
+    rng = np.random.default_rng(5)
+    n = 150
+    h = np.diag([0.05, 0.02, 0.05])                 # 0.02 / cut ~ 2.4: one bin along y
+    s = rng.random((n, 3))
+    reach = rng.uniform(2.5e-3, 4e-3, n)
+    skin = 5e-4
+    nb = _grid(reach, h, skin, 4096)[1]
+    assert nb[1] == 1 and nb[0] >= 3 and nb[2] >= 3
+    i, j = _brute_pairs(s, reach, h, skin)
+    for cap in (len(i), len(i) + 7):
+        oi = np.zeros(cap, np.int32)
+        oj = np.zeros(cap, np.int32)
+        m = build_pairs3(s, reach, h, skin, oi, oj, np.zeros(4096, np.int32),
+                         np.zeros(n, np.int32))
+        assert m == len(i) > 50
+        assert np.array_equal(oi[:m], i) and np.array_equal(oj[:m], j)
+    small = np.zeros(len(i) - 1, np.int32)
+    assert build_pairs3(s, reach, h, skin, small, small.copy(), np.zeros(4096, np.int32),
+                        np.zeros(n, np.int32)) == STATUS_PAIR_OVERFLOW
+
+
 def test_copy_trial_shares_a_computation():
     fcc = fcc_packing(3, 5e-3, 100e3, 1e6)
     fcc.positions += np.random.default_rng(2).normal(0, 2e-7, fcc.positions.shape)

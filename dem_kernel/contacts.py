@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from .cell import min_image, perpendicular_widths
@@ -83,6 +84,40 @@ def _walk_bin(j, i, s, h, reach, skin, nxt, out_i, out_j, npair):
                 npair += 1
         j = nxt[j]
     return npair
+
+
+@njit(cache=True, inline="always")
+def _keep(pi, pj, m, a, b, close):
+    """Write the candidate pair (a, b) at slot m and keep it when ``close`` (no branch on
+    the outcome of the distance test); returns the new count, or STATUS_PAIR_OVERFLOW
+    if a pair is kept with every slot taken."""
+    if m >= pi.shape[0]:
+        return STATUS_PAIR_OVERFLOW if close else m
+    pi[m] = a
+    pj[m] = b
+    return m + close
+
+
+@njit(cache=True, error_model="numpy")
+def _sorted_pairs(pi, pj, m, n, out_i, out_j):
+    """The m pairs ``(pi, pj)`` (first < second, in any order) into ``out_i, out_j``
+    sorted by (first, second): a counting sort on the first index, then an insertion
+    sort of each one's partners; returns m."""
+    start = np.zeros(n + 1, np.int64)
+    for k in range(m):
+        start[pi[k] + 1] += 1
+    for p in range(n):
+        start[p + 1] += start[p]
+    for k in range(m):
+        a = pi[k]
+        out_i[start[a]] = a
+        out_j[start[a]] = pj[k]
+        start[a] += 1
+    first = 0
+    for p in range(n):                      # start[p] is now the end of p's partners
+        _sort_partners(out_j, first, start[p])
+        first = start[p]
+    return m
 
 
 @njit(cache=True, inline="always")

@@ -15,11 +15,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 from .cell import min_image, perpendicular_widths
-from .cell3d import min_image3
 from .state import set_history
 
 STATUS_OK = 0
@@ -65,18 +63,14 @@ def _sort_partners(out_j, start, stop):
 @njit(cache=True, inline="always")
 def _walk_bin(j, i, s, h, reach, skin, nxt, out_i, out_j, npair):
     """Append the partners ``j > i`` of grain ``i`` within ``reach_i + reach_j + skin``
-    from the bin list that starts at ``j`` (2D or 3D, by ``s.shape[1]``); returns the new
-    pair count or STATUS_PAIR_OVERFLOW."""
+    from the bin list that starts at ``j`` (2D; 3D builds its lists with a half-shell
+    stencil, :func:`dem_kernel.contacts3d.build_pairs3`); returns the new pair count or
+    STATUS_PAIR_OVERFLOW."""
     while j >= 0:
         if j > i:
-            if s.shape[1] == 2:
-                lx, ly = min_image(s, i, j, h)
-                d2 = lx * lx + ly * ly
-            else:
-                lx, ly, lz = min_image3(s, i, j, h)
-                d2 = lx * lx + ly * ly + lz * lz
+            lx, ly = min_image(s, i, j, h)
             rr = reach[i] + reach[j] + skin
-            if d2 < rr * rr:
+            if lx * lx + ly * ly < rr * rr:
                 if npair >= out_i.shape[0]:
                     return STATUS_PAIR_OVERFLOW
                 out_i[npair] = i
@@ -84,40 +78,6 @@ def _walk_bin(j, i, s, h, reach, skin, nxt, out_i, out_j, npair):
                 npair += 1
         j = nxt[j]
     return npair
-
-
-@njit(cache=True, inline="always")
-def _keep(pi, pj, m, a, b, close):
-    """Write the candidate pair (a, b) at slot m and keep it when ``close`` (no branch on
-    the outcome of the distance test); returns the new count, or STATUS_PAIR_OVERFLOW
-    if a pair is kept with every slot taken."""
-    if m >= pi.shape[0]:
-        return STATUS_PAIR_OVERFLOW if close else m
-    pi[m] = a
-    pj[m] = b
-    return m + close
-
-
-@njit(cache=True, error_model="numpy")
-def _sorted_pairs(pi, pj, m, n, out_i, out_j):
-    """The m pairs ``(pi, pj)`` (first < second, in any order) into ``out_i, out_j``
-    sorted by (first, second): a counting sort on the first index, then an insertion
-    sort of each one's partners; returns m."""
-    start = np.zeros(n + 1, np.int64)
-    for k in range(m):
-        start[pi[k] + 1] += 1
-    for p in range(n):
-        start[p + 1] += start[p]
-    for k in range(m):
-        a = pi[k]
-        out_i[start[a]] = a
-        out_j[start[a]] = pj[k]
-        start[a] += 1
-    first = 0
-    for p in range(n):                      # start[p] is now the end of p's partners
-        _sort_partners(out_j, first, start[p])
-        first = start[p]
-    return m
 
 
 @njit(cache=True, inline="always")

@@ -14,7 +14,8 @@ import numpy as np
 from numba import njit
 
 from .cell3d import branch3, cell_scalars, perpendicular_widths3
-from .contacts import STATUS_CELL_TOO_SMALL, _keep, _sorted_pairs, adopt_pairs
+from .contacts import (STATUS_CELL_TOO_SMALL, STATUS_PAIR_OVERFLOW, _sort_partners,
+                       adopt_pairs)
 
 
 @njit(cache=True, inline="always")
@@ -48,6 +49,40 @@ def _grid(reach, h, skin, nbins):
     return cut, nb
 
 
+@njit(cache=True, inline="always")
+def _keep(pi, pj, m, a, b, close):
+    """Write the candidate pair (a, b) at slot m and keep it when ``close`` (no branch on
+    the outcome of the distance test); returns the new count, or STATUS_PAIR_OVERFLOW
+    if a pair is kept with every slot taken."""
+    if m >= pi.shape[0]:
+        return STATUS_PAIR_OVERFLOW if close else m
+    pi[m] = a
+    pj[m] = b
+    return m + close
+
+
+@njit(cache=True, error_model="numpy")
+def _sorted_pairs(pi, pj, m, n, out_i, out_j):
+    """The m pairs ``(pi, pj)`` (first < second, in any order) into ``out_i, out_j``
+    sorted by (first, second): a counting sort on the first index, then an insertion
+    sort of each one's partners; returns m."""
+    start = np.zeros(n + 1, np.int64)
+    for k in range(m):
+        start[pi[k] + 1] += 1
+    for p in range(n):
+        start[p + 1] += start[p]
+    for k in range(m):
+        a = pi[k]
+        out_i[start[a]] = a
+        out_j[start[a]] = pj[k]
+        start[a] += 1
+    first = 0
+    for p in range(n):                      # start[p] is now the end of p's partners
+        _sort_partners(out_j, first, start[p])
+        first = start[p]
+    return m
+
+
 @njit(cache=True, error_model="numpy")
 def build_pairs3(s, reach, h, skin, out_i, out_j, head, nxt):
     """All pairs closer than ``reach_i + reach_j + skin`` (Verlet list), sorted by (i, j).
@@ -61,7 +96,7 @@ def build_pairs3(s, reach, h, skin, out_i, out_j, head, nxt):
     once), so every candidate is tested once, without a ``j > i`` branch; the pairs
     found are kept without a branch (the count grows by the test's outcome), then
     ordered by a counting sort on the first index and an insertion sort of each one's
-    partners (:func:`dem_kernel.contacts._keep`, :func:`dem_kernel.contacts._sorted_pairs`).
+    partners (:func:`_keep`, :func:`_sorted_pairs`).
     Against the full 27-bin stencil: the same list, 1.5-1.8x faster (500 spheres,
     docs/performance.md).
     """

@@ -27,6 +27,8 @@ import numpy as np
 WORK_HEADER = 5
 #: result header columns: particles, trial pairs, status, steps
 RESULT_HEADER = 4
+#: the result header's column of the DEM steps
+RESULT_STEPS = 3
 
 
 def span(off, length) -> np.ndarray:
@@ -87,8 +89,11 @@ def _per_rve_fields(batch):
     return [(d, k, _width(d[k])) for d in (batch._resp_t, batch._out_t) for k in sorted(d)]
 
 
-def _result_layout(header, w: _Widths, width) -> Layout:
+def _result_layout(header, w: _Widths, fields) -> Layout:
+    """Layout of result records: trial state, trial pairs, and per RVE its cell, T, the
+    unbalanced ratio and the response and output ``fields`` (:func:`_per_rve_fields`)."""
     n, m_t = np.asarray(header, np.int64).reshape(-1, RESULT_HEADER).T[:2]
+    width = w.d2 + 2 + sum(k for _, _, k in fields)
     return Layout(np.stack([w.state * n, w.pair * m_t, np.full_like(n, width)], axis=1))
 
 
@@ -203,10 +208,9 @@ def pack_results(guest, rves=None):
     t = guest.trial
     w = _Widths(guest)
     fields = _per_rve_fields(guest)
-    width = w.d2 + 2 + sum(k for _, _, k in fields)
     header = np.stack([n, t.npair[rves], guest._status[rves], guest._steps[rves]],
                       axis=1).astype(np.int64)
-    lay = _result_layout(header, w, width)
+    lay = _result_layout(header, w, fields)
     buf = np.zeros(lay.size)
     buf[lay.index(0)] = _state_rows(t, span(guest.poff[rves], n)).ravel()
     buf[lay.index(1)] = _pair_rows(t, span(guest.coff[rves], t.npair[rves])).ravel()
@@ -231,15 +235,14 @@ def take_results(batch, rves, grad_du, header, buf) -> None:
         batch._grow_pairs()
     w = _Widths(batch)
     fields = _per_rve_fields(batch)
-    width = w.d2 + 2 + sum(k for _, _, k in fields)
-    lay = _result_layout(header, w, width)
+    lay = _result_layout(header, w, fields)
     t = batch.trial
     _fill_state(t, batch.poff[rves], batch.coff[rves], n,
                 buf[lay.index(0)].reshape(-1, w.state), buf[lay.index(1)].reshape(-1, w.pair),
                 m_t)
     t.npair[rves] = m_t
     m, d = rves.size, batch.dim
-    rv = buf[lay.index(2)].reshape(m, width)
+    rv = buf[lay.index(2)].reshape(m, -1)
     h, T, ratio, *out = _columns(rv, [w.d2, 1, 1] + [k for _, _, k in fields])
     t.h[rves] = h.reshape(m, d, d)
     t.T[rves] = T[:, 0]

@@ -104,7 +104,7 @@ class RankSharing:
         r_hdr, r_buf, _ = _send(comm, hdr, buf, lens, dest, comm.size)
         # records arrive by sending rank, each in the order of this rank's own list
         got = receive[np.argsort(sender, kind="stable")]
-        r_hdr[:, 3] = 0                 # steps: the copies ran none here
+        r_hdr[:, records.RESULT_STEPS] = 0     # the copies ran no steps here
         take_into(resp, batch, got, grad_du, r_hdr, r_buf)
         self.received += got.size
         self._plan = None

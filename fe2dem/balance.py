@@ -248,25 +248,24 @@ class CostBalancer:
         if sample is not None:
             rest[sample[0]] = False
         kept, away, dest, moves = self._plan(expected, rest)
+        w_hdr = None                        # guests' work records (none if nothing moves)
         if moves:
             hdr, buf, lens = records.pack_work(batch, away, g, T, cont)
             w_hdr, w_buf, w_from = _send(comm, hdr, buf, lens, dest, comm.size)
-        else:
-            w_hdr, w_buf, w_from = np.zeros((0, 1)), None, np.zeros(comm.size, np.int64)
         here = np.zeros(batch.n_rve, bool)
         here[kept] = True
         resp = result = None
         try:
             resp = batch.apply(grad_du, temperature, active=here, start=start)
-            if w_hdr.shape[0]:
+            if w_hdr is not None and w_hdr.shape[0]:
                 result = records.pack_results(_run_guest(batch, w_hdr, w_buf))
         except ValueError as e:
             err = e
         _raise_everywhere(comm, err)
-        if result is None:
-            result = (np.zeros((0, records.RESULT_HEADER), np.int64), np.zeros(0),
-                      np.zeros(0, np.int64))
         if moves:
+            if result is None:              # no guests here: nothing to send back
+                result = (np.zeros((0, records.RESULT_HEADER), np.int64), np.zeros(0),
+                          np.zeros(0, np.int64))
             src = np.repeat(np.arange(comm.size), w_from)
             r_hdr, r_buf, _ = _send(comm, *result, src, comm.size)
             take_into(resp, batch, away, g, r_hdr, r_buf)

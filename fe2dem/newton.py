@@ -13,8 +13,9 @@ the residual: RVEs that jumped to other equilibria; accepted) or the stagnation 
 ``max_iter`` reached, no progress, growth by ``divergence`` times ``R_0``) is retried
 with half the increment (loads at the intermediate time, Gauss-point temperatures
 interpolated linearly), up to ``max_cuts`` times; then, with
-``NewtonOptions.stabilize``, the rest of the step is tried again with a viscous damper
-(:meth:`fe2dem.mechanics.MechanicsProblem.set_stabilization`) and ``max_cuts`` more
+``NewtonOptions.stabilize``, the rest of the step is tried again with a viscous stress
+on the strain increment (:meth:`fe2dem.mechanics.MechanicsProblem.set_stabilization`)
+and ``max_cuts`` more
 cuts, else (or if that fails too) :class:`ConvergenceError` is
 raised and the committed sub-increments are undone. The options are a
 :class:`fe2dem.scene_options.NewtonOptions`.
@@ -38,8 +39,8 @@ from .spaces import set_values
 _ITERATE_ALONE = object()
 
 
-#: a stabilised step whose damper force stayed below this fraction of the internal
-#: force norm lets the next step start without the damper
+#: a stabilised step whose viscous force stayed below this fraction of the internal
+#: force norm lets the next step start without the stabilisation
 STABILIZE_OFF = 1e-3
 
 
@@ -56,8 +57,8 @@ class NewtonResult:
     increments: int = 0                    # committed sub-increments
     stalled: bool = False                  # accepted by the stall test, not by Eq. 22
     noise_floor: float = 0.0               # ||R|| accepted by the noise-floor test (0: none)
-    stabilized: bool = False               # part of the step committed with the damper
-    stabilization: float = 0.0             # largest damper force / internal force norm
+    stabilized: bool = False               # part of the step committed stabilised
+    stabilization: float = 0.0             # largest viscous force / internal force norm
 
     @property
     def relative_residual(self) -> float:

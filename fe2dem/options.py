@@ -64,9 +64,9 @@ def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
     parser.add_argument("--stabilize", type=cli.float_in(0, 100, include_hi=True),
                         default=None, metavar="S",
                         help="a step that fails at its last cut is tried again with a "
-                             "viscous damper of S times the material's stiffness, in "
-                             "(0, 100] (a column that softens faster than its load; the "
-                             "damper's force is reported per step; default: off)")
+                             "viscous stress of S times the tangent on the strain "
+                             "increment, in (0, 100] (a column that softens faster than "
+                             "its load; its force is reported per step; default: off)")
 
 
 def newton_options(args: argparse.Namespace, **more) -> NewtonOptions:

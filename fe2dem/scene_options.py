@@ -162,14 +162,13 @@ class NewtonOptions(_Record):
         See ``acceleration`` (default 2).
     stabilize : float > 0, optional
         A step that still fails after ``max_cuts`` cuts is tried again from where it
-        stopped with a viscous damper of ``stabilize`` times the material's stiffness
-        tying every point to its committed position (and ``max_cuts`` more cuts):
-        ``MechanicsProblem.set_stabilization``. For a structure that softens faster
-        than its load can follow (a constant-volume granular column collapsing under
-        cycles at 5 beta0): the damper carries what the material cannot, and the
-        committed state is out of balance by the damper's force, reported per step as
-        ``NewtonResult.stabilization`` (its norm over the internal force norm). None
-        (default): such a step fails with ConvergenceError.
+        stopped with a viscous stress ``stabilize x D_q (eps - eps_n)`` beside the
+        material's (``D_q`` the Newton tangent, ``eps_n`` the committed strain; and
+        ``max_cuts`` more cuts): ``MechanicsProblem.set_stabilization``. For a structure
+        that softens faster than its load can follow: the viscous stress carries what
+        the material cannot, and the committed state is out of balance by its force,
+        reported per step as ``NewtonResult.stabilization`` (its norm over the internal
+        force norm). None (default): such a step fails with ConvergenceError.
     balance_initial_stress : bool
         Subtract the residual of the initial state (committed stress, loads at t0) from
         every later residual, so that an initial stress slightly out of balance with the

@@ -198,7 +198,12 @@ class RVEBatch(ImplicitUpdate, BatchCore, BatchIO, BatchProbes):
             self.page_out(np.arange((r // _CHUNK) * _CHUNK, r + 1))
 
     def _more_work(self, nw, cmax) -> dict:
-        return dict(psi=np.zeros((nw, cmax if self.kind != KIND_DISK else 1, 2)))
+        # warm-start normals of superellipse pairs, per trial pair slot (see
+        # integrate.worker_view); disks need none
+        return dict(psi=np.zeros((int(self.coff[-1]) if self.kind != KIND_DISK else 1, 2)))
+
+    def _relax_seeds(self):
+        return self._w["psi"] if self.kind != KIND_DISK else super()._relax_seeds()
 
     def _empty_outputs(self):
         n = self.n_rve

@@ -50,6 +50,7 @@ _SCHEMES = {"damped": 0, "fire": 1}       # DEMParams.relaxation -> the kernels'
 _OVERFLOW_RESTARTS = 12                   # pair-list growths an apply may need
 _CELL_BINS = 64 ** 2                      # cell-list bins of a worker (2D 64^2, 3D 16^3)
 _CHUNK = 256                              # RVEs per set-up chunk of a file-backed batch
+_NO_SEEDS = np.zeros((0, 2))              # homogenise_batch: the full common-normal search
 #: the kernels' output-table fields -> the batch's response / output names
 _OUTPUT_NAMES = dict(stress="stress", tangent="tangent", cond="conductivity",
                      heatcap="heat_capacity", fabric="fabric", ofabric="orientation_fabric",
@@ -330,13 +331,21 @@ class BatchCore:
         both = {**resp, **out}
         return self._Outputs(*(both[_OUTPUT_NAMES[f]] for f in self._Outputs._fields))
 
-    def _homogenise(self, rves, st, resp, out):
+    def _homogenise(self, rves, st, resp, out, seeded=False):
         """Eqs. 13, 17, 18 and the micro-structure outputs of RVEs ``rves`` of state
-        ``st`` into the response and output dictionaries."""
+        ``st`` into the response and output dictionaries. ``seeded``: ``st`` is the trial
+        the relaxation of this ``apply`` has just left, and its contact normals are
+        searched from where the relaxation left them (``_relax_seeds``)."""
         with self.timers("homogenisation"):
             self._a_arr[:] = self._a(st.T)
+            seeds = self._relax_seeds() if seeded else _NO_SEEDS
             homogenise_batch(rves, self.grain_table(st), st.arrays(), self._a_arr,
-                             self._law(), self._outputs_table(resp, out))
+                             self._law(), seeds, self._outputs_table(resp, out))
+
+    def _relax_seeds(self):
+        """The warm-start normals the last relaxation left per trial pair slot, (0, 2)
+        where the grains need none (disks, spheres)."""
+        return _NO_SEEDS
 
     # -------------------------------------------------------------------- API
     def _check_inputs(self, grad_du, temperature, active):
@@ -457,7 +466,7 @@ class BatchCore:
             st = self._status[rves]
             self._check_status(st)
             self.trial.T[rves] = T[rves]
-            self._homogenise(rves, self.trial, self._resp_t, self._out_t)
+            self._homogenise(rves, self.trial, self._resp_t, self._out_t, seeded=True)
             info["steps"][rves] = self._steps[rves]
             info["converged"][rves] = st == STATUS_OK
             info["unbalanced"][rves] = self._ratio[rves]

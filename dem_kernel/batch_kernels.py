@@ -41,17 +41,20 @@ def _relax_one_impl(r, w, grains, st, load, ctl, work):
     return None
 
 
-def _homogenise_one(grains, st, r, a, law, out):
-    """Homogenise RVE ``r`` into row ``r`` of ``out``."""
+def _homogenise_one(grains, st, r, a, law, seeds, out):
+    """Homogenise RVE ``r`` into row ``r`` of ``out`` (2D superellipses: normals
+    started from ``seeds``, see :func:`dem_kernel.homogenise.contact_sums`)."""
     raise NotImplementedError("only callable from Numba kernels")
 
 
 @overload(_homogenise_one)
-def _homogenise_one_impl(grains, st, r, a, law, out):
+def _homogenise_one_impl(grains, st, r, a, law, seeds, out):
     if _is(grains, GrainTable):
-        return lambda grains, st, r, a, law, out: homogenise_rve(grains, st, r, a, law, out)
+        return lambda grains, st, r, a, law, seeds, out: homogenise_rve(grains, st, r, a,
+                                                                        law, seeds, out)
     if _is(grains, GrainTable3):
-        return lambda grains, st, r, a, law, out: homogenise_rve3(grains, st, r, a, law, out)
+        return lambda grains, st, r, a, law, seeds, out: homogenise_rve3(grains, st, r, a,
+                                                                         law, out)
     return None
 
 
@@ -86,10 +89,11 @@ def relax_batch(rve_list, nworkers, grains, st, load, ctl, work, out):
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def homogenise_batch(rve_list, grains, st, a, law, out):
+def homogenise_batch(rve_list, grains, st, a, law, seeds, out):
     """Homogenise the RVEs in ``rve_list`` (prange over RVEs); ``a`` (n_rve,) grain
-    length factors, ``out`` :class:`~dem_kernel.homogenise.Outputs` (2D) or
-    :class:`~dem_kernel.tables3d.Outputs3`."""
+    length factors, ``seeds`` the warm-start normals per pair slot of ``st`` (2D
+    superellipses; (0, 2): the full search), ``out``
+    :class:`~dem_kernel.homogenise.Outputs` (2D) or :class:`~dem_kernel.tables3d.Outputs3`."""
     for q in prange(rve_list.shape[0]):
         r = rve_list[q]
-        _homogenise_one(grains, st, r, a[r], law, out)
+        _homogenise_one(grains, st, r, a[r], law, seeds, out)

@@ -13,6 +13,7 @@ from numba import njit
 
 from .cell import min_image
 from .superellipse import contact_superellipse
+from .warm_contact import contact_warm
 
 KIND_DISK = 0
 KIND_SUPERELLIPSE = 1
@@ -65,4 +66,20 @@ def pair_geometry(kind, k, pi, pj, s, th, rx, ry, ep, h, a):
     else:
         delta, nx, ny, rix, riy, rjx, rjy = contact_superellipse(
             lx, ly, th[i], a * rx[i], a * ry[i], ep[i], th[j], a * rx[j], a * ry[j], ep[j])
+    return i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def pair_geometry_seeded(kind, k, pi, pj, s, th, rx, ry, ep, h, a, psi):
+    """``pair_geometry`` with the common-normal search of a superellipse pair started
+    from its warm-start cache ``psi[k]`` (:mod:`dem_kernel.warm_contact`: the normal or
+    separating axis the relaxation left, NaN: none) instead of the full search: the
+    same contact to the search's tolerance, at a fraction of its cost. Disks: the same
+    as ``pair_geometry``."""
+    if kind == KIND_DISK:
+        return pair_geometry(kind, k, pi, pj, s, th, rx, ry, ep, h, a)
+    i, j, lx, ly = branch(k, pi, pj, s, h)
+    delta, nx, ny, rix, riy, rjx, rjy, _, _ = contact_warm(
+        lx, ly, th[i], a * rx[i], a * ry[i], ep[i], th[j], a * rx[j], a * ry[j], ep[j],
+        psi[k, 0], psi[k, 1])
     return i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy

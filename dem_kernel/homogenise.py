@@ -13,7 +13,7 @@ from collections import namedtuple
 
 from numba import njit
 
-from .geometry import pair_geometry, shape_slices
+from .geometry import pair_geometry, pair_geometry_seeded, shape_slices
 from .state import rve_arrays
 
 #: outputs of :func:`homogenise_batch`, first axis n_rve: stress, tangent, cond
@@ -42,21 +42,29 @@ def add_contact(sums, fv, l, nv, Rc):
 
 
 @njit(cache=True, error_model="numpy")
-def contact_sums(grains, st, r, a, law, stress, tangent, cond, fabric):
+def contact_sums(grains, st, r, a, law, seeds, stress, tangent, cond, fabric):
     """Sums over the touching contacts of RVE ``r`` (Eq. 17, 18, 13 and the normal
     fabric, not yet divided by V or the contact count) into the zeroed outputs; returns
-    the number of touching contacts."""
+    the number of touching contacts. ``seeds``: the warm-start normals of the state's
+    pair slots (superellipses, :func:`~dem_kernel.geometry.pair_geometry_seeded`), or
+    an empty (0, 2) array: the full search."""
     kind = grains.kind
     ry, ep = shape_slices(kind, grains.ry, grains.ep, grains.poff[r], grains.poff[r + 1])
     s, th, rx, pi, pj, ft, h = rve_arrays(grains, st, r)
+    seeded = seeds.shape[0] > 0
+    psi = seeds[grains.coff[r]:grains.coff[r + 1]] if seeded else seeds
     kn = law.kn
     kt = law.kt
     mu = law.mu
     eta = law.eta
     n_c = 0
     for k in range(st.npair[r]):
-        i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy = pair_geometry(
-            kind, k, pi, pj, s, th, rx, ry, ep, h, a)
+        if seeded:
+            i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy = pair_geometry_seeded(
+                kind, k, pi, pj, s, th, rx, ry, ep, h, a, psi)
+        else:
+            i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy = pair_geometry(
+                kind, k, pi, pj, s, th, rx, ry, ep, h, a)
         if delta <= 0.0:
             continue
         n_c += 1
@@ -112,11 +120,11 @@ def per_volume(sums, V, n_c):
 
 
 @njit(cache=True, error_model="numpy")
-def homogenise_rve(grains, st, r, a, law, out):
+def homogenise_rve(grains, st, r, a, law, seeds, out):
     """Homogenise RVE ``r`` of the batch (:class:`~dem_kernel.tables.GrainTable`
     ``grains``, :class:`~dem_kernel.tables.StateArrays` ``st``, grain length factor
-    ``a``, :class:`~dem_kernel.tables.ContactLaw` ``law``) into row ``r`` of the
-    :class:`Outputs` ``out``."""
+    ``a``, :class:`~dem_kernel.tables.ContactLaw` ``law``, warm-start normals ``seeds``
+    of :func:`contact_sums`) into row ``r`` of the :class:`Outputs` ``out``."""
     n = grains.poff[r + 1] - grains.poff[r]
     th = st.th[grains.poff[r]:grains.poff[r + 1]]
     h = st.h[r]
@@ -130,7 +138,7 @@ def homogenise_rve(grains, st, r, a, law, out):
     sums = (stress, tangent, cond, fabric)
     zero_sums(sums)
     ofabric[:, :] = 0.0
-    n_c = contact_sums(grains, st, r, a, law, stress, tangent, cond, fabric)
+    n_c = contact_sums(grains, st, r, a, law, seeds, stress, tangent, cond, fabric)
     per_volume(sums, V, n_c)
     for p in range(n):
         c = math.cos(th[p])

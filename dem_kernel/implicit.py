@@ -496,7 +496,7 @@ def implicit_rve(r, w, grains, st, load, law, ctl, work, D):
     s, th, rx, pi, pj, ft, h = rve_arrays(grains, st, r)
     n = s.shape[0]
     saved = (s.copy(), th.copy(), pi.copy(), pj.copy(), ft.copy(), h.copy())
-    ws = worker_view(w, n, pi.shape[0], work)
+    ws = worker_view(w, n, grains.coff[r], grains.coff[r + 1], work)
     f, tq = ws[0], ws[1]
     a = load.a1[r]
     npair, ref, hinv, margin = set_up(r, grains, st, load, ws)

@@ -409,12 +409,15 @@ def rve_view(r, grains, st, v, om):
 
 
 @njit(cache=True, inline="always")
-def worker_view(w, n, cap, work):
+def worker_view(w, n, c0, c1, work):
     """Scratch of worker ``w`` (:class:`~dem_kernel.tables.Workspace`) for an RVE of
-    ``n`` grains and ``cap`` pair slots."""
+    ``n`` grains and the trial pair slots ``c0:c1``; the warm-start normals ``psi`` are
+    the RVE's own (per trial slot: what the relaxation leaves there, the homogenisation
+    of the same update starts from)."""
+    cap = c1 - c0
     return (work.f[w, :n], work.tq[w, :n], work.disp[w, :n], work.reach[w, :n],
             work.ti[w, :cap], work.tj[w, :cap], work.tft[w, :cap], work.head[w],
-            work.nxt[w, :n], work.mats[w], work.psi[w, :cap])
+            work.nxt[w, :n], work.mats[w], work.psi[c0:c1])
 
 
 @njit(cache=True, error_model="numpy")
@@ -577,7 +580,8 @@ def relax_rve(r, w, grains, st, load, ctl, work):
     keeps it, 1 relaxes with FIRE (undamped dynamics with velocity mixing, adaptive step
     between ``dt / 50`` and ``dt_max_factor dt``, velocities zeroed whenever the power
     P = F.v turns negative). The final cell is written to ``st.h[r]``; the superellipse
-    normal cache ``psi`` is cleared here and carried over pair-list rebuilds.
+    normal cache ``psi`` (the RVE's trial pair slots of ``work.psi``) is cleared here,
+    carried over pair-list rebuilds and left for the homogenisation of the trial.
 
     Returns
     -------
@@ -589,7 +593,7 @@ def relax_rve(r, w, grains, st, load, ctl, work):
     v[:, :] = 0.0
     om[:] = 0.0
     g = rve_view(r, grains, st, v, om)
-    ws = worker_view(w, n, g.pi.shape[0], work)
+    ws = worker_view(w, n, grains.coff[r], grains.coff[r + 1], work)
     f, tq, disp, reach = ws[0], ws[1], ws[2], ws[3]
     mats = ws[9]
     h, hinv, dU = mats[0], mats[1], mats[6]

@@ -41,7 +41,7 @@ RelaxParams = namedtuple("RelaxParams", "kn kt mu damp ftol min_steps max_steps 
 
 #: per-worker scratch of ``relax_batch`` (first axis = worker): f (nw, nmax, 2), tq, disp,
 #: reach, nxt (nw, nmax); ti, tj, tft (nw, cmax); head (nw, bins); mats (nw, 10, 2, 2);
-#: psi (nw, cmax or 1, 2); v (nw, nmax, 2), om (nw, nmax) the velocities of the RVE the
+#: psi (trial pair slots or 1, 2) per RVE, not per worker; v (nw, nmax, 2), om (nw, nmax) the velocities of the RVE the
 #: worker relaxes (zeroed at its start: trial states keep no velocities)
 Workspace = namedtuple("Workspace", "f tq disp reach ti tj tft head nxt mats psi v om")
 

@@ -26,9 +26,12 @@ Orientations enter as cos/sin of each grain's angle, kept once per DEM step and 
 by the caller (``contact_warm_cs``). For two ellipses (eps = 1) an evaluation is two
 square roots and one division (``eval_normal``).
 
-The cache lives in the worker's scratch: cleared at the start of every ``apply``,
-carried over pair-list rebuilds for the pairs found again (``integrate.rebuild_warm``);
-the homogenisation always uses the full search.
+The cache is kept per trial pair slot (``Workspace.psi``): cleared at the start of
+every relaxation, carried over pair-list rebuilds for the pairs found again
+(``integrate.rebuild_warm``); the homogenisation of the trial an ``apply`` has just
+relaxed starts from it too (``geometry.pair_geometry_seeded``: 3-7x cheaper than the
+full search of every pair), any other homogenisation (a loaded or restored state)
+runs the full search.
 """
 from __future__ import annotations
 

@@ -233,3 +233,32 @@ def test_ellipse_pass_equals_scalar_warm_contact():
         assert np.allclose(w[17:19, k], r[7:], rtol=0, atol=1e-15)
         if r[0] > 0:
             assert np.allclose(w[12:17, k], r[:5], rtol=1e-12, atol=1e-18)
+
+
+@pytest.mark.parametrize("eps", [1.0, 0.7])
+def test_homogenisation_from_the_relaxation_normals_equals_the_full_search(eps):
+    """An update homogenises its trial from the normals its relaxation left
+    (``contact_sums`` with seeds): stress, tangent, conductivity and fabric equal those
+    of the full common-normal search of every pair of the same state, to round-off."""
+    p = Packing.load(packing_path("ellipses_random_400_20kPa.h5"))
+    p.eps = np.full(p.n, eps)
+    b = RVEBatch.from_packing(p, 3, DEMParams(mu=0.5, ftol=1e-3))
+    rng = np.random.default_rng(4)
+    g = rng.normal(scale=2e-4, size=(3, 2, 2))
+    r = b.apply(0.5 * (g + g.swapaxes(1, 2)), np.array([0.0, 5.0, -5.0]))
+    assert np.all(r.steps > 10)
+    rves = np.arange(3)
+    seeds = b._relax_seeds()
+    assert seeds.shape[0] == b.coff[-1]
+    cached = [np.isfinite(seeds[b.coff[k]:b.coff[k] + b.trial.npair[k], 0]).mean()
+              for k in rves]
+    assert min(cached) > 0.9                    # the relaxation left its normals there
+    resp = {k: np.zeros_like(v) for k, v in b._resp_t.items()}
+    out = {k: np.zeros_like(v) for k, v in b._out_t.items()}
+    b._homogenise(rves, b.trial, resp, out, seeded=False)
+    scale = np.abs(resp["stress"]).max()
+    assert np.allclose(r.stress, resp["stress"], rtol=0, atol=1e-9 * scale)
+    assert np.allclose(r.tangent, resp["tangent"], rtol=1e-9, atol=0)
+    assert np.allclose(r.conductivity, resp["conductivity"], rtol=1e-9, atol=0)
+    assert np.array_equal(b._out_t["coordination"], out["coordination"])
+    assert np.allclose(b._out_t["fabric"], out["fabric"], rtol=0, atol=1e-12)

@@ -579,9 +579,8 @@ def relax_rve(r, w, grains, st, load, ctl, work):
     The ramp always uses the damped leapfrog at ``dt``; after the ramp ``ctl.scheme`` 0
     keeps it, 1 relaxes with FIRE (undamped dynamics with velocity mixing, adaptive step
     between ``dt / 50`` and ``dt_max_factor dt``, velocities zeroed whenever the power
-    P = F.v turns negative). The final cell is written to ``st.h[r]``; the superellipse
-    normal cache ``psi`` (the RVE's trial pair slots of ``work.psi``) is cleared here,
-    carried over pair-list rebuilds and left for the homogenisation of the trial.
+    P = F.v turns negative). The final cell goes to ``st.h[r]``; the superellipse normal
+    cache (``work.psi``) is cleared here, kept over rebuilds, left for the homogenisation.
 
     Returns
     -------

@@ -59,7 +59,15 @@ def orientations(th, cs):
         cs[p, 2] = t
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+# The superellipse geometry (``warm_prepare``, ``superellipse_geometry`` and
+# ``warm_contact.ellipse_pass``) is compiled without fastmath flags: with them its results
+# differed in the last bits between a process that had compiled the kernels and one that
+# loaded them from Numba's cache (and then the relaxations took other paths), which
+# made a resumed run or another MPI rank disagree with the first one
+# (tests/dem/test_numba_cache.py::test_ellipse_bits_do_not_depend_on_the_cache; about 4 %
+# of the ellipse throughput). The contact law (``pair_forces``) and the disk and sphere
+# kernels keep them: they call no other compiled function that is not inlined.
+@njit(cache=True, error_model="numpy")
 def warm_prepare(s, h, th, rx, ry, ep, a, pi, pj, npair, psi, cs, w):
     """Per DEM step, before the force loop of superellipses: orientations, branch
     vectors (rows 0-1 of ``w``) and, when every grain is an ellipse, the gathered inputs
@@ -89,7 +97,7 @@ def warm_prepare(s, h, th, rx, ry, ep, a, pi, pj, npair, psi, cs, w):
         ellipse_pass(w, npair)
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, error_model="numpy")
 def superellipse_geometry(s, h, th, rx, ry, ep, a, pi, pj, npair, psi, reach, cs, w):
     """Contact geometry of every superellipse pair of an RVE into the rows of ``w``:
     branch vector (rows 0-1), overlap, normal, contact arms ``r_i`` (rows 12-16) and

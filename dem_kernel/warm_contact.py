@@ -311,7 +311,7 @@ def contact_warm(lx, ly, thi, rxi, ryi, ei, thj, rxj, ryj, ej, cx, cy):
 EP_ROWS = 20
 
 
-@njit(cache=True, error_model="numpy", fastmath={"nsz", "arcp", "contract", "afn", "reassoc"})
+@njit(cache=True, error_model="numpy")      # no fastmath: see integrate.warm_prepare
 def ellipse_pass(w, m):
     """The common cases of ``contact_warm_cs`` for the first m pairs at once, two
     ellipses each, in a loop without branches (the compiler vectorises it).

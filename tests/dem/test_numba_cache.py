@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import numba
+import pytest
 
 import dem_kernel
 from dem_kernel import numba_cache
@@ -39,6 +40,7 @@ RUN = """
 import sys
 from pathlib import Path
 import numba
+import pytest
 sys.path.insert(0, sys.argv[1])
 if sys.argv[2] == "keyed":
     from dem_kernel.numba_cache import source_key
@@ -112,3 +114,38 @@ def test_cache_root_prefers_numba_cache_dir(tmp_path):
     assert numba_cache.cache_root({"NUMBA_CACHE_DIR": str(tmp_path / "c")}) == tmp_path / "c"
     assert numba_cache.cache_root({}) in (numba_cache.PACKAGE / "__pycache__",
                                           Path.home() / ".cache" / "fe2dem")
+
+
+ELLIPSE_RUN = """
+import hashlib, sys, warnings
+import numpy as np
+from dem_kernel import DEMParams, Packing, make_batch, packing_path
+warnings.simplefilter("ignore")
+p = Packing.load(packing_path("ellipses_random_400_20kPa.h5"))
+b = make_batch(p, 2, DEMParams(mu=0.5))
+g = 1e-4 * np.random.default_rng(0).standard_normal((2, 2, 2))
+r = b.apply(g, np.array([3.0, -2.0]))
+b.commit()
+r2 = b.apply(0.5 * g, np.array([4.0, -1.0]))
+print(hashlib.sha1(np.concatenate([r.stress.ravel(), r2.stress.ravel(), b.trial.s.ravel(),
+                                   b.trial.th]).tobytes()).hexdigest())
+"""
+
+
+@pytest.mark.slow
+def test_ellipse_bits_do_not_depend_on_the_cache(tmp_path):
+    """An ellipse RVE update gives the same bits in a process that compiles the kernels
+    and in one that loads them from Numba's cache (the superellipse geometry is compiled
+    without fastmath flags: with them the two differed in the last bits, and the
+    relaxations then took different paths). Two fresh processes in a new cache folder:
+    the first compiles, the second loads (about a minute)."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
+               PYTHONPATH=os.pathsep.join([str(Path(dem_kernel.__file__).parents[1]),
+                                           os.environ.get("PYTHONPATH", "")]))
+    digests = []
+    for _ in range(2):
+        out = subprocess.run([sys.executable, "-c", ELLIPSE_RUN], env=env,
+                             capture_output=True, text=True, check=True)
+        digests.append(out.stdout.split()[-1])
+    assert any((tmp_path / "cache").rglob("*.nbi")), "nothing was cached"
+    assert digests[0] == digests[1]

@@ -29,6 +29,7 @@ The states (``committed``, ``trial``) give ``arrays()``, ``particle_arrays()`` a
 from __future__ import annotations
 
 import contextlib
+import os
 import sys
 import warnings
 from dataclasses import dataclass
@@ -50,6 +51,7 @@ _SCHEMES = {"damped": 0, "fire": 1}       # DEMParams.relaxation -> the kernels'
 _OVERFLOW_RESTARTS = 12                   # pair-list growths an apply may need
 _CELL_BINS = 64 ** 2                      # cell-list bins of a worker (2D 64^2, 3D 16^3)
 _CHUNK = 256                              # RVEs per set-up chunk of a file-backed batch
+_PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))   # warnings point past it
 _NO_SEEDS = np.zeros((0, 2))              # homogenise_batch: the full common-normal search
 #: the kernels' output-table fields -> the batch's response / output names
 _OUTPUT_NAMES = dict(stress="stress", tangent="tangent", cond="conductivity",
@@ -116,6 +118,21 @@ class RunTimers:
             run.count(name, n)
 
 
+def _warn_friction(packings, mu: float) -> None:
+    """Warn when a packing was prepared with more friction than ``mu``: the tangential
+    forces it carries above the new Coulomb limit slide, and a packing jammed with
+    friction (the shipped ellipse packings, ``mu_prep`` 0.5) can unjam, its stress
+    falling towards zero in the first relaxation."""
+    prepared = {id(p): p.meta.get("mu_prep") for p in packings}
+    worst = max((m for m in prepared.values() if m is not None), default=None)
+    if worst is not None and mu < worst:
+        warnings.warn(f"dem_kernel: packing prepared with friction mu_prep={worst:g} is "
+                      f"relaxed with mu={mu:g}: contacts beyond the new Coulomb limit "
+                      "slide and the RVE may unjam (its stress falling towards zero); use "
+                      f"DEMParams(mu >= {worst:g}) or a packing prepared with less friction",
+                      RuntimeWarning, skip_file_prefixes=(_PACKAGE_DIR,))
+
+
 def _span(off, rves, length):
     """Flat indices off[r] + 0 .. length[r] - 1 of the listed RVEs, concatenated."""
     end = np.cumsum(length)
@@ -148,6 +165,7 @@ class BatchCore:
         RVE."""
         params = DEMParams() if params is None else params
         params.validate()
+        _warn_friction(packings, params.mu)
         self.params = params
         self.n_rve = len(packings)
         sizes = np.array([p.n for p in packings], dtype=np.int64)

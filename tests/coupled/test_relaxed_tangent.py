@@ -49,7 +49,8 @@ def test_tangent_choice_validated(packing):
         make(packing, 1, tangent="secant")
     ell = dem_kernel.Packing.load(dem_kernel.packing_path("ellipses_random_400_20kPa.h5"))
     with pytest.raises(ValueError, match="needs disk RVEs"):
-        DEMMaterial(dem_kernel.RVEBatch.from_packing(ell, 1), tangent="relaxed")
+        DEMMaterial(dem_kernel.RVEBatch.from_packing(ell, 1, dem_kernel.DEMParams(mu=0.5)),
+                    tangent="relaxed")
 
 
 def newton_iterations(packing, tangent):

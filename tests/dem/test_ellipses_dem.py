@@ -1,6 +1,7 @@
 """Ellipses inside the DEM: Love stress by hand, relaxation of an overlapping pair,
 thermal expansion of both semi-axes, shipped anisotropic packings."""
 import os
+import warnings
 
 import numpy as np
 import pytest
@@ -125,3 +126,21 @@ def test_inherent_anisotropy_of_ellipse_packings():
     assert fh[1, 1] > fh[0, 0] and fv[0, 0] > fv[1, 1]
     assert Dh[0, 0, 0, 0] > 1.3 * Dh[1, 1, 1, 1] and Dv[1, 1, 1, 1] > 1.3 * Dv[0, 0, 0, 0]
     assert (kh[0, 0] - kh[1, 1]) * (kv[0, 0] - kv[1, 1]) < 0
+
+
+def test_a_packing_relaxed_with_less_friction_than_it_was_made_with_warns_and_unjams():
+    """The shipped ellipse packings are jammed with friction (mu_prep = 0.5). Relaxed
+    frictionless (mu = 0.001) one loses its contacts, its stress falling from 20 kPa
+    towards zero, so building the batch says so; at its own friction it keeps its
+    stress, without the warning."""
+    p = Packing.load(packing_path("ellipses_random_400_20kPa.h5"))
+    with pytest.warns(RuntimeWarning, match="mu_prep=0.5"):
+        loose = RVEBatch.from_packing(p, 1, DEMParams(mu=0.001))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        jammed = RVEBatch.from_packing(p, 1, DEMParams(mu=0.5))
+    zero = (np.zeros((1, 2, 2)), np.zeros(1))
+    s_loose = -np.trace(loose.apply(*zero).stress[0]) / 2
+    s_jammed = -np.trace(jammed.apply(*zero).stress[0]) / 2
+    assert s_jammed > 0.9 * 20e3
+    assert s_loose < 0.1 * 20e3

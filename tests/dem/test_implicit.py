@@ -147,7 +147,7 @@ def test_bad_solver_settings_are_refused():
         DEMParams(implicit_refactor=2.0).validate()
     ell = Packing.load(packing_path("ellipses_random_400_20kPa.h5"))
     with pytest.raises(ValueError, match="needs disk RVEs"):
-        RVEBatch.from_packing(ell, 1, DEMParams(solver="polish"))
+        RVEBatch.from_packing(ell, 1, DEMParams(mu=0.5, solver="polish"))
 
 
 def test_modes_to_tensor_of_the_stash(implicit):

@@ -165,7 +165,7 @@ def test_trial_state_and_batch_method(random100):
 def test_bad_input_one_line():
     p = Packing.load(packing_path("ellipses_random_400_20kPa.h5"))
     with pytest.raises(ValueError, match="only disk RVEs"):
-        stiffness_tangent(RVEBatch.from_packing(p, 1, DEMParams()))
+        stiffness_tangent(RVEBatch.from_packing(p, 1, DEMParams(mu=0.5)))
     b = RVEBatch.from_packing(Packing.load(packing_path("disks_random_100_20kPa.h5")), 1)
     with pytest.raises(ValueError, match="slip_tol"):
         stiffness_tangent(b, slip_tol=1.5)

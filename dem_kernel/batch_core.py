@@ -123,8 +123,8 @@ def _warn_friction(packings, mu: float) -> None:
     forces it carries above the new Coulomb limit slide, and a packing jammed with
     friction (the shipped ellipse packings, ``mu_prep`` 0.5) can unjam, its stress
     falling towards zero in the first relaxation."""
-    prepared = {id(p): p.meta.get("mu_prep") for p in packings}
-    worst = max((m for m in prepared.values() if m is not None), default=None)
+    worst = max((p.meta["mu_prep"] for p in packings if p.meta.get("mu_prep") is not None),
+                default=None)
     if worst is not None and mu < worst:
         warnings.warn(f"dem_kernel: packing prepared with friction mu_prep={worst:g} is "
                       f"relaxed with mu={mu:g}: contacts beyond the new Coulomb limit "

@@ -74,9 +74,9 @@ def pair_geometry_seeded(kind, k, pi, pj, s, th, rx, ry, ep, h, a, psi):
     """``pair_geometry`` with the common-normal search of a superellipse pair started
     from its warm-start cache ``psi[k]`` (:mod:`dem_kernel.warm_contact`: the normal or
     separating axis the relaxation left, NaN: none) instead of the full search: the
-    same contact to the search's tolerance, at a fraction of its cost. Disks: the same
-    as ``pair_geometry``."""
-    if kind == KIND_DISK:
+    same contact to the search's tolerance, at a fraction of its cost. Disks, or an
+    empty ``psi`` (no seeds): ``pair_geometry``."""
+    if kind == KIND_DISK or psi.shape[0] == 0:
         return pair_geometry(kind, k, pi, pj, s, th, rx, ry, ep, h, a)
     i, j, lx, ly = branch(k, pi, pj, s, h)
     delta, nx, ny, rix, riy, rjx, rjy, _, _ = contact_warm(

@@ -13,7 +13,7 @@ from collections import namedtuple
 
 from numba import njit
 
-from .geometry import pair_geometry, pair_geometry_seeded, shape_slices
+from .geometry import pair_geometry_seeded, shape_slices
 from .state import rve_arrays
 
 #: outputs of :func:`homogenise_batch`, first axis n_rve: stress, tangent, cond
@@ -51,20 +51,15 @@ def contact_sums(grains, st, r, a, law, seeds, stress, tangent, cond, fabric):
     kind = grains.kind
     ry, ep = shape_slices(kind, grains.ry, grains.ep, grains.poff[r], grains.poff[r + 1])
     s, th, rx, pi, pj, ft, h = rve_arrays(grains, st, r)
-    seeded = seeds.shape[0] > 0
-    psi = seeds[grains.coff[r]:grains.coff[r + 1]] if seeded else seeds
+    psi = seeds[grains.coff[r]:grains.coff[r + 1]] if seeds.shape[0] > 0 else seeds
     kn = law.kn
     kt = law.kt
     mu = law.mu
     eta = law.eta
     n_c = 0
     for k in range(st.npair[r]):
-        if seeded:
-            i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy = pair_geometry_seeded(
-                kind, k, pi, pj, s, th, rx, ry, ep, h, a, psi)
-        else:
-            i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy = pair_geometry(
-                kind, k, pi, pj, s, th, rx, ry, ep, h, a)
+        i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy = pair_geometry_seeded(
+            kind, k, pi, pj, s, th, rx, ry, ep, h, a, psi)
         if delta <= 0.0:
             continue
         n_c += 1

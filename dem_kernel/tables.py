@@ -39,10 +39,11 @@ LoadTable = namedtuple("LoadTable", "h_start theta U a0 a1 n_ramp")
 RelaxParams = namedtuple("RelaxParams", "kn kt mu damp ftol min_steps max_steps scheme "
                                         "dt_max_factor")
 
-#: per-worker scratch of ``relax_batch`` (first axis = worker): f (nw, nmax, 2), tq, disp,
+#: scratch of ``relax_batch``, per worker (first axis = worker): f (nw, nmax, 2), tq, disp,
 #: reach, nxt (nw, nmax); ti, tj, tft (nw, cmax); head (nw, bins); mats (nw, 10, 2, 2);
-#: psi (trial pair slots or 1, 2) per RVE, not per worker; v (nw, nmax, 2), om (nw, nmax) the velocities of the RVE the
-#: worker relaxes (zeroed at its start: trial states keep no velocities)
+#: v (nw, nmax, 2), om (nw, nmax) the velocities of the RVE the worker relaxes (zeroed
+#: at its start: trial states keep no velocities); and per trial pair slot: psi (slots,
+#: 2), the superellipse warm-start normals (length 1 for disks)
 Workspace = namedtuple("Workspace", "f tq disp reach ti tj tft head nxt mats psi v om")
 
 #: results of ``relax_batch`` per RVE: status, steps (int64), ratio (float)

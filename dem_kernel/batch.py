@@ -100,6 +100,7 @@ class RVEBatch(ImplicitUpdate, BatchCore, BatchIO, BatchProbes):
             self.committed.T[r] = params.T_ref
             self._set_up_chunk_done(r)
         self._check_solver()
+        self._warn_friction(packings)
         self._alloc_load()
         self._alloc_implicit()
         self._init_pairs(packings, params.pair_capacity)

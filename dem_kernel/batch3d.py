@@ -81,6 +81,7 @@ class RVEBatch3D(BatchCore, BatchIO3D):
         if self.params.solver != "explicit":
             raise ValueError(f"DEMParams.solver={self.params.solver!r} needs disk RVEs; "
                              "sphere RVEs relax explicitly (solver='explicit')")
+        self._warn_friction(packings)
         self._alloc_load()
         self._init_pairs(packings)
         self._alloc_work()

@@ -162,10 +162,10 @@ class BatchCore:
     def _start(self, packings, params, storage) -> np.ndarray:
         """Validated parameters, RVE count, particle offsets and storage of a new batch
         (of at least one packing: the subclass checks); returns the grain count of each
-        RVE."""
+        RVE. The subclass calls :meth:`_warn_friction` once its own checks passed (a
+        batch refused for another reason says only why)."""
         params = DEMParams() if params is None else params
         params.validate()
-        _warn_friction(packings, params.mu)
         self.params = params
         self.n_rve = len(packings)
         sizes = np.array([p.n for p in packings], dtype=np.int64)
@@ -174,6 +174,10 @@ class BatchCore:
         self.n_particles = int(self.poff[-1])
         self.store = DiskStore(storage) if storage is not None else None
         return sizes
+
+    def _warn_friction(self, packings) -> None:
+        """:func:`_warn_friction` for this batch's packings and friction."""
+        _warn_friction(packings, self.params.mu)
 
     def _set_time_steps(self, mmin) -> None:
         """Critical step sqrt(m_min / k_max) per RVE (``mmin`` its lightest grain) and

@@ -144,3 +144,14 @@ def test_a_packing_relaxed_with_less_friction_than_it_was_made_with_warns_and_un
     s_jammed = -np.trace(jammed.apply(*zero).stress[0]) / 2
     assert s_jammed > 0.9 * 20e3
     assert s_loose < 0.1 * 20e3
+
+
+def test_a_batch_refused_for_another_reason_does_not_warn_about_friction():
+    """The friction warning comes after the batch's own checks: a batch that cannot be
+    built (here an implicit solver for ellipses) raises its one error, and says nothing
+    about a friction it would never use."""
+    p = Packing.load(packing_path("ellipses_random_400_20kPa.h5"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        with pytest.raises(ValueError, match="disk"):
+            RVEBatch.from_packing(p, 1, DEMParams(mu=0.001, solver="polish"))

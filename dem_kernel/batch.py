@@ -198,10 +198,15 @@ class RVEBatch(ImplicitUpdate, BatchCore, BatchIO, BatchProbes):
         if self.store is not None and ((r + 1) % _CHUNK == 0 or r + 1 == self.n_rve):
             self.page_out(np.arange((r // _CHUNK) * _CHUNK, r + 1))
 
+    _SLOT_WORK = ("psi",)
+
     def _more_work(self, nw, cmax) -> dict:
         # warm-start normals of superellipse pairs, per trial pair slot (see
-        # integrate.worker_view); disks need none
-        return dict(psi=np.zeros((int(self.coff[-1]) if self.kind != KIND_DISK else 1, 2)))
+        # integrate.worker_view; file-backed and paged out with the trial state when the
+        # batch has storage); disks need none
+        if self.kind == KIND_DISK:
+            return dict(psi=np.zeros((1, 2)))
+        return dict(psi=self._zeros((int(self.coff[-1]), 2)))
 
     def _relax_seeds(self):
         return self._w["psi"] if self.kind != KIND_DISK else super()._relax_seeds()

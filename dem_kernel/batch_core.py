@@ -267,6 +267,9 @@ class BatchCore:
             v=np.zeros((nw, nmax, d)), om=np.zeros((nw, nmax) + spin))
         self._w.update(self._more_work(nw, cmax))
 
+    #: names of ``_more_work`` arrays kept per trial pair slot (paged out with the trial)
+    _SLOT_WORK: tuple = ()
+
     def _more_work(self, nw, cmax) -> dict:
         """Scratch of a dimension's own (2D superellipses: the warm-start cache)."""
         return {}
@@ -605,6 +608,11 @@ class BatchCore:
             for arr, per_particle in st.large_arrays():
                 if arr.size:
                     done += self.store.page_out(arr, *(p_runs if per_particle else c_runs))
+        work = getattr(self, "_w", None)
+        if work is not None:                     # scratch kept per trial pair slot
+            for name in self._SLOT_WORK:
+                if work[name].shape[0] == int(self.coff[-1]):
+                    done += self.store.page_out(work[name], *runs(rves, self.coff))
         return done
 
     def copy_trial(self, src, dst) -> None:

@@ -81,3 +81,23 @@ def test_file_backed_set_up_pages_out_as_it_goes(random400, tmp_path):
         assert np.array_equal(getattr(ram.trial, name), getattr(disk.trial, name))
     a, b = ram.committed_response(), disk.committed_response()
     assert np.array_equal(a.stress, b.stress) and np.array_equal(a.tangent, b.tangent)
+
+
+def test_file_backed_ellipse_batch_keeps_its_warm_start_cache_on_file(tmp_path):
+    """Ellipse RVEs keep a warm-start normal per trial pair slot: in a file-backed batch
+    it is file-backed too and paged out with the trial, and results stay bit for bit."""
+    from dem_kernel import Packing, packing_path
+    p = Packing.load(packing_path("ellipses_random_400_20kPa.h5"))
+    n = 4
+    prm = DEMParams(mu=0.5, ftol=1e-3)
+    ram = RVEBatch.from_packing(p, n, prm)
+    disk = RVEBatch.from_packing(p, n, prm, storage=tmp_path)
+    psi = disk._w["psi"]
+    assert isinstance(psi, np.memmap) and psi.shape[0] == int(disk.coff[-1])
+    g, T = _load(n)
+    r_ram, r_disk = ram.apply(g, T), disk.apply(g, T)
+    assert np.array_equal(r_ram.stress, r_disk.stress)
+    states = sum(a.nbytes for st in (disk.committed, disk.trial) for a, _ in st.large_arrays())
+    assert disk.page_out() > 0.9 * (states + psi.nbytes)
+    r_ram, r_disk = ram.apply(1.5 * g, T, start="trial"), disk.apply(1.5 * g, T, start="trial")
+    assert np.array_equal(r_ram.stress, r_disk.stress)

@@ -565,6 +565,31 @@ class BatchCore:
                     dst[k][rves] = src[k][rves]
         self._dirty[:] = False
 
+    def trial_snapshot(self) -> dict:
+        """In-memory copy of the trial of every RVE (state, response, outputs and which
+        RVEs hold one); :meth:`restore_trial` makes it the trial again, bit for bit, so
+        that the next ``commit`` commits it. The macro Newton's way back to a best
+        iterate whose update no later one can repeat (continued trials)."""
+        st = self.trial
+        return dict(state={k: np.array(v, copy=True) for k, v in vars(st).items()
+                           if isinstance(v, np.ndarray)},
+                    coff=self.coff.copy(), dirty=self._dirty.copy(),
+                    resp={k: v.copy() for k, v in self._resp_t.items()},
+                    out={k: v.copy() for k, v in self._out_t.items()})
+
+    def restore_trial(self, snap: dict) -> bool:
+        """Back to a :meth:`trial_snapshot`; False (nothing changed) if the trial pair
+        lists grew since (another layout)."""
+        if not np.array_equal(snap["coff"], self.coff):
+            return False
+        for k, v in snap["state"].items():
+            getattr(self.trial, k)[...] = v
+        for key, src in (("_resp_t", snap["resp"]), ("_out_t", snap["out"])):
+            for k, v in getattr(self, key).items():
+                v[...] = src[k]
+        self._dirty[:] = snap["dirty"]
+        return True
+
     def committed_response(self) -> Response:
         """Response of the committed state (no DEM steps are run)."""
         return Response(**{k: v.copy() for k, v in self._resp_c.items()},

@@ -460,6 +460,35 @@ class DEMMaterial:
         self._jumped[:] = False
         self._trial = None
 
+    def trial_snapshot(self):
+        """The trial of the last :meth:`update` (the RVEs' trial states and responses,
+        the adapter's trial and marks) as an in-memory copy, or None before the first
+        update of an attempt: :meth:`restore_trial` makes it the trial again.
+
+        None with ``warm_start`` too: there every iterate after the first continues a
+        trial, and a copy at each new best would cost the trial's memory and a copy of
+        it per iterate on runs of millions of grains (the solver then ends such an
+        attempt at its last iterate). With ``jump_tol`` the copies are taken only once a
+        point has jumped (``attempt_mark`` None), one trial's worth of memory."""
+        if self._trial is None or self.warm_start:
+            return None
+        resp, act, total, temperature = self._trial
+        return (self.batch.trial_snapshot(),
+                (resp.copy(), act.copy(), total.copy(), temperature.copy()),
+                self._ran.copy(), self._jumped.copy(), np.array(self._label_t, copy=True))
+
+    def restore_trial(self, snap) -> bool:
+        """Back to a :meth:`trial_snapshot` of this attempt, bit for bit; False if the
+        batch cannot (its pair lists grew since)."""
+        rves, (resp, act, total, temperature), ran, jumped, label = snap
+        if not self.batch.restore_trial(rves):
+            return False
+        self._trial = (resp.copy(), act.copy(), total.copy(), temperature.copy())
+        self._ran[:] = ran
+        self._jumped[:] = jumped
+        self._label_t = label.copy()
+        return True
+
     def discard(self) -> None:
         """Forget the trial: nothing to commit, the next update starts from the committed
         RVE states. Newton calls it before every attempt: a second attempt since the

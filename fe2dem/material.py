@@ -12,7 +12,7 @@ The door has two parts:
   ``committed()``, ``update(grad_du, temperature)``, ``commit()``, ``outputs()``;
 * :class:`OptionalMaterialMethods`, what the solvers use *if it is there*, each with
   what it is for and what happens without it (``allocate``, ``discard``, ``predict``,
-  ``attempt_mark``/``rewind``, ``state``/``set_state``, ``save``/``load``, ``snapshot``/``restore``). The solvers
+  ``attempt_mark``/``rewind``, ``trial_snapshot``/``restore_trial``, ``state``/``set_state``, ``save``/``load``, ``snapshot``/``restore``). The solvers
   look these up only through :func:`optional_method`, which refuses any other name, so
   this list is the whole of what they may call.
 
@@ -133,6 +133,20 @@ class OptionalMaterialMethods(Protocol):
     def rewind(self, mark: object) -> None:
         """Back to an :meth:`attempt_mark` of the current attempt."""
 
+    def trial_snapshot(self) -> object:
+        """An in-memory copy of the trial of the last ``update`` (None: nothing to
+        copy). Newton takes one at each new best iterate that no later update can repeat
+        (its :meth:`attempt_mark` was None): when its stall test goes back to that
+        iterate, :meth:`restore_trial` puts the trial back instead of an update that
+        would continue the last one (``DEMMaterial`` with ``jump_tol`` or
+        ``warm_start``). Without it, such an attempt ends at its last iterate if that
+        passes the stall test, and fails otherwise."""
+
+    def restore_trial(self, snapshot: object) -> bool:
+        """Make a :meth:`trial_snapshot` of the current attempt the trial again, bit for
+        bit (the next ``commit`` commits it); False if it cannot (the material changed
+        its layout since), and the solver updates again instead."""
+
     def state(self) -> dict[str, np.ndarray]:
         """The committed state as named arrays (copies): checkpoints
         (:mod:`fe2dem.checkpoint`), and the roll-back of a failed step if there is no
@@ -167,7 +181,8 @@ class OptionalMaterialMethods(Protocol):
 
 
 #: every optional method of the door
-OPTIONAL_METHODS = ("allocate", "discard", "predict", "attempt_mark", "rewind", "state",
+OPTIONAL_METHODS = ("allocate", "discard", "predict", "attempt_mark", "rewind",
+                    "trial_snapshot", "restore_trial", "state",
                     "set_state", "save", "load", "snapshot", "restore", "use_timers",
                     "memory_bytes")
 

@@ -186,10 +186,11 @@ class NewtonSolver:
         p.last_failure = None
         floors = None                        # (atol, stall floor, internal force norm)
         accel = _Acceleration(o)             # Aitken / Anderson state of the attempt
-        best = (np.inf, None, None)          # lowest residual, its iterate and mark
+        best = (np.inf, None, None, None)    # lowest residual, its iterate, mark, trial
         self.attempt_best, self.attempt_noise = np.inf, 0.0
         predictor = o.predictor and optional_method(p.material, "predict") is not None
         marker = optional_method(p.material, "attempt_mark")
+        snapshot = optional_method(p.material, "trial_snapshot")
         for it in range(o.max_iter + 1):
             predicted = predictor and it == 0
             mark = _ITERATE_ALONE if (predicted or marker is None) else marker()
@@ -210,7 +211,9 @@ class NewtonSolver:
             elif nrm <= floors[0] or (it > 0 and nrm <= o.eps_f * residuals[0]):
                 return True
             elif nrm < best[0]:
-                best = (nrm, p.u.x.array.copy(), mark)
+                # an update no later one can repeat (mark None): keep its trial itself
+                trial = self._trial_copy(snapshot) if mark is None else None
+                best = (nrm, p.u.x.array.copy(), mark, trial)
                 self.attempt_best = nrm
             stop = self._stop(T, residuals, best, floors, result, cut_from)
             if stop is not None:
@@ -276,13 +279,14 @@ class NewtonSolver:
 
         If the material cannot repeat the best iterate's update (its mark is None:
         ``DEMMaterial(warm_start=True)``, whose updates continue the last trial) and
-        the last iterate passes ``scale`` too, the attempt ends at the last iterate: its
+        the last iterate passes ``scale`` too, and it kept no copy of the best iterate's
+        trial (the door's ``trial_snapshot``), the attempt ends at the last iterate: its
         residual was measured on the state that is committed, and going back would
         cost an update whose residual is not the best one's (the 40 x 160 hollow disk
         at T0 = 50 °C: best 347, last 495 within the scale 545, 689 when continued from
         the last trial at the best iterate, and the step failed)."""
         last = residuals[-1]
-        lost = best[2] is None and last <= scale
+        lost = best[2] is None and best[3] is None and last <= scale
         if last > best[0] and not lost and self._back_to_best(T, best, residuals) > max(
                 best[0] * (1.0 + 1e-9), scale):
             self.problem.last_failure = "the best iterate did not reproduce its residual"
@@ -300,12 +304,18 @@ class NewtonSolver:
         ``warm_start``: an update continues the last trial) is handed back the state it
         had before that iterate's update (its ``attempt_mark`` / ``rewind``), so the
         update is the same, bit for bit; the committed state is then the one whose
-        residual the stall test accepted. A mark None (a warm-started update: no later
-        update can repeat it) is not gone back to: the update continues the last
-        trial, and its residual is the one measured here."""
+        residual the stall test accepted. An iterate whose mark was None (a continued
+        trial: no later update can repeat it) is gone back to through the copy of its
+        trial taken when it was the best (``trial_snapshot`` / ``restore_trial``: no
+        update, the residual is the recorded one bit for bit); without a copy the update
+        continues the last trial, and its residual is the one measured here."""
         p = self.problem
-        nrm, u, mark = best
+        nrm, u, mark, trial = best
         p.u.x.array[:] = u
+        if self._restore_trial(trial):
+            again = p.assemble_residual().norm()
+            residuals.append(again)
+            return again
         rewind = optional_method(p.material, "rewind")
         if mark is not None and mark is not _ITERATE_ALONE and rewind is not None:
             rewind(mark)
@@ -313,6 +323,29 @@ class NewtonSolver:
         again = p.assemble_residual().norm()
         residuals.append(again)
         return again
+
+    def _trial_copy(self, snapshot):
+        """The material's trial (``trial_snapshot``) and the stress and tangent data
+        it gave, or None (a material without the method, or nothing to copy)."""
+        p = self.problem
+        snap = snapshot() if snapshot is not None else None
+        if snap is None:
+            return None
+        return snap, p.sigma.x.array.copy(), p.D.x.array.copy(), p.last_response
+
+    def _restore_trial(self, trial) -> bool:
+        """Back to a :meth:`_trial_copy` (the caller set the iterate's displacement);
+        False, on every process, if there is none or the material could not put it
+        back on one of them (collective)."""
+        p = self.problem
+        ok = trial is not None and bool(p.material.restore_trial(trial[0]))
+        if not p.spaces.mesh.comm.allreduce(ok, op=MPI.LAND):
+            return False
+        snap, sigma, D, response = trial
+        p.sigma.x.array[:] = sigma
+        p.D.x.array[:] = D
+        p.last_response = response
+        return True
 
     def _correct(self, accel, first: bool, rising: bool):
         """u -= the last linear solve's correction (rigid body modes removed, then

@@ -27,7 +27,8 @@ from .errors import UserError
 from .material import GaussPointMaterial, MaterialResponse, optional_method
 
 #: optional methods joined over the regions (``save``/``load`` write one file per region)
-_JOINED = ("discard", "predict", "attempt_mark", "rewind", "state", "set_state", "save",
+_JOINED = ("discard", "predict", "attempt_mark", "rewind", "trial_snapshot",
+           "restore_trial", "state", "set_state", "save",
            "load", "snapshot", "restore", "use_timers", "memory_bytes")
 
 
@@ -123,6 +124,13 @@ class MaterialsByRegion:
     def _rewind(self, mark) -> None:
         for t, m in self.materials.items():
             m.rewind(mark[t])
+
+    def _trial_snapshot(self):
+        snaps = {t: m.trial_snapshot() for t, m in self.materials.items()}
+        return None if any(v is None for v in snaps.values()) else snaps
+
+    def _restore_trial(self, snap) -> bool:
+        return all([m.restore_trial(snap[t]) for t, m in self.materials.items()])
 
     def _state(self) -> dict[str, np.ndarray]:
         return {f"{t}/{k}": v for t, m in self.materials.items() for k, v in m.state().items()}

@@ -432,3 +432,31 @@ def test_jumped_points_continue_from_their_trial(packing):
     assert np.array_equal(loose.update(g2, T).stress, s2) and loose.jumps == 0
     with pytest.raises(ValueError, match="jump_tol"):
         make(packing, 3, jump_tol=-1.0)
+
+
+def test_a_trial_snapshot_is_what_commit_commits_after_later_updates(packing):
+    """DEMMaterial.trial_snapshot / restore_trial (the door's optional pair): after
+    updates that continue the last trial (here all points marked jumped, as with
+    jump_tol), going back to an earlier update's copy commits exactly that update
+    (stress, adapter and RVE states). A warm-started material takes no copies."""
+    n = 3
+    g = np.zeros((n, 2, 2))
+    g[:, 0, 0], g[:, 0, 1] = -2e-4, 1e-4
+    T = np.linspace(0.0, 10.0, n)
+    warm = make(packing, n, warm_start=True)
+    warm.update(g, T)
+    assert warm.trial_snapshot() is None
+    m, ref = make(packing, n, jump_tol=0.02), make(packing, n, jump_tol=0.02)
+    assert m.trial_snapshot() is None                  # nothing to copy yet
+    s1 = m.update(g, T).stress
+    ref.update(g, T)
+    snap = m.trial_snapshot()
+    m._jumped[:] = True                                # the next update continues them
+    assert not np.array_equal(m.update(1.5 * g, T + 2.0).stress, s1)
+    assert m.restore_trial(snap)
+    m.commit()
+    ref.commit()
+    assert np.array_equal(m.committed().stress, s1)
+    assert np.array_equal(m.committed().stress, ref.committed().stress)
+    assert np.array_equal(m.batch.committed.s, ref.batch.committed.s)
+    assert np.array_equal(m.update(g, T).stress, ref.update(g, T).stress)

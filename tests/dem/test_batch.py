@@ -263,6 +263,35 @@ def test_snapshot_restore_undoes_commits_bit_for_bit(random100, grow):
     assert np.array_equal(b.apply(g, T).stress, ref.apply(g, T).stress)
 
 
+@pytest.mark.parametrize("packing", ["disks_random_100_20kPa.h5",
+                                     "ellipses_random_400_20kPa.h5",
+                                     "spheres_random_500_20kPa.h5"])
+def test_trial_snapshot_is_committed_bit_for_bit_after_later_continued_trials(packing):
+    """``restore_trial(trial_snapshot())`` makes an earlier trial the trial again after
+    updates that continued it (the macro Newton's way back to a best iterate no update
+    can repeat): the commit is then the one of a batch that stopped at that trial."""
+    from dem_kernel import Packing, make_batch, packing_path
+    pk = Packing.load(packing_path(packing))
+    prm = DEMParams(mu=0.5, ftol=1e-3)
+    b, ref = make_batch(pk, 2, prm), make_batch(pk, 2, prm)
+    d = pk.dim
+    g = np.zeros((2, d, d))
+    g[:, 0, 0], g[:, 0, 1] = -2e-4, 1e-4
+    T = np.array([0.0, 5.0])
+    for batch in (b, ref):
+        batch.apply(g, T)
+    snap = b.trial_snapshot()
+    b.apply(1.5 * g, T + 3.0, start="trial")
+    b.apply(0.5 * g, T, start="trial")
+    assert b.restore_trial(snap)
+    b.commit()
+    ref.commit()
+    assert np.array_equal(b.committed_response().stress, ref.committed_response().stress)
+    assert np.array_equal(b.committed.s, ref.committed.s)
+    assert np.array_equal(b.committed.ft, ref.committed.ft)
+    assert np.array_equal(b.apply(g, T).stress, ref.apply(g, T).stress)
+
+
 def test_committed_pair_slots_are_tight_and_grow_at_a_commit(random100):
     """The committed state keeps its pair lists in a layout of its own with a tight
     margin (1.1 x + 16 slots, against the trial's 1.5 x room to grow): a commit whose

@@ -603,6 +603,56 @@ def test_stall_with_a_warm_started_material_ends_at_the_last_iterate_it_measured
     assert du < 0.05 * np.abs(exact.u.x.array).max(), du / np.abs(exact.u.x.array).max()
 
 
+class SnapshotWarmElastic(WarmElastic):
+    """WarmElastic with the door's ``trial_snapshot``/``restore_trial``: its trial (the
+    drift count and the law's trial state) can be copied and put back."""
+
+    def trial_snapshot(self):
+        trial = self.base.trial_state_
+        return None if trial is None else (self.count, {k: v.copy() for k, v in trial.items()})
+
+    def restore_trial(self, snap):
+        self.count, trial = snap
+        self.base.trial_state_ = {k: v.copy() for k, v in trial.items()}
+        return True
+
+
+def test_stall_goes_back_to_a_best_iterate_no_update_can_repeat_through_its_trial_copy():
+    """A material whose updates continue the last trial (WarmElastic; DEMMaterial with
+    jump_tol or warm_start) cannot repeat its best iterate's update. With a copy of that
+    iterate's trial (``trial_snapshot``, taken at each new best) the stall test goes
+    back to it exactly: the committed residual is the best one, not the last iterate's
+    (the anisotropy demo at 10 beta0 stopped on "the best iterate did not reproduce its
+    residual": best 10.6 N/m, 1232 when updated again)."""
+    from meshes import hollow_disk
+    mesh, _, ft = hollow_disk.build(3, 12, order=2)
+    n = Spaces(mesh).n_points
+    E, nu = 8.8e6, 0.372
+    K, G = E / (2 * (1 - nu)), E / (2 * (1 + nu))
+    stiff = 3.0 * np.array([[K + G, K - G, 0], [K - G, K + G, 0], [0, 0, 2 * G]])
+
+    def scene(cls):
+        mat = ThermoElastic(E, nu, 1e-4, initial_stress=-20e3)
+        mat.allocate(n)
+        return Scene(mesh, ft, cls(mat, 300.0, 130.0),
+                     heat_options=HeatOptions(mode="steady"),
+                     newton=NewtonOptions(eps_f=1e-4, max_iter=40, max_cuts=0,
+                                          stall_tol=0.05, tangent=stiff),
+                     stepping=TimeStepping(verbose=False),
+                     thermal_bcs=[Temperature(1, 50.0), Temperature(2, 0.0)],
+                     mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)])
+    plain = scene(WarmElastic).step().newton.residuals
+    assert plain[-1] > min(plain[1:])                # ends at its last iterate
+    sc = scene(SnapshotWarmElastic)
+    info = sc.step()
+    r = info.newton.residuals
+    assert info.newton.stalled
+    assert r[:-1] == plain                           # the same iterates, then back to the best
+    assert r[-1] == min(r[1:-1]) < plain[-1]
+    assert sc.mechanics.assemble_residual().norm() == r[-1]
+    assert sc.mechanics.newton.accepted_residual == r[-1]
+
+
 def test_noise_floor_test_accepts_a_residual_that_step_cuts_do_not_lower():
     """noise_cut: a stress noise (NoisyElastic, as a DEM RVE that jumps to another
     equilibrium) leaves a residual that no iteration and no step cut removes: without a

@@ -114,3 +114,31 @@ def test_attempt_marks_join_and_none_in_one_region_is_none_for_all():
     assert [r.rewound for r in m.materials.values()] == [0, 0]
     m.materials[2].mark = None
     assert m.attempt_mark() is None
+
+
+class _Copied(ThermoElastic):
+    """ThermoElastic with the door's trial copies (None: nothing to copy; restore_trial
+    answers ``ok``)."""
+    snap, ok = "trial", True
+
+    def trial_snapshot(self):
+        return self.snap
+
+    def restore_trial(self, snap):
+        self.restored = snap
+        return self.ok
+
+
+def test_trial_snapshots_join_and_one_region_without_a_copy_or_a_restore_fails_all():
+    """Going back to a best iterate through trial copies needs one from every region;
+    the joined restore succeeds only if every region's does."""
+    mesh, cells, facets = _bar(5, 1)
+    scene = _scene({t: _Copied(*MATS[t - 1]) for t in (1, 2)}, cells, mesh, facets)
+    m = scene.material
+    assert m.trial_snapshot() == {1: "trial", 2: "trial"}
+    assert m.restore_trial({1: "a", 2: "b"})
+    assert [r.restored for r in m.materials.values()] == ["a", "b"]
+    m.materials[1].ok = False
+    assert not m.restore_trial({1: "a", 2: "b"})
+    m.materials[2].snap = None
+    assert m.trial_snapshot() is None

@@ -26,7 +26,20 @@ their committed states, trials, checkpoints and snapshots as before. What
    in one ``Alltoallv``; each rank runs its own RVEs in its batch and its guests in a
    batch built from their records, and sends the results back (``Alltoallv``), which
    the owners write into their batches as trials. An update that moves nothing (every
-   rank knows it from the same assignment) exchanges no records.
+   rank knows it from the same assignment) exchanges no records;
+4. the steps an RVE takes are not quite those of its last update (a warm-started
+   relaxation varies by tens of per cent from one Newton iteration to the next), so an
+   update with enough RVEs (``round_min`` per rank, on average) runs in two rounds when
+   the work the ranks really did in the last update was off balance by more than
+   ``tol`` (``last_real_imbalance``): first the most expensive RVEs, ``first_share`` of
+   the expected cost (:func:`first_round`), assigned as above and computed in guest
+   batches; then the
+   rest, assigned on top of the work each rank *measured* in the first round
+   (``assign(..., base=...)``), so that the second round makes up for the first's
+   misprediction (the hollow disk at 8 / 32 ranks: max/mean of the counted steps, see
+   docs/performance.md). A first update's sample counts the same way: the rounds after
+   it are assigned on top of the work it measured on each rank. The first round's
+   results are written into the owners' batches after the second, as a sample's are.
 
 The owner's batch thus holds, after an update, exactly the trial it would have computed
 itself (the DEM of an RVE does not depend on the rest of its batch): ``commit``,
@@ -63,9 +76,9 @@ def imbalance(loads) -> float:
 
 
 @numba.njit(cache=True)
-def _keep_then_lpt(cost, owner, n_ranks, target):
+def _keep_then_lpt(cost, owner, n_ranks, target, base):
     order = np.argsort(-cost, kind="mergesort")
-    load = np.zeros(n_ranks)
+    load = base.copy()
     worker = np.full(cost.size, -1, np.int64)
     for i in order:                       # own RVEs, largest first, up to the mean
         o = owner[i]
@@ -80,7 +93,7 @@ def _keep_then_lpt(cost, owner, n_ranks, target):
     return worker
 
 
-def assign(cost, owner, n_ranks: int, tol: float = 0.02) -> np.ndarray:
+def assign(cost, owner, n_ranks: int, tol: float = 0.02, base=None) -> np.ndarray:
     """Rank that computes each RVE (module doc, step 2).
 
     Parameters
@@ -92,11 +105,15 @@ def assign(cost, owner, n_ranks: int, tol: float = 0.02) -> np.ndarray:
     n_ranks : int
     tol : float
         Leave everything with its owner if the owners' loads have max/mean <= 1 + tol.
+    base : (n_ranks,) float, optional
+        Work each rank has already done in this update (an earlier round): the loads
+        to balance are ``base`` plus the assigned costs.
 
     Returns
     -------
-    (m,) int64 ranks. The heaviest rank's load is at most mean + max(cost); the
-    function is deterministic, so every rank computes the same answer.
+    (m,) int64 ranks. The heaviest rank's load is at most the mean (of ``base`` plus
+    the costs) + max(cost), unless ``base`` alone exceeds it; the function is
+    deterministic, so every rank computes the same answer.
     """
     cost = np.ascontiguousarray(cost, dtype=float)
     owner = np.ascontiguousarray(owner, dtype=np.int64)
@@ -104,10 +121,23 @@ def assign(cost, owner, n_ranks: int, tol: float = 0.02) -> np.ndarray:
         raise ValueError("assign: cost must be finite, > 0 and shaped as owner")
     if owner.size and (owner.min() < 0 or owner.max() >= n_ranks):
         raise ValueError(f"assign: owners must lie in [0, {n_ranks})")
-    loads = np.bincount(owner, weights=cost, minlength=n_ranks)
+    base = np.zeros(n_ranks) if base is None else np.asarray(base, dtype=float)
+    loads = base + np.bincount(owner, weights=cost, minlength=n_ranks)
     if imbalance(loads) <= 1.0 + tol:
         return owner.copy()
-    return _keep_then_lpt(cost, owner, int(n_ranks), float(cost.sum() / n_ranks))
+    return _keep_then_lpt(cost, owner, int(n_ranks), float(loads.sum() / n_ranks), base)
+
+
+def first_round(cost, share: float) -> np.ndarray:
+    """The RVEs of an update's first round (module doc, step 4): the most expensive
+    ones, largest first, while their costs add up to at most ``share`` of the total
+    (deterministic: the same on every rank). (m,) bool."""
+    cost = np.asarray(cost, dtype=float)
+    order = np.argsort(-cost, kind="mergesort")
+    take = np.cumsum(cost[order]) <= share * cost.sum()
+    first = np.zeros(cost.size, bool)
+    first[order[take]] = True
+    return first
 
 
 def _exchange(comm, data, counts):
@@ -156,28 +186,43 @@ class CostBalancer:
         The RVEs that relaxed at least once (``relax_steps`` is theirs).
     sample_every : int
         Every how many-th new RVE of a rank runs first when most are new.
-    moved, updates, sampled : int
+    first_share : float
+        Share of an update's expected cost that runs in its first round (module doc,
+        step 4; 0: one round).
+    round_min : int
+        Fewest active RVEs per rank (on average) for two rounds.
+    last_real_imbalance : float
+        max/mean over the ranks of the work (DEM steps x particles) they really did in
+        the last update (inf before the first): an update runs in two rounds only if
+        the last one's exceeded ``1 + tol`` (a round costs three collectives and a guest
+        batch, which updates that one round balances, the bar's, do not repay).
+    moved, updates, sampled, two_rounds : int
         RVE updates this rank handed to others; updates balanced so far; RVE updates
-        run first as a sample.
+        run first as a sample; updates run in two rounds.
     last_imbalance : (float, float)
         Expected max/mean of the owners' loads and of the assigned loads, last update.
     """
 
-    def __init__(self, comm, n_rve: int, tol: float = 0.02, sample_every: int = 8):
+    def __init__(self, comm, n_rve: int, tol: float = 0.02, sample_every: int = 8,
+                 first_share: float = 0.6, round_min: int = 32):
         if not (np.isfinite(tol) and tol >= 0):
             raise ValueError(f"balance tolerance must be a finite number >= 0, got {tol!r}")
         if int(sample_every) != sample_every or sample_every < 2:
             raise ValueError(f"sample_every must be an integer >= 2, got {sample_every!r}")
+        if not 0.0 <= first_share < 1.0:
+            raise ValueError(f"first_share must lie in [0, 1), got {first_share!r}")
         self.comm, self.tol, self.sample_every = comm, float(tol), int(sample_every)
+        self.first_share, self.round_min = float(first_share), int(round_min)
+        self.last_real_imbalance = np.inf
         self.relax_steps = np.zeros(int(n_rve), np.int64)
         self.known = np.zeros(int(n_rve), bool)
-        self.moved = self.updates = self.sampled = 0
+        self.moved = self.updates = self.sampled = self.two_rounds = 0
         self.last_imbalance = (1.0, 1.0)
 
     def _expected_relaxation(self, batch, run, g, T, cont):
         """Relaxation steps expected of each RVE of this update (the last ones, or a
         prediction for RVEs that never relaxed: module doc, step 1), and the sample run
-        first as ``(rves, result records)`` (``None`` when there is none)."""
+        first as ``(rves, result records, its work here)`` (``None`` when there is none)."""
         comm = self.comm
         new = run & ~self.known
         n_new, n_run = comm.allreduce(np.array([new.sum(), run.sum()], np.int64))
@@ -187,12 +232,14 @@ class CostBalancer:
         sample = None
         if 2 * n_new > n_run and n_new >= _MIN_SAMPLES * self.sample_every:
             rves = np.flatnonzero(new)[::self.sample_every]   # mostly new: a sample first
-            err, steps = None, np.zeros(0)
+            err, steps, work = None, np.zeros(0), 0.0
             try:
+                sample = (rves, None, 0.0)
                 if rves.size:
                     guest = _run_guest(batch, *records.pack_work(batch, rves, g, T, cont)[:2])
                     steps = np.maximum(guest._steps - guest._nramp, 0).astype(float)
-                    sample = (rves, records.pack_results(guest))
+                    work = float(np.sum(guest._steps * np.diff(guest.poff)))
+                    sample = (rves, records.pack_results(guest), work)
             except ValueError as e:
                 err = e
             _raise_everywhere(comm, err)
@@ -210,23 +257,75 @@ class CostBalancer:
         relax[new] = total / count if count else 0.0
         return relax, sample
 
-    def _plan(self, expected, run):
-        """(RVEs kept, RVEs sent and their ranks, whether any rank sends any) of this
-        update's active RVEs, from their ``expected`` costs (n_rve,)."""
+    def _costs(self, expected, run):
+        """(this rank's active RVEs, every rank's costs of theirs, their owners, the
+        offset of this rank's among them): one ``Allgatherv``."""
         comm, P = self.comm, self.comm.size
         local = np.flatnonzero(run)
         counts = np.asarray(comm.allgather(local.size), np.int64)
         cost = np.empty(int(counts.sum()))
         comm.Allgatherv(np.ascontiguousarray(expected[local], dtype=float), [cost, counts])
-        owner = np.repeat(np.arange(P), counts)
-        worker = assign(cost, owner, P, self.tol)
-        self.last_imbalance = (imbalance(np.bincount(owner, cost, P)),
-                               imbalance(np.bincount(worker, cost, P)))
-        lo = int(counts[:comm.rank].sum())
+        return local, cost, np.repeat(np.arange(P), counts), int(counts[:comm.rank].sum())
+
+    def _plan(self, expected, run, base=None, costs=None):
+        """(RVEs kept, RVEs sent and their ranks, whether any rank sends any) of this
+        update's active RVEs, from their ``expected`` costs (n_rve,), on top of the
+        work ``base`` each rank did in an earlier round (``costs``: :meth:`_costs`
+        of ``run``, if known)."""
+        comm, P = self.comm, self.comm.size
+        local, cost, owner, lo = self._costs(expected, run) if costs is None else costs
+        worker = assign(cost, owner, P, self.tol, base)
+        done = np.zeros(P) if base is None else base
+        self.last_imbalance = (imbalance(done + np.bincount(owner, cost, P)),
+                               imbalance(done + np.bincount(worker, cost, P)))
         mine = worker[lo:lo + local.size]
         away = np.flatnonzero(mine != comm.rank)
         order = away[np.argsort(mine[away], kind="stable")]
         return local[mine == comm.rank], local[order], mine[order], bool(np.any(worker != owner))
+
+    def _first_round(self, batch, expected, run, g, T, cont, base=None):
+        """Run the first round of a two-round update (module doc, step 4): the most
+        expensive RVEs, ``first_share`` of the expected cost, assigned as one update
+        and computed in guest batches (a rank's own RVEs too), on top of the work
+        ``base`` (n_ranks,) each rank did before it (a sample); returns ``((rves, result
+        records, work), costs)``: this rank's RVEs of the round, their results, the work
+        each rank did in it and before it, measured (DEM steps x particles), and
+        :meth:`_costs` of the rest; ``(None, costs of run)`` when the update is too
+        small."""
+        comm, P = self.comm, self.comm.size
+        local, cost, owner, lo = self._costs(expected, run)
+        if (self.first_share <= 0.0 or cost.size < self.round_min * P
+                or self.last_real_imbalance <= 1.0 + self.tol):
+            return None, (local, cost, owner, lo)
+        first = first_round(cost, self.first_share)
+        self.two_rounds += 1
+        worker = assign(cost[first], owner[first], P, self.tol, base)
+        mine = np.flatnonzero(first[lo:lo + local.size])
+        dest = worker[np.cumsum(first)[lo + mine] - 1]
+        order = np.argsort(dest, kind="stable")
+        rves, dest = local[mine[order]], dest[order]
+        err, done = None, 0.0
+        result = (np.zeros((0, records.RESULT_HEADER), np.int64), np.zeros(0),
+                  np.zeros(0, np.int64))
+        hdr, buf, lens = records.pack_work(batch, rves, g, T, cont)
+        moves = bool(np.any(worker != owner[first]))
+        if moves:
+            hdr, buf, came = _send(comm, hdr, buf, lens, dest, P)
+        try:
+            if hdr.shape[0]:
+                guest = _run_guest(batch, hdr, buf)
+                done = float(np.sum(guest._steps * np.diff(guest.poff)))
+                result = records.pack_results(guest)
+        except ValueError as e:
+            err = e
+        _raise_everywhere(comm, err)
+        if moves:
+            result = _send(comm, *result, np.repeat(np.arange(P), came), P)
+        rest = run.copy()
+        rest[rves] = False
+        costs = (np.flatnonzero(rest), cost[~first], owner[~first], int((~first[:lo]).sum()))
+        done = np.asarray(comm.allgather(done), float) + (0.0 if base is None else base)
+        return (rves, result[:2], done), costs
 
     def apply(self, batch, grad_du, temperature, active, start="committed"):
         """``batch.apply(grad_du, temperature, active, start)``, computed where
@@ -245,9 +344,16 @@ class CostBalancer:
         relax, sample = self._expected_relaxation(batch, run, g, T, cont)
         expected = (batch._nramp + relax) * np.diff(batch.poff)
         rest = run.copy()
-        if sample is not None:
+        base = None
+        if sample is not None:              # the sample's work is done: assign on top
             rest[sample[0]] = False
-        kept, away, dest, moves = self._plan(expected, rest)
+            base = np.asarray(comm.allgather(sample[2]), float)
+        # two rounds: the larger RVEs first, the rest on top of their measured work
+        early, costs = self._first_round(batch, expected, rest, g, T, cont, base)
+        if early is not None:
+            rest[early[0]] = False
+            base = early[2]
+        kept, away, dest, moves = self._plan(expected, rest, base, costs)
         w_hdr = None                        # guests' work records (none if nothing moves)
         if moves:
             hdr, buf, lens = records.pack_work(batch, away, g, T, cont)
@@ -255,10 +361,14 @@ class CostBalancer:
         here = np.zeros(batch.n_rve, bool)
         here[kept] = True
         resp = result = None
+        work = 0.0 if base is None else float(base[comm.rank])   # DEM work done here
         try:
             resp = batch.apply(grad_du, temperature, active=here, start=start)
+            work += float(np.sum(resp.steps[kept] * np.diff(batch.poff)[kept]))
             if w_hdr is not None and w_hdr.shape[0]:
-                result = records.pack_results(_run_guest(batch, w_hdr, w_buf))
+                guest = _run_guest(batch, w_hdr, w_buf)
+                work += float(np.sum(guest._steps * np.diff(guest.poff)))
+                result = records.pack_results(guest)
         except ValueError as e:
             err = e
         _raise_everywhere(comm, err)
@@ -269,12 +379,15 @@ class CostBalancer:
             src = np.repeat(np.arange(comm.size), w_from)
             r_hdr, r_buf, _ = _send(comm, *result, src, comm.size)
             take_into(resp, batch, away, g, r_hdr, r_buf)
-        if sample is not None:
+        if sample is not None and sample[1] is not None:
             take_into(resp, batch, sample[0], g, *sample[1][:2])
+        if early is not None:
+            take_into(resp, batch, early[0], g, *early[1])
         self.relax_steps[done] = np.maximum(resp.steps[done] - batch._nramp[done], 0)
         self.known[done] = True
         self.moved += away.size
         self.updates += 1
+        self.last_real_imbalance = imbalance(comm.allgather(work))
         return resp
 
 

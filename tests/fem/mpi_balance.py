@@ -36,7 +36,7 @@ def _dem_steps():
     return timing.RUN.counts["dem_ramp_steps"] + timing.RUN.counts["dem_relaxation_steps"]
 
 
-def run(balance, warm, jump_tol=0.0):
+def run(balance, warm, jump_tol=0.0, round_min=None):
     steps0 = _dem_steps()
     scene = Scene(mesh, ft,
                   lambda s: UnitDiffusivity(dem_kernel.RVEBatch.from_packing(
@@ -46,11 +46,15 @@ def run(balance, warm, jump_tol=0.0):
                   thermal_bcs=[Temperature(bar.LEFT, 0.0), Temperature(bar.RIGHT, 100.0)],
                   mechanical_bcs=[Roller(bar.LEFT, 0), Roller(bar.RIGHT, 0),
                                   Roller(bar.TOP, 1), Roller(bar.BOTTOM, 1)])
+    if round_min is not None and scene.material._balancer is not None:
+        scene.material._balancer.round_min = round_min     # two rounds on this small bar
+        scene.material._balancer.tol = 0.0          # (and whatever the last imbalance)
     scene.run(3)
     m = scene.material
     moved = m._balancer.moved if m._balancer is not None else 0
+    rounds = m._balancer.two_rounds if m._balancer is not None else 0
     out = (scene.u.x.array.copy(), np.array(scene.stress, copy=True), m.total_steps,
-           moved, _dem_steps() - steps0, m.jumps)
+           moved, _dem_steps() - steps0, m.jumps, rounds)
     scene.close()
     return out
 
@@ -58,8 +62,10 @@ def run(balance, warm, jump_tol=0.0):
 result = {"size": comm.size}
 # "jump": every point whose stress departs from its tangent's prediction continues from
 # its trial (DEMMaterial(jump_tol) with a tiny tolerance), the marks decided per point
-for key, warm, jump in (("cold", False, 0.0), ("warm", True, 0.0), ("jump", False, 1e-12)):
-    mesh_run, cost_run = run("mesh", warm, jump), run("cost", warm, jump)
+# "rounds": warm-started updates in two rounds (CostBalancer.first_share), as on large runs
+for key, warm, jump, rmin in (("cold", False, 0.0, None), ("warm", True, 0.0, None),
+                              ("jump", False, 1e-12, None), ("rounds", True, 0.0, 1)):
+    mesh_run, cost_run = run("mesh", warm, jump), run("cost", warm, jump, rmin)
     result[key] = {
         "u_equal": comm.allreduce(bool(np.array_equal(mesh_run[0], cost_run[0])), MPI.LAND),
         "stress_equal": comm.allreduce(bool(np.array_equal(mesh_run[1], cost_run[1])),
@@ -69,6 +75,7 @@ for key, warm, jump in (("cold", False, 0.0), ("warm", True, 0.0), ("jump", Fals
         "work_mesh": comm.allgather(mesh_run[4]),
         "work_cost": comm.allgather(cost_run[4]),
         "jumps": comm.allreduce(cost_run[5]),
+        "two_rounds": comm.allreduce(cost_run[6]),
     }
 if comm.rank == 0:
     print("RESULT " + json.dumps(result))

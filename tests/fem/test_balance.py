@@ -6,7 +6,7 @@ DEMMaterial's balance option on one rank."""
 import numpy as np
 import pytest
 
-from fe2dem.balance import assign, imbalance
+from fe2dem.balance import assign, first_round, imbalance
 
 
 def loads(cost, ranks, n):
@@ -41,6 +41,34 @@ def test_many_rves_per_rank_balance_within_five_percent(n_ranks):
     after = imbalance(loads(cost, w, n_ranks))
     assert before > 1.2 and after <= 1.05, (before, after)
     assert np.mean(w == owner) > 0.5                            # most stay with their owner
+
+
+@pytest.mark.parametrize("n_ranks", [8, 32])
+def test_two_rounds_make_up_for_the_first_rounds_misprediction(n_ranks):
+    """The steps an RVE really takes are not those expected (here 30 % log-normal
+    scatter, as the hollow disk's warm-started relaxations): balanced on the
+    expectation in one round, the realised loads are off by what the scatter leaves; in
+    two rounds (the most expensive 60 % first, then the rest on top of what each rank
+    really did) the second round makes up for the first's misprediction, and the
+    imbalance falls by more than half."""
+    one, two = [], []
+    for seed in range(10):
+        rng = np.random.default_rng(seed)
+        m = 64 * n_ranks
+        x = np.sort(rng.random(m))
+        cost = 50 + 140 * (1 - x) ** 3
+        owner = np.minimum((x * n_ranks).astype(int), n_ranks - 1)
+        real = cost * np.exp(0.3 * rng.standard_normal(m))
+        one.append(imbalance(loads(real, assign(cost, owner, n_ranks), n_ranks)))
+        first = first_round(cost, 0.6)
+        assert cost[first].sum() <= 0.6 * cost.sum() < cost[first].sum() + cost.max()
+        assert cost[first].min() >= cost[~first].max()               # the largest first
+        base = loads(real[first], assign(cost[first], owner[first], n_ranks), n_ranks)
+        w = assign(cost[~first], owner[~first], n_ranks, base=base)
+        two.append(imbalance(base + loads(real[~first], w, n_ranks)))
+        expected = base + loads(cost[~first], w, n_ranks)            # what round 2 sees
+        assert expected.max() <= expected.mean() + cost[~first].max() + 1e-9
+    assert np.mean(two) - 1 < 0.6 * (np.mean(one) - 1), (np.mean(one), np.mean(two))
 
 
 def test_balanced_owners_move_nothing():

@@ -59,16 +59,17 @@ def test_sector_partition_gives_every_rank_the_same_radii():
 def test_cost_balanced_dem_equals_the_mesh_partition_bit_for_bit():
     """``DEMMaterial(balance="cost")`` under mpirun -n 2: RVE updates computed on the
     other rank come back bit for bit (displacements, stresses, each point's DEM steps,
-    cold, warm-started and with jumped points continued), the work moves, and the DEM
-    steps per rank even out."""
+    cold, warm-started, with jumped points continued and in two rounds per update), the
+    work moves, and the DEM steps per rank even out."""
     r = _run(["mpirun", "-n", "2", sys.executable,
               os.path.join(os.path.dirname(__file__), "mpi_balance.py")])
     assert r["size"] == 2
-    for key in ("cold", "warm", "jump"):
+    for key in ("cold", "warm", "jump", "rounds"):
         c = r[key]
         assert c["u_equal"] and c["stress_equal"] and c["owner_steps_equal"], (key, c)
         assert c["moved"] > 0, (key, c)
         assert (c["jumps"] > 0) == (key == "jump"), (key, c)
+        assert (c["two_rounds"] > 0) == (key == "rounds"), (key, c)
         assert sum(c["work_cost"]) == sum(c["work_mesh"])     # the same steps, elsewhere
         mesh_imb = max(c["work_mesh"]) / np.mean(c["work_mesh"])
         cost_imb = max(c["work_cost"]) / np.mean(c["work_cost"])

@@ -204,7 +204,7 @@ class CostBalancer:
     """
 
     def __init__(self, comm, n_rve: int, tol: float = 0.02, sample_every: int = 8,
-                 first_share: float = 0.6, round_min: int = 32):
+                 first_share: float = 0.8, round_min: int = 32):
         if not (np.isfinite(tol) and tol >= 0):
             raise ValueError(f"balance tolerance must be a finite number >= 0, got {tol!r}")
         if int(sample_every) != sample_every or sample_every < 2:

@@ -566,6 +566,26 @@ class WarmElastic(NoisyElastic):
         return r
 
 
+def warm_hollow_disk(wrap):
+    """The hollow disk (3 x 12 cells), steady heat to T0 = 50 °C, with the thermo-elastic
+    law wrapped by ``wrap(law)`` (None: the plain law) and a Newton tangent three times
+    too stiff (eps_f 1e-4, 40 iterations, no cuts, stall_tol 0.05)."""
+    from meshes import hollow_disk
+    mesh, _, ft = hollow_disk.build(3, 12, order=2)
+    E, nu = 8.8e6, 0.372
+    K, G = E / (2 * (1 - nu)), E / (2 * (1 + nu))
+    stiff = 3.0 * np.array([[K + G, K - G, 0], [K - G, K + G, 0], [0, 0, 2 * G]])
+    law = ThermoElastic(E, nu, 1e-4, initial_stress=-20e3)
+    law.allocate(Spaces(mesh).n_points)
+    return Scene(mesh, ft, law if wrap is None else wrap(law),
+                 heat_options=HeatOptions(mode="steady"),
+                 newton=NewtonOptions(eps_f=1e-4, max_iter=40, max_cuts=0,
+                                      stall_tol=0.05, tangent=stiff),
+                 stepping=TimeStepping(verbose=False),
+                 thermal_bcs=[Temperature(1, 50.0), Temperature(2, 0.0)],
+                 mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)])
+
+
 def test_stall_with_a_warm_started_material_ends_at_the_last_iterate_it_measured():
     """A warm-started material (WarmElastic, as DEMMaterial(warm_start=True)) cannot
     repeat the update of its best iterate: going back continued the last trial and
@@ -574,26 +594,9 @@ def test_stall_with_a_warm_started_material_ends_at_the_last_iterate_it_measured
     iterate passes the stall test too, the attempt ends there: the committed residual
     is the recorded one, within the stall scale, and the answer close to the
     noise-free one."""
-    from meshes import hollow_disk
-    mesh, _, ft = hollow_disk.build(3, 12, order=2)
-    n = Spaces(mesh).n_points
-    E, nu = 8.8e6, 0.372
-    K, G = E / (2 * (1 - nu)), E / (2 * (1 + nu))
-    stiff = 3.0 * np.array([[K + G, K - G, 0], [K - G, K + G, 0], [0, 0, 2 * G]])
-
-    def scene(noise, drift):
-        mat = ThermoElastic(E, nu, 1e-4, initial_stress=-20e3)
-        mat.allocate(n)
-        return Scene(mesh, ft, WarmElastic(mat, noise, drift) if noise else mat,
-                     heat_options=HeatOptions(mode="steady"),
-                     newton=NewtonOptions(eps_f=1e-4, max_iter=40, max_cuts=0,
-                                          stall_tol=0.05, tangent=stiff),
-                     stepping=TimeStepping(verbose=False),
-                     thermal_bcs=[Temperature(1, 50.0), Temperature(2, 0.0)],
-                     mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)])
-    exact = scene(0.0, 0.0)
+    exact = warm_hollow_disk(None)
     exact.step()
-    sc = scene(300.0, 130.0)
+    sc = warm_hollow_disk(lambda law: WarmElastic(law, 300.0, 130.0))
     info = sc.step()
     r = info.newton.residuals
     assert info.newton.stalled and r[-1] > min(r[1:]) and r[-1] <= 0.05 * r[0]
@@ -624,26 +627,10 @@ def test_stall_goes_back_to_a_best_iterate_no_update_can_repeat_through_its_tria
     back to it exactly: the committed residual is the best one, not the last iterate's
     (the anisotropy demo at 10 beta0 stopped on "the best iterate did not reproduce its
     residual": best 10.6 N/m, 1232 when updated again)."""
-    from meshes import hollow_disk
-    mesh, _, ft = hollow_disk.build(3, 12, order=2)
-    n = Spaces(mesh).n_points
-    E, nu = 8.8e6, 0.372
-    K, G = E / (2 * (1 - nu)), E / (2 * (1 + nu))
-    stiff = 3.0 * np.array([[K + G, K - G, 0], [K - G, K + G, 0], [0, 0, 2 * G]])
-
-    def scene(cls):
-        mat = ThermoElastic(E, nu, 1e-4, initial_stress=-20e3)
-        mat.allocate(n)
-        return Scene(mesh, ft, cls(mat, 300.0, 130.0),
-                     heat_options=HeatOptions(mode="steady"),
-                     newton=NewtonOptions(eps_f=1e-4, max_iter=40, max_cuts=0,
-                                          stall_tol=0.05, tangent=stiff),
-                     stepping=TimeStepping(verbose=False),
-                     thermal_bcs=[Temperature(1, 50.0), Temperature(2, 0.0)],
-                     mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)])
-    plain = scene(WarmElastic).step().newton.residuals
+    plain = warm_hollow_disk(lambda law: WarmElastic(law, 300.0, 130.0)).step()
+    plain = plain.newton.residuals
     assert plain[-1] > min(plain[1:])                # ends at its last iterate
-    sc = scene(SnapshotWarmElastic)
+    sc = warm_hollow_disk(lambda law: SnapshotWarmElastic(law, 300.0, 130.0))
     info = sc.step()
     r = info.newton.residuals
     assert info.newton.stalled

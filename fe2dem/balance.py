@@ -27,17 +27,19 @@ their committed states, trials, checkpoints and snapshots as before. What
    batch built from their records, and sends the results back (``Alltoallv``), which
    the owners write into their batches as trials. An update that moves nothing (every
    rank knows it from the same assignment) exchanges no records;
-4. the steps an RVE takes are not quite those of its last update (a warm-started
-   relaxation varies by tens of per cent from one Newton iteration to the next), so an
-   update with enough RVEs (``round_min`` per rank, on average) runs in two rounds when
-   the work the ranks really did in the last update was off balance by more than
-   ``tol`` (``last_real_imbalance``): first the most expensive RVEs, ``first_share`` of
+4. the steps of a warm-started relaxation are not those of the RVE's last update (they
+   vary by tens of per cent from one Newton iteration to the next), so a warm-started
+   update (most of its RVEs continue their trials) with enough RVEs (``round_min`` per
+   rank, on average) runs in two rounds when the work the ranks really did in the last
+   update was off balance by more than ``tol`` (``last_real_imbalance``): first the most expensive RVEs, ``first_share`` of
    the expected cost (:func:`first_round`), assigned as above and computed in guest
    batches; then the
    rest, assigned on top of the work each rank *measured* in the first round
-   (``assign(..., base=...)``), so that the second round makes up for the first's
+   (``assign(..., base=...)``, their expected costs scaled by the first round's measured
+   over expected work), so that the second round makes up for the first's
    misprediction (the hollow disk at 8 / 32 ranks: max/mean of the counted steps, see
-   docs/performance.md). A first update's sample counts the same way: the rounds after
+   docs/performance.md; updates from the committed states, whose last steps predict
+   them well, stay in one round: two made the column's 1.018 at 32 ranks 1.089). A first update's sample counts the same way: the rounds after
    it are assigned on top of the work it measured on each rank. The first round's
    results are written into the owners' batches after the second, as a sample's are.
 
@@ -294,8 +296,9 @@ class CostBalancer:
         small."""
         comm, P = self.comm, self.comm.size
         local, cost, owner, lo = self._costs(expected, run)
+        n_cont = comm.allreduce(int(np.count_nonzero(cont[run])))
         if (self.first_share <= 0.0 or cost.size < self.round_min * P
-                or self.last_real_imbalance <= 1.0 + self.tol):
+                or 2 * n_cont <= cost.size or self.last_real_imbalance <= 1.0 + self.tol):
             return None, (local, cost, owner, lo)
         first = first_round(cost, self.first_share)
         self.two_rounds += 1
@@ -323,9 +326,15 @@ class CostBalancer:
             result = _send(comm, *result, np.repeat(np.arange(P), came), P)
         rest = run.copy()
         rest[rves] = False
-        costs = (np.flatnonzero(rest), cost[~first], owner[~first], int((~first[:lo]).sum()))
-        done = np.asarray(comm.allgather(done), float) + (0.0 if base is None else base)
-        return (rves, result[:2], done), costs
+        done = np.asarray(comm.allgather(done), float)
+        # the rest's costs in the measured scale: a warm-started update's relaxations are
+        # shorter than the last ones by a common factor (0.5-0.8), and costs that keep
+        # the old scale would hand the ranks that did little in the first round too
+        # little in the second
+        scale = done.sum() / cost[first].sum() if cost[first].sum() > 0 else 1.0
+        costs = (np.flatnonzero(rest), cost[~first] * scale, owner[~first],
+                 int((~first[:lo]).sum()))
+        return (rves, result[:2], done + (0.0 if base is None else base)), costs
 
     def apply(self, batch, grad_du, temperature, active, start="committed"):
         """``batch.apply(grad_du, temperature, active, start)``, computed where

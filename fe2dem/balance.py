@@ -28,20 +28,20 @@ their committed states, trials, checkpoints and snapshots as before. What
    the owners write into their batches as trials. An update that moves nothing (every
    rank knows it from the same assignment) exchanges no records;
 4. the steps of a warm-started relaxation are not those of the RVE's last update (they
-   vary by tens of per cent from one Newton iteration to the next), so a warm-started
-   update (most of its RVEs continue their trials) with enough RVEs (``round_min`` per
-   rank, on average) runs in two rounds when the work the ranks really did in the last
-   update was off balance by more than ``tol`` (``last_real_imbalance``): first the most expensive RVEs, ``first_share`` of
-   the expected cost (:func:`first_round`), assigned as above and computed in guest
-   batches; then the
-   rest, assigned on top of the work each rank *measured* in the first round
-   (``assign(..., base=...)``, their expected costs scaled by the first round's measured
-   over expected work), so that the second round makes up for the first's
-   misprediction (the hollow disk at 8 / 32 ranks: max/mean of the counted steps, see
-   docs/performance.md; updates from the committed states, whose last steps predict
-   them well, stay in one round: two made the column's 1.018 at 32 ranks 1.089). A first update's sample counts the same way: the rounds after
-   it are assigned on top of the work it measured on each rank. The first round's
-   results are written into the owners' batches after the second, as a sample's are.
+   vary by tens of per cent from one Newton iteration to the next), nor are a first
+   update's those its sample predicts, so such an update (most of its RVEs continue
+   their trials, or it ran a sample) with enough RVEs (``round_min`` per rank, on
+   average) runs in two rounds when the work the ranks really did in the last update
+   was off balance by more than ``tol`` (``last_real_imbalance``): first the most
+   expensive RVEs, ``first_share`` of the expected cost (:func:`first_round`), assigned
+   as above and computed in guest batches; then the rest, assigned on top of the work
+   each rank *measured* before (the sample, the first round; ``assign(..., base=...)``),
+   their expected costs scaled by the first round's measured over expected work, so
+   that the second round makes up for the first's misprediction (the hollow disk at 8
+   and 32 ranks: max/mean of the counted steps, see docs/performance.md). Updates from
+   the committed states, whose last steps predict them well, stay in one round (two
+   made the column's 1.018 at 32 ranks 1.089). The first round's results are written
+   into the owners' batches after the second, as a sample's are.
 
 The owner's batch thus holds, after an update, exactly the trial it would have computed
 itself (the DEM of an RVE does not depend on the rest of its batch): ``commit``,
@@ -286,6 +286,8 @@ class CostBalancer:
         return local[mine == comm.rank], local[order], mine[order], bool(np.any(worker != owner))
 
     def _first_round(self, batch, expected, run, g, T, cont, base=None):
+        # (base: the sample's work; its update's costs are predictions, as uncertain as
+        # a warm-started update's)
         """Run the first round of a two-round update (module doc, step 4): the most
         expensive RVEs, ``first_share`` of the expected cost, assigned as one update
         and computed in guest batches (a rank's own RVEs too), on top of the work
@@ -298,7 +300,8 @@ class CostBalancer:
         local, cost, owner, lo = self._costs(expected, run)
         n_cont = comm.allreduce(int(np.count_nonzero(cont[run])))
         if (self.first_share <= 0.0 or cost.size < self.round_min * P
-                or 2 * n_cont <= cost.size or self.last_real_imbalance <= 1.0 + self.tol):
+                or (base is None and 2 * n_cont <= cost.size)
+                or self.last_real_imbalance <= 1.0 + self.tol):
             return None, (local, cost, owner, lo)
         first = first_round(cost, self.first_share)
         self.two_rounds += 1

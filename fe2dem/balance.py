@@ -286,16 +286,15 @@ class CostBalancer:
         return local[mine == comm.rank], local[order], mine[order], bool(np.any(worker != owner))
 
     def _first_round(self, batch, expected, run, g, T, cont, base=None):
-        # (base: the sample's work; its update's costs are predictions, as uncertain as
-        # a warm-started update's)
         """Run the first round of a two-round update (module doc, step 4): the most
         expensive RVEs, ``first_share`` of the expected cost, assigned as one update
         and computed in guest batches (a rank's own RVEs too), on top of the work
         ``base`` (n_ranks,) each rank did before it (a sample); returns ``((rves, result
         records, work), costs)``: this rank's RVEs of the round, their results, the work
         each rank did in it and before it, measured (DEM steps x particles), and
-        :meth:`_costs` of the rest; ``(None, costs of run)`` when the update is too
-        small."""
+        :meth:`_costs` of the rest; ``(None, costs of run)`` when the update is cold
+        (no sample: its costs, the last steps, predict it well), too small, or the last
+        one was balanced."""
         comm, P = self.comm, self.comm.size
         local, cost, owner, lo = self._costs(expected, run)
         n_cont = comm.allreduce(int(np.count_nonzero(cont[run])))
@@ -331,10 +330,10 @@ class CostBalancer:
         rest[rves] = False
         done = np.asarray(comm.allgather(done), float)
         # the rest's costs in the measured scale: a warm-started update's relaxations are
-        # shorter than the last ones by a common factor (0.5-0.8), and costs that keep
-        # the old scale would hand the ranks that did little in the first round too
-        # little in the second
-        scale = done.sum() / cost[first].sum() if cost[first].sum() > 0 else 1.0
+        # shorter than the last ones by a common factor, and costs that keep the old
+        # scale would hand the ranks that did little in the first round too little work
+        planned = cost[first].sum()
+        scale = done.sum() / planned if done.sum() > 0 and planned > 0 else 1.0
         costs = (np.flatnonzero(rest), cost[~first] * scale, owner[~first],
                  int((~first[:lo]).sum()))
         return (rves, result[:2], done + (0.0 if base is None else base)), costs

@@ -118,21 +118,6 @@ class RunTimers:
             run.count(name, n)
 
 
-def _warn_friction(packings, mu: float) -> None:
-    """Warn when a packing was prepared with more friction than ``mu``: the tangential
-    forces it carries above the new Coulomb limit slide, and a packing jammed with
-    friction (the shipped ellipse packings, ``mu_prep`` 0.5) can unjam, its stress
-    falling towards zero in the first relaxation."""
-    worst = max((p.meta["mu_prep"] for p in packings if p.meta.get("mu_prep") is not None),
-                default=None)
-    if worst is not None and mu < worst:
-        warnings.warn(f"dem_kernel: packing prepared with friction mu_prep={worst:g} is "
-                      f"relaxed with mu={mu:g}: contacts beyond the new Coulomb limit "
-                      "slide and the RVE may unjam (its stress falling towards zero); use "
-                      f"DEMParams(mu >= {worst:g}) or a packing prepared with less friction",
-                      RuntimeWarning, skip_file_prefixes=(_PACKAGE_DIR,))
-
-
 def _span(off, rves, length):
     """Flat indices off[r] + 0 .. length[r] - 1 of the listed RVEs, concatenated."""
     end = np.cumsum(length)
@@ -176,8 +161,19 @@ class BatchCore:
         return sizes
 
     def _warn_friction(self, packings) -> None:
-        """:func:`_warn_friction` for this batch's packings and friction."""
-        _warn_friction(packings, self.params.mu)
+        """Warn when a packing was prepared with more friction than ``params.mu``: the
+        tangential forces it carries above the new Coulomb limit slide, and a packing
+        jammed with friction (the shipped ellipse packings, ``mu_prep`` 0.5) can unjam,
+        its stress falling towards zero in the first relaxation."""
+        mu = self.params.mu
+        worst = max((p.meta["mu_prep"] for p in packings if p.meta.get("mu_prep") is not None),
+                    default=None)
+        if worst is not None and mu < worst:
+            warnings.warn(f"dem_kernel: packing prepared with friction mu_prep={worst:g} is "
+                          f"relaxed with mu={mu:g}: contacts beyond the new Coulomb limit "
+                          "slide and the RVE may unjam (its stress falling towards zero); "
+                          f"use DEMParams(mu >= {worst:g}) or a packing prepared with less "
+                          "friction", RuntimeWarning, skip_file_prefixes=(_PACKAGE_DIR,))
 
     def _set_time_steps(self, mmin) -> None:
         """Critical step sqrt(m_min / k_max) per RVE (``mmin`` its lightest grain) and

@@ -234,14 +234,13 @@ class CostBalancer:
         sample = None
         if 2 * n_new > n_run and n_new >= _MIN_SAMPLES * self.sample_every:
             rves = np.flatnonzero(new)[::self.sample_every]   # mostly new: a sample first
-            err, steps, work = None, np.zeros(0), 0.0
+            err, steps = None, np.zeros(0)
             try:
                 sample = (rves, None, 0.0)
                 if rves.size:
                     guest = _run_guest(batch, *records.pack_work(batch, rves, g, T, cont)[:2])
                     steps = np.maximum(guest._steps - guest._nramp, 0).astype(float)
-                    work = float(np.sum(guest._steps * np.diff(guest.poff)))
-                    sample = (rves, records.pack_results(guest), work)
+                    sample = (rves, records.pack_results(guest), _work(guest, guest._steps))
             except ValueError as e:
                 err = e
             _raise_everywhere(comm, err)
@@ -319,7 +318,7 @@ class CostBalancer:
         try:
             if hdr.shape[0]:
                 guest = _run_guest(batch, hdr, buf)
-                done = float(np.sum(guest._steps * np.diff(guest.poff)))
+                done = _work(guest, guest._steps)
                 result = records.pack_results(guest)
         except ValueError as e:
             err = e
@@ -375,10 +374,10 @@ class CostBalancer:
         work = 0.0 if base is None else float(base[comm.rank])   # DEM work done here
         try:
             resp = batch.apply(grad_du, temperature, active=here, start=start)
-            work += float(np.sum(resp.steps[kept] * np.diff(batch.poff)[kept]))
+            work += _work(batch, resp.steps, kept)
             if w_hdr is not None and w_hdr.shape[0]:
                 guest = _run_guest(batch, w_hdr, w_buf)
-                work += float(np.sum(guest._steps * np.diff(guest.poff)))
+                work += _work(guest, guest._steps)
                 result = records.pack_results(guest)
         except ValueError as e:
             err = e
@@ -414,6 +413,12 @@ def _features(batch, rves) -> np.ndarray:
     dev = np.sqrt(((eps - vol[:, None, None] * np.eye(d)) ** 2).sum(axis=(1, 2)))
     thermal = np.abs(batch._a1[rves] / batch._a0[rves] - 1.0)
     return np.column_stack([np.ones(len(rves)), dev, vol, thermal, batch._nramp[rves]])
+
+
+def _work(batch, steps, rves=slice(None)) -> float:
+    """DEM work (steps x particles) of RVEs ``rves`` of ``batch`` that took ``steps``
+    (n_rve,): the unit of the expected costs."""
+    return float(np.sum(steps[rves] * np.diff(batch.poff)[rves]))
 
 
 def _run_guest(batch, header, buf):

@@ -148,7 +148,8 @@ class DEMMaterial:
         (or sub-increment): once it fails, the cut attempts run every point from its
         commit (an avalanche still under way kept moving the continued RVEs, and the
         residual rose from one iterate to the next). 0 (default): off. Counted in
-        ``jumps``.
+        ``jumps`` (and ``last_jumps``, those of the last update: :meth:`rearranged`,
+        after which Newton starts its stall and stagnation windows again).
     share_identical : bool, optional
         Compute the RVEs of points with the same history label and the same inputs once
         and copy the result to the others (module docstring). False (default): every
@@ -217,6 +218,7 @@ class DEMMaterial:
         self.warm_start = bool(warm_start)
         self.jump_tol = float(jump_tol)
         self.jumps = 0                         # points marked jumped (jump_tol)
+        self.last_jumps = 0                    # ... by the last update (rearranged())
         self.share_identical = bool(share_identical)
         if not (np.isfinite(share_tol) and share_tol >= 0):
             raise ValueError(f"share_tol must be a finite number >= 0, got {share_tol!r}")
@@ -336,6 +338,7 @@ class DEMMaterial:
         if np.any(idle):
             self._extrapolate(resp, idle, total, temperature)
             self.skipped += int(idle.sum())
+        self.last_jumps = 0
         if self.jump_tol > 0 and previous is not None and self._attempts <= 1:
             self._mark_jumps(resp, previous, act, total)
         self._trial = (resp, act, total, temperature)
@@ -384,6 +387,7 @@ class DEMMaterial:
         new = pts[dev > self.jump_tol * scale]
         self._jumped[new] = True
         self.jumps += int(new.size)
+        self.last_jumps = int(new.size)
         self.batch.timers.count("rve_jumps", int(new.size))
 
     def _extrapolate(self, resp, pts, total, temperature, tangent=None):
@@ -443,6 +447,12 @@ class DEMMaterial:
             return None
         return self._ran.copy()
 
+    def rearranged(self) -> int:
+        """The points of this process marked jumped by the last :meth:`update`
+        (``jump_tol``: an avalanche that went over to another branch in this iterate);
+        Newton restarts its stall and stagnation windows after such an iterate."""
+        return self.last_jumps
+
     def _jumped_anywhere(self) -> bool:
         """Has a point jumped in this attempt, on any rank (the solver's choice of
         iterate to go back to is collective)?"""
@@ -459,6 +469,7 @@ class DEMMaterial:
         self._ran[:] = mark
         self._jumped[:] = False
         self._trial = None
+        self.last_jumps = 0
 
     def trial_snapshot(self):
         """The trial of the last :meth:`update` (the RVEs' trial states and responses,
@@ -499,6 +510,7 @@ class DEMMaterial:
 
     def _forget_trial(self) -> None:
         self.batch.discard()
+        self.last_jumps = 0
         self._ran[:] = False
         self._jumped[:] = False
         self._trial = None

@@ -12,7 +12,8 @@ The door has two parts:
   ``committed()``, ``update(grad_du, temperature)``, ``commit()``, ``outputs()``;
 * :class:`OptionalMaterialMethods`, what the solvers use *if it is there*, each with
   what it is for and what happens without it (``allocate``, ``discard``, ``predict``,
-  ``attempt_mark``/``rewind``, ``trial_snapshot``/``restore_trial``, ``state``/``set_state``, ``save``/``load``, ``snapshot``/``restore``). The solvers
+  ``attempt_mark``/``rewind``, ``trial_snapshot``/``restore_trial``, ``rearranged``,
+  ``state``/``set_state``, ``save``/``load``, ``snapshot``/``restore``). The solvers
   look these up only through :func:`optional_method`, which refuses any other name, so
   this list is the whole of what they may call.
 
@@ -147,6 +148,15 @@ class OptionalMaterialMethods(Protocol):
         bit (the next ``commit`` commits it); False if it cannot (the material changed
         its layout since), and the solver updates again instead."""
 
+    def rearranged(self) -> int:
+        """How many of this process's points went over to another equilibrium branch
+        in the last ``update`` (an avalanche: ``DEMMaterial(jump_tol=...)`` marks them
+        jumped). After an iterate in which any point on any process did, Newton starts
+        its stall and stagnation windows and its ``max_iter`` count again: the residual
+        then measures a collapse still spreading through the structure (it rises for
+        some iterations and falls once no point jumps any more), not a stalled
+        iteration. Without it, the windows run from the attempt's first iterate."""
+
     def state(self) -> dict[str, np.ndarray]:
         """The committed state as named arrays (copies): checkpoints
         (:mod:`fe2dem.checkpoint`), and the roll-back of a failed step if there is no
@@ -182,7 +192,7 @@ class OptionalMaterialMethods(Protocol):
 
 #: every optional method of the door
 OPTIONAL_METHODS = ("allocate", "discard", "predict", "attempt_mark", "rewind",
-                    "trial_snapshot", "restore_trial", "state",
+                    "trial_snapshot", "restore_trial", "rearranged", "state",
                     "set_state", "save", "load", "snapshot", "restore", "use_timers",
                     "memory_bytes")
 

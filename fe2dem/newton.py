@@ -9,7 +9,9 @@ the Dirichlet increment lifted into it (so a displacement-driven step has a non-
 reference). Besides Eq. 22 an attempt may end on the stall test (a DEM noise floor,
 accepted), the noise-floor test (no progress, and halving the increment did not lower
 the residual: RVEs that jumped to other equilibria; accepted) or the stagnation test
-(failed). A step that fails (non-finite values,
+(failed). The windows of these tests and the ``max_iter`` count start again after an
+iterate in which RVEs went over to other branches (the material's ``rearranged``): the
+residual of a collapse under way rises before it falls. A step that fails (non-finite values,
 ``max_iter`` reached, no progress, growth by ``divergence`` times ``R_0``) is retried
 with half the increment (loads at the intermediate time, Gauss-point temperatures
 interpolated linearly), up to ``max_cuts`` times; then, with
@@ -191,7 +193,12 @@ class NewtonSolver:
         predictor = o.predictor and optional_method(p.material, "predict") is not None
         marker = optional_method(p.material, "attempt_mark")
         snapshot = optional_method(p.material, "trial_snapshot")
-        for it in range(o.max_iter + 1):
+        rearranged = optional_method(p.material, "rearranged")
+        comm = p.spaces.mesh.comm
+        since = 0           # the windows of the tests run from this iterate (an avalanche)
+        it = -1
+        while True:
+            it += 1
             predicted = predictor and it == 0
             mark = _ITERATE_ALONE if (predicted or marker is None) else marker()
             try:
@@ -204,6 +211,8 @@ class NewtonSolver:
             if not np.isfinite(nrm):
                 p.last_failure = "non-finite residual"
                 return False
+            if rearranged is not None and comm.allreduce(int(rearranged())) > 0:
+                since = it      # points went over to other branches: a collapse under way
             if it == 0:
                 floors = self._floors(nrm)
             if predicted:
@@ -215,11 +224,12 @@ class NewtonSolver:
                 trial = self._trial_copy(snapshot) if mark is None else None
                 best = (nrm, p.u.x.array.copy(), mark, trial)
                 self.attempt_best = nrm
-            stop = self._stop(T, residuals, best, floors, result, cut_from)
+            stop = self._stop(T, residuals, best, floors, result, cut_from, since)
             if stop is not None:
                 return stop
-            if it == o.max_iter or nrm > o.divergence * max(residuals[0], floors[0]):
-                p.last_failure = "iteration cap" if it == o.max_iter else "residual growth"
+            capped = it - since == o.max_iter
+            if capped or nrm > o.divergence * max(residuals[0], floors[0]):
+                p.last_failure = "iteration cap" if capped else "residual growth"
                 return False
             if not p.solve_linear(b):
                 return False
@@ -228,7 +238,6 @@ class NewtonSolver:
                 p.last_failure = f"linear solve failed ({p.ksp.getConvergedReason()})"
                 return False
             self._correct(accel, first=it == 0, rising=it > 0 and nrm > residuals[-2])
-        return False
 
     def _floors(self, r0: float):
         """(atol, stall floor, internal force norm) of an attempt whose first residual
@@ -242,14 +251,16 @@ class NewtonSolver:
             stall_floor = max(stall_floor, self.accepted_residual)
         return atol, stall_floor, fint
 
-    def _stop(self, T, residuals, best, floors, result, cut_from):
+    def _stop(self, T, residuals, best, floors, result, cut_from, since=0):
         """After an iterate: True to accept the attempt (the stall test, or the noise
-        floor at the best iterate), False to fail it (stagnation), None to go on."""
+        floor at the best iterate), False to fail it (stagnation), None to go on.
+        ``since``: the last iterate in which RVEs went over to other branches (the
+        material's ``rearranged``); the stall and stagnation windows start after it."""
         p, o = self.problem, self.options
-        if self._stalled(residuals, floors[1]):
+        if self._stalled(residuals, floors[1], since):
             return self._accept_best(T, residuals, best,
                                      self._stall_scale(residuals, floors[1]), result)
-        if not self._stagnated(residuals):
+        if not self._stagnated(residuals[since:]):
             return None
         if self._at_noise_floor(best[0], cut_from, floors[2]):
             if self._accept_best(T, residuals, best, best[0], result):
@@ -362,11 +373,13 @@ class NewtonSolver:
         p.u.x.array[:] -= p.correction.x.array
 
     # -- stopping tests ----------------------------------------------------------------
-    def _stalled(self, residuals, floor: float = 0.0) -> bool:
+    def _stalled(self, residuals, floor: float = 0.0, since: int = 0) -> bool:
         """The stall test of ``stall_tol`` and ``stall_atol_rel`` (``floor``: the
-        latter times the internal force norm; see NewtonOptions)."""
+        latter times the internal force norm; see NewtonOptions), its window over the
+        iterates after ``since``."""
         scale = self._stall_scale(residuals, floor)
-        return (scale > 0.0 and self._no_progress(residuals, self.options.stall_window)
+        return (scale > 0.0
+                and self._no_progress(residuals[since:], self.options.stall_window)
                 and min(residuals[1:]) <= scale)
 
     def _stall_scale(self, residuals, floor: float) -> float:

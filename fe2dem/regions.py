@@ -28,7 +28,7 @@ from .material import GaussPointMaterial, MaterialResponse, optional_method
 
 #: optional methods joined over the regions (``save``/``load`` write one file per region)
 _JOINED = ("discard", "predict", "attempt_mark", "rewind", "trial_snapshot",
-           "restore_trial", "state", "set_state", "save",
+           "restore_trial", "rearranged", "state", "set_state", "save",
            "load", "snapshot", "restore", "use_timers", "memory_bytes")
 
 
@@ -131,6 +131,9 @@ class MaterialsByRegion:
 
     def _restore_trial(self, snap) -> bool:
         return all([m.restore_trial(snap[t]) for t, m in self.materials.items()])
+
+    def _rearranged(self) -> int:
+        return int(sum(m.rearranged() for m in self.materials.values()))
 
     def _state(self) -> dict[str, np.ndarray]:
         return {f"{t}/{k}": v for t, m in self.materials.items() for k, v in m.state().items()}

@@ -98,7 +98,10 @@ class NewtonOptions(_Record):
         See ``atol`` (1e-10: round-off for exact materials; a noisy DEM response may
         need e.g. 1e-6).
     max_iter : int >= 1
-        Newton iterations per (sub-)increment.
+        Newton iterations per (sub-)increment, counted from the last iterate in which
+        points of the material went over to other branches (its ``rearranged``: an
+        avalanche spreading through the structure; a point does so at most once per
+        attempt).
     max_cuts : int >= 0
         How often an increment may be halved before :class:`ConvergenceError`.
     divergence : float > 1
@@ -148,7 +151,11 @@ class NewtonOptions(_Record):
         End an attempt as failed (and cut the step) once this many iterations in a row
         brought ||R|| no lower than 90 % of its best before them, instead of running on
         to ``max_iter`` (default 8): a fixed tangent can fall into a two-state cycle of
-        a frictional RVE's branches; the halved step converges. None: off.
+        a frictional RVE's branches; the halved step converges. None: off. Like the
+        stall window, it counts the iterates after the last one in which points went
+        over to other branches (the material's ``rearranged``): while an avalanche
+        spreads the residual rises, then falls once no point jumps (the paper's 5 beta0
+        anisotropy column with RVE B: 494 -> 16 300 -> 10 N/m in one attempt).
     predictor : bool
         Materials with a ``predict`` method (``DEMMaterial``): the first iterate of
         every increment is the material's extrapolation through its committed tangent

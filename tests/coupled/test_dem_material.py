@@ -396,7 +396,7 @@ def test_jumped_points_continue_from_their_trial(packing):
     more than its tangent predicts is marked jumped and continues from its trial (no
     re-run from the commit); the others restart from their commits, bit for bit; a
     new attempt (discard) forgets the marks, and a second attempt since the last commit
-    (a cut) marks none."""
+    (a cut) marks none. ``rearranged`` counts the points the last update marked."""
     g1 = np.zeros((3, 2, 2))
     g1[:, 0, 1] = g1[:, 1, 0] = 1e-4
     g2 = g1.copy()
@@ -411,7 +411,9 @@ def test_jumped_points_continue_from_their_trial(packing):
     assert m.attempt_mark() is not None and m.jumps == 0
     assert np.array_equal(m.update(g2, T).stress, s2)    # marked after this update
     assert m.jumps == 2 and m.attempt_mark() is None
+    assert m.rearranged() == 2                  # those of the last update (Newton's windows)
     s3 = m.update(g2, T).stress
+    assert m.rearranged() == 0                  # a point jumps once per attempt
     assert np.all(m.last_steps[:2] <= 2) and np.all(steps2[:2] > 20)   # continued
     assert np.allclose(s3[:2], s2[:2], rtol=0, atol=1e-3 * np.abs(s2).max())
     assert m.last_steps[2] == steps2[2] and np.array_equal(s3[2], s2[2])  # restarted
@@ -421,7 +423,7 @@ def test_jumped_points_continue_from_their_trial(packing):
     m.discard()                                 # a second attempt since the commit (the
     m.update(g1, T)                             # first failed): no point continues
     m.update(g2, T)
-    assert m.jumps == 2 and m.attempt_mark() is not None
+    assert m.jumps == 2 and m.attempt_mark() is not None and m.rearranged() == 0
     m.commit()                                  # the next step's first attempt marks again
     m.discard()
     m.update(g1, T)

@@ -566,21 +566,23 @@ class WarmElastic(NoisyElastic):
         return r
 
 
-def warm_hollow_disk(wrap):
+def warm_hollow_disk(wrap, stiff=3.0, **newton):
     """The hollow disk (3 x 12 cells), steady heat to T0 = 50 °C, with the thermo-elastic
-    law wrapped by ``wrap(law)`` (None: the plain law) and a Newton tangent three times
-    too stiff (eps_f 1e-4, 40 iterations, no cuts, stall_tol 0.05)."""
+    law wrapped by ``wrap(law)`` (None: the plain law) and a Newton tangent ``stiff``
+    times the law's (eps_f 1e-4, 40 iterations, no cuts, stall_tol 0.05, unless
+    ``newton`` says otherwise)."""
     from meshes import hollow_disk
     mesh, _, ft = hollow_disk.build(3, 12, order=2)
     E, nu = 8.8e6, 0.372
     K, G = E / (2 * (1 - nu)), E / (2 * (1 + nu))
-    stiff = 3.0 * np.array([[K + G, K - G, 0], [K - G, K + G, 0], [0, 0, 2 * G]])
+    tangent = stiff * np.array([[K + G, K - G, 0], [K - G, K + G, 0], [0, 0, 2 * G]])
     law = ThermoElastic(E, nu, 1e-4, initial_stress=-20e3)
     law.allocate(Spaces(mesh).n_points)
     return Scene(mesh, ft, law if wrap is None else wrap(law),
                  heat_options=HeatOptions(mode="steady"),
-                 newton=NewtonOptions(eps_f=1e-4, max_iter=40, max_cuts=0,
-                                      stall_tol=0.05, tangent=stiff),
+                 newton=NewtonOptions(**dict(dict(eps_f=1e-4, max_iter=40, max_cuts=0,
+                                                  stall_tol=0.05, tangent=tangent),
+                                             **newton)),
                  stepping=TimeStepping(verbose=False),
                  thermal_bcs=[Temperature(1, 50.0), Temperature(2, 0.0)],
                  mechanical_bcs=[Pressure(1, 20e3), Pressure(2, 20e3)])
@@ -704,6 +706,67 @@ def test_stagnating_newton_ends_early_with_a_clear_failure():
     with pytest.raises(ValueError, match="stagnation"):
         Scene(mesh, ft, ThermoElastic(8.8e6, 0.372, 1e-4), stepping=TimeStepping(verbose=False),
               newton=NewtonOptions(stagnation=1))
+
+
+class CollapsingElastic(NoisyElastic):
+    """A thermo-elastic law whose points go over to another branch one group after the
+    other during an attempt, as an avalanche spreading through a DEM column
+    (``DEMMaterial(jump_tol=...)``): update ``i`` of an attempt (``i`` = 1 .. ``k``)
+    moves a further ``1/k`` of the points onto a branch with a pressure ``drift``
+    (its sign varying from point to point), so the residual rises for ``k`` iterates;
+    then the law is linear on the new branch. ``rearranged`` (the door's) reports
+    the points moved by the last update; :class:`QuietCollapse` has no such method."""
+
+    def __init__(self, base, drift, k):
+        super().__init__(base, 0.0)
+        self.drift, self.k, self.count, self.last = drift, k, 0, 0
+
+    def discard(self):
+        self.count = self.last = 0
+        self.base.discard()
+
+    def update(self, grad_du, temperature, active=None):
+        r = self.base.update(grad_du, temperature, active)
+        n = len(r.stress)
+        group = np.arange(n) % self.k              # the update that moves each point
+        moved = group < self.count
+        self.last = int(np.sum(group == self.count - 1)) if self.count <= self.k else 0
+        sign = np.sign(np.sin(1.7 * np.arange(n) + 0.3))
+        r.stress = r.stress + (self.drift * moved * sign)[:, None, None] * np.eye(2)
+        self.count += 1
+        return r
+
+    def rearranged(self):
+        return self.last
+
+
+class QuietCollapse(CollapsingElastic):
+    rearranged = None           # the same law, without the door's method
+
+
+def test_newton_follows_a_collapse_while_points_go_over_to_other_branches():
+    """The paper's 5 beta0 column with RVE B stopped at its third step: an avalanche
+    spreading through the column made the residual rise for eight iterates (494 ->
+    16 300 N/m), the stagnation test failed every attempt down to 1/64 of the
+    increment. With the material's ``rearranged`` the windows start again after each
+    iterate in which points jumped: the attempt follows the collapse and converges by
+    Eq. 22 to the equilibrium of the new branch (that of a material on it from the
+    start); without it, the same attempt fails on no progress."""
+    k, newton = 6, dict(stagnation=4, stall_tol=None, max_iter=20)
+    exact = warm_hollow_disk(lambda law: CollapsingElastic(law, 2e4, k), 1.0, **newton)
+    sc = warm_hollow_disk(lambda law: CollapsingElastic(law, 2e4, k), 1.0, **newton)
+    exact.mechanics.material.count = k + 1           # on the new branch from the start
+    exact.mechanics.material.discard = exact.mechanics.material.base.discard
+    exact.step()
+    info = sc.step()
+    r = info.newton.residuals
+    assert not info.newton.stalled and r[-1] <= 1e-4 * r[0]
+    assert max(r[2:k + 2]) > 1.5 * r[1]                # the residual rose on the way
+    scale = np.abs(exact.u.x.array).max()
+    assert np.abs(sc.u.x.array - exact.u.x.array).max() < 1e-3 * scale
+    quiet = warm_hollow_disk(lambda law: QuietCollapse(law, 2e4, k), 1.0, **newton)
+    with pytest.raises(ConvergenceError, match="no progress in 4 iterations"):
+        quiet.step()
 
 
 class PredictingNonlinear(NonlinearElastic):

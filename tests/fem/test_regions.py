@@ -119,7 +119,10 @@ def test_attempt_marks_join_and_none_in_one_region_is_none_for_all():
 class _Copied(ThermoElastic):
     """ThermoElastic with the door's trial copies (None: nothing to copy; restore_trial
     answers ``ok``)."""
-    snap, ok = "trial", True
+    snap, ok, moved = "trial", True, 0
+
+    def rearranged(self):
+        return self.moved
 
     def trial_snapshot(self):
         return self.snap
@@ -131,7 +134,8 @@ class _Copied(ThermoElastic):
 
 def test_trial_snapshots_join_and_one_region_without_a_copy_or_a_restore_fails_all():
     """Going back to a best iterate through trial copies needs one from every region;
-    the joined restore succeeds only if every region's does."""
+    the joined restore succeeds only if every region's does. The points that went over
+    to other branches (``rearranged``) add up over the regions."""
     mesh, cells, facets = _bar(5, 1)
     scene = _scene({t: _Copied(*MATS[t - 1]) for t in (1, 2)}, cells, mesh, facets)
     m = scene.material
@@ -142,3 +146,5 @@ def test_trial_snapshots_join_and_one_region_without_a_copy_or_a_restore_fails_a
     assert not m.restore_trial({1: "a", 2: "b"})
     m.materials[2].snap = None
     assert m.trial_snapshot() is None
+    m.materials[1].moved, m.materials[2].moved = 3, 4     # rearranged: the regions' sum
+    assert m.rearranged() == 7

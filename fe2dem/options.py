@@ -25,7 +25,8 @@ def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
                stall_atol_rel: float = 0.0, atol_rel: float = 1e-10,
                stall_committed: bool = False, noise_cut: float = 0.0) -> None:
     """``--eps-f``, ``--stall-tol``, ``--stall-atol-rel``, ``--atol-rel``,
-    ``--stall-committed``, ``--noise-cut``, ``--noise-cap``, ``--aitken``, ``--anderson`` (see
+    ``--stall-committed``, ``--noise-cut``, ``--noise-cap``, ``--max-iter``, ``--aitken``,
+    ``--anderson`` (see
     :class:`fe2dem.scene_options.NewtonOptions`); 0 switches a stall test off. All are
     relative tolerances: ``--eps-f`` in (0, 1), the others in [0, 1)."""
     parser.add_argument("--eps-f", type=cli.tolerance, default=0.01,
@@ -55,6 +56,12 @@ def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
                         help="... if that residual is also below this times the internal "
                              f"force norm, in (0, 1) (default {NOISE_CAP:g}; the paper's "
                              "5 beta0 column needs 0.2)")
+    parser.add_argument("--max-iter", type=cli.int_at_least(1),
+                        default=NewtonOptions.max_iter,
+                        help="Newton iterations per attempt, >= 1, counted from the last "
+                             "iterate in which RVEs jumped to other branches (a collapse "
+                             f"under way; default {NewtonOptions.max_iter}; the paper's 5 "
+                             "beta0 anisotropy column with RVE B needs 50)")
     parser.add_argument("--aitken", action="store_true",
                         help="Aitken relaxation of the Newton corrections (a too-stiff "
                              "tangent; breaks the two-state cycles of frictional RVEs)")
@@ -80,6 +87,7 @@ def newton_options(args: argparse.Namespace, **more) -> NewtonOptions:
                          noise_cut=getattr(args, "noise_cut", 0.0) or None,
                          noise_cap_rel=getattr(args, "noise_cap", NOISE_CAP),
                          stabilize=getattr(args, "stabilize", None),
+                         max_iter=getattr(args, "max_iter", NewtonOptions.max_iter),
                          **_acceleration(args)).replace(**more)
 
 

@@ -59,6 +59,7 @@ CASES = [
     (COL, ["--jump-tol=-0.1"], 2, "--jump-tol"),
     (ANI, ["--jump-tol", "x"], 2, "--jump-tol"),
     (COL, ["--anderson=-1"], 2, "--anderson"),
+    (ANI, ["--max-iter", "0"], 2, "--max-iter"),
     (COL, ["--rve-solver", "newton"], 2, "explicit"),
     (COL, ["--conductivity", "-2.4"], 2, "--conductivity"),
     (COL, ["--packing", "{no_datasets}"], 1, "no_datasets.h5"),

@@ -51,6 +51,17 @@ def test_stabilize_switch(capsys):
         NewtonOptions(stabilize=0.0)
 
 
+def test_max_iter_switch(capsys):
+    p = argparse.ArgumentParser()
+    options.add_newton(p)
+    assert options.newton_options(p.parse_args([])).max_iter == NewtonOptions.max_iter
+    assert options.newton_options(p.parse_args(["--max-iter", "50"])).max_iter == 50
+    for bad in ("0", "-3", "2.5"):
+        with pytest.raises(SystemExit):
+            p.parse_args(["--max-iter", bad])
+        assert "--max-iter" in capsys.readouterr().err
+
+
 def test_newton_options_refuse_an_unknown_field():
     p = argparse.ArgumentParser()
     options.add_newton(p)

@@ -211,7 +211,7 @@ class NewtonSolver:
             if not np.isfinite(nrm):
                 p.last_failure = "non-finite residual"
                 return False
-            if rearranged is not None and comm.allreduce(int(rearranged())) > 0:
+            if rearranged is not None and self._collapsing(rearranged(), comm):
                 since = it      # points went over to other branches: a collapse under way
             if it == 0:
                 floors = self._floors(nrm)
@@ -238,6 +238,13 @@ class NewtonSolver:
                 p.last_failure = f"linear solve failed ({p.ksp.getConvergedReason()})"
                 return False
             self._correct(accel, first=it == 0, rising=it > 0 and nrm > residuals[-2])
+
+    def _collapsing(self, moved: int, comm) -> bool:
+        """Did more than ``collapse_share`` of all Gauss points (and at least one) go
+        over to other branches in the last update (``moved`` on this process;
+        collective)?"""
+        moved, total = comm.allreduce(np.array([moved, self.problem.spaces.n_points]))
+        return moved > 0 and moved > self.options.collapse_share * total
 
     def _floors(self, r0: float):
         """(atol, stall floor, internal force norm) of an attempt whose first residual

@@ -147,6 +147,13 @@ class NewtonOptions(_Record):
         (default): off.
     noise_cap_rel : float in (0, 1)
         See ``noise_cut`` (default 0.05).
+    collapse_share : float in [0, 1)
+        An iterate in which more than this share of all Gauss points went over to
+        other branches (the material's ``rearranged``; at least one point) starts the
+        stall and stagnation windows and the ``max_iter`` count again: a collapse
+        under way, whose residual rises before it falls. Default 0.01: the single
+        points that still jump now and then once Newton has settled on a plateau do
+        not hold an attempt open. 0: any point.
     stagnation : int >= 2, optional
         End an attempt as failed (and cut the step) once this many iterations in a row
         brought ||R|| no lower than 90 % of its best before them, instead of running on
@@ -198,6 +205,7 @@ class NewtonOptions(_Record):
     stall_committed: bool = False
     noise_cut: float | None = None
     noise_cap_rel: float = 0.05
+    collapse_share: float = 0.01
     stagnation: int | None = 8
     predictor: bool = True
     acceleration: str | None = None
@@ -222,6 +230,7 @@ class NewtonOptions(_Record):
         _flag(o, "stall_committed", self.stall_committed)
         _optional(_number, o, "noise_cut", self.noise_cut, 0.0, 1.0)
         _number(o, "noise_cap_rel", self.noise_cap_rel, 0.0, 1.0)
+        _number(o, "collapse_share", self.collapse_share, 0.0, 1.0, False)
         _optional(_integer, o, "stagnation", self.stagnation, 2)
         _flag(o, "predictor", self.predictor)
         _choice(o, "acceleration", self.acceleration, ACCELERATIONS)

@@ -751,7 +751,8 @@ def test_newton_follows_a_collapse_while_points_go_over_to_other_branches():
     increment. With the material's ``rearranged`` the windows start again after each
     iterate in which points jumped: the attempt follows the collapse and converges by
     Eq. 22 to the equilibrium of the new branch (that of a material on it from the
-    start); without it, the same attempt fails on no progress."""
+    start); without it, or when fewer points than ``collapse_share`` of them jump in
+    an iterate, the same attempt fails on no progress."""
     k, newton = 6, dict(stagnation=4, stall_tol=None, max_iter=20)
     exact = warm_hollow_disk(lambda law: CollapsingElastic(law, 2e4, k), 1.0, **newton)
     sc = warm_hollow_disk(lambda law: CollapsingElastic(law, 2e4, k), 1.0, **newton)
@@ -767,6 +768,13 @@ def test_newton_follows_a_collapse_while_points_go_over_to_other_branches():
     quiet = warm_hollow_disk(lambda law: QuietCollapse(law, 2e4, k), 1.0, **newton)
     with pytest.raises(ConvergenceError, match="no progress in 4 iterations"):
         quiet.step()
+    # a sixth of the points per update is not more than half of them: no restart
+    few = warm_hollow_disk(lambda law: CollapsingElastic(law, 2e4, k), 1.0,
+                           collapse_share=0.5, **newton)
+    with pytest.raises(ConvergenceError, match="no progress in 4 iterations"):
+        few.step()
+    with pytest.raises(ValueError, match="collapse_share"):
+        NewtonOptions(collapse_share=1.0)
 
 
 class PredictingNonlinear(NonlinearElastic):

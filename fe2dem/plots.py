@@ -352,11 +352,13 @@ def draw(out, summary: dict | None = None) -> list[str]:
 
 def main(argv=None) -> int:
     """``python -m fe2dem.plots OUT``: one line per picture, or one error line."""
-    argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 1:
-        print("usage: python -m fe2dem.plots OUT (a demo's output folder)", file=sys.stderr)
-        return 2
-    out = Path(argv[0])
+    import argparse
+    parser = argparse.ArgumentParser(
+        prog="python -m fe2dem.plots",
+        description="Draw a finished demo run's pictures from its summary.json and "
+                    f"{DATA} (the same as the demo's --plots).")
+    parser.add_argument("out", metavar="OUT", help="the demo's output folder (--out)")
+    out = Path(parser.parse_args(sys.argv[1:] if argv is None else argv).out)
     if not (out / "summary.json").is_file() or not (out / DATA).is_file():
         print(f"fe2dem.plots: error: {out} holds no summary.json and {DATA} of a "
               "finished demo run", file=sys.stderr)

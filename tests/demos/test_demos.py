@@ -173,7 +173,8 @@ def test_no_pictures_unless_asked(tmp_path):
 
 def test_plots_drawn_later_from_the_run_folder_are_the_same(tmp_path):
     """``python -m fe2dem.plots OUT`` draws, from summary.json and plot_data.h5 alone,
-    the pictures the demo draws with ``--plots``; a folder without them is one line."""
+    the pictures the demo draws with ``--plots``; a folder without them is one line,
+    ``--help`` its help and a missing folder argparse's usage line."""
     import matplotlib.image as image
     run_demo("hollow_disk.py", tmp_path / "a", "--material", "elastic", "--T0", "20", "50",
              "--plots")
@@ -190,6 +191,12 @@ def test_plots_drawn_later_from_the_run_folder_are_the_same(tmp_path):
                           capture_output=True, text=True, cwd=DEMOS.parent, timeout=120)
     assert proc.returncode == 1 and len(proc.stderr.strip().splitlines()) == 1
     assert "holds no summary.json" in proc.stderr
+    proc = subprocess.run([sys.executable, "-m", "fe2dem.plots", "--help"],
+                          capture_output=True, text=True, cwd=DEMOS.parent, timeout=120)
+    assert proc.returncode == 0 and "OUT" in proc.stdout        # help, not an error
+    proc = subprocess.run([sys.executable, "-m", "fe2dem.plots"],
+                          capture_output=True, text=True, cwd=DEMOS.parent, timeout=120)
+    assert proc.returncode == 2 and "OUT" in proc.stderr.strip().splitlines()[-1]
 
 
 def test_hollow_disk_without_thermal_load_gives_null_with_reason(tmp_path):

@@ -296,10 +296,12 @@ class CostBalancer:
         one was balanced."""
         comm, P = self.comm, self.comm.size
         local, cost, owner, lo = self._costs(expected, run)
-        n_cont = comm.allreduce(int(np.count_nonzero(cont[run])))
+        # the same answer on every rank (global counts and measures); the count of
+        # continued RVEs, a collective, only when the others leave two rounds possible
         if (self.first_share <= 0.0 or cost.size < self.round_min * P
-                or (base is None and 2 * n_cont <= cost.size)
-                or self.last_real_imbalance <= 1.0 + self.tol):
+                or self.last_real_imbalance <= 1.0 + self.tol
+                or (base is None and 2 * comm.allreduce(int(np.count_nonzero(cont[run])))
+                    <= cost.size)):
             return None, (local, cost, owner, lo)
         first = first_round(cost, self.first_share)
         self.two_rounds += 1

@@ -25,6 +25,7 @@ raised and the committed sub-increments are undone. The options are a
 
 from __future__ import annotations
 
+import itertools
 import weakref
 from dataclasses import dataclass, field
 
@@ -196,9 +197,7 @@ class NewtonSolver:
         rearranged = optional_method(p.material, "rearranged")
         comm = p.spaces.mesh.comm
         since = 0           # the windows of the tests run from this iterate (an avalanche)
-        it = -1
-        while True:
-            it += 1
+        for it in itertools.count():
             predicted = predictor and it == 0
             mark = _ITERATE_ALONE if (predicted or marker is None) else marker()
             try:
@@ -267,7 +266,7 @@ class NewtonSolver:
         if self._stalled(residuals, floors[1], since):
             return self._accept_best(T, residuals, best,
                                      self._stall_scale(residuals, floors[1]), result)
-        if not self._stagnated(residuals[since:]):
+        if not self._stagnated(residuals, since):
             return None
         if self._at_noise_floor(best[0], cut_from, floors[2]):
             if self._accept_best(T, residuals, best, best[0], result):
@@ -395,10 +394,11 @@ class NewtonSolver:
         o = self.options
         return max(o.stall_tol * residuals[0] if o.stall_tol else 0.0, floor)
 
-    def _stagnated(self, residuals) -> bool:
-        """The stagnation test (see NewtonOptions)."""
+    def _stagnated(self, residuals, since: int = 0) -> bool:
+        """The stagnation test (see NewtonOptions), its window over the iterates after
+        ``since``."""
         w = self.options.stagnation
-        return w is not None and self._no_progress(residuals, w)
+        return w is not None and self._no_progress(residuals[since:], w)
 
     @staticmethod
     def _no_progress(residuals, w: int) -> bool:

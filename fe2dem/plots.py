@@ -12,6 +12,7 @@ plotted compression positive, as in the paper (the solver is tension positive).
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -352,7 +353,6 @@ def draw(out, summary: dict | None = None) -> list[str]:
 
 def main(argv=None) -> int:
     """``python -m fe2dem.plots OUT``: one line per picture, or one error line."""
-    import argparse
     parser = argparse.ArgumentParser(
         prog="python -m fe2dem.plots",
         description="Draw a finished demo run's pictures from its summary.json and "

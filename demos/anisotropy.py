@@ -69,8 +69,7 @@ options.add_jump_tol(parser, 0.02)
 options.add_resume(parser, "a phase")
 parser.add_argument("--out", default="output/anisotropy", help="output folder")
 options.add_plots(parser)
-args = parser.parse_args()
-cli.install_error_handler(args)         # user errors in one line (--debug: tracebacks)
+args = options.parse(parser)         # user errors in one line (--debug: tracebacks)
 
 import dem_kernel
 from dem_kernel.element_test import element_test

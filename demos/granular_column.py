@@ -110,8 +110,7 @@ options.add_rve_solver(parser)
 options.add_jump_tol(parser, 0.02)
 options.add_resume(parser, "a phase")
 options.add_plots(parser)
-args = parser.parse_args()
-cli.install_error_handler(args)                 # user errors in one line (--debug: tracebacks)
+args = options.parse(parser)                 # user errors in one line (--debug: tracebacks)
 
 sigma0 = 20e3                                   # Pa, confining stress (compression +)
 mu = 0.5

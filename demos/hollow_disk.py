@@ -327,8 +327,7 @@ def report(res: dict) -> None:
 
 # +
 parser = command_line()
-args = parser.parse_args()
-cli.install_error_handler(args)         # user errors in one line (--debug: tracebacks)
+args = options.parse(parser)         # user errors in one line (--debug: tracebacks)
 T0_list = args.T0 or ([10.0, 25.0, 50.0] if args.paper else [50.0])
 n_radial = args.n_radial or (10 if args.paper else 4)
 n_circ = args.n_circ or (40 if args.paper else 16)

@@ -169,6 +169,11 @@ def record_boundary(hist: dict, scene, info, sides: dict, corner) -> None:
     # damper force / internal force of a stabilised step (0: none; NewtonOptions.stabilize)
     hist.setdefault("stabilization", [0.0] * (len(hist["stalled"]) - 1)).append(
         float(info.newton.stabilization if info.newton.stabilized else 0.0))
+    # ... and what it left at the end of the step (settle), with its sub-increments
+    n = len(hist["stalled"]) - 1
+    hist.setdefault("imbalance", [0.0] * n).append(
+        float(info.newton.imbalance if info.newton.stabilized else 0.0))
+    hist.setdefault("settled", [0] * n).append(int(info.newton.settled))
 
 
 # ------------------------------------------------------------------ resumable cases

@@ -62,6 +62,8 @@ class NewtonResult:
     noise_floor: float = 0.0               # ||R|| accepted by the noise-floor test (0: none)
     stabilized: bool = False               # part of the step committed stabilised
     stabilization: float = 0.0             # largest viscous force / internal force norm
+    settled: int = 0                       # damped sub-increments at the end loads (settle)
+    imbalance: float = 0.0                 # viscous force / internal force norm at the end
 
     @property
     def relative_residual(self) -> float:
@@ -115,6 +117,7 @@ class NewtonSolver:
             return self._hold(t_new, result)
         saved, t_done = None, t_old
         cuts_left = self.options.max_cuts
+        imbalance = 0.0            # viscous force / internal force norm of the last commit
         if self.stabilizing and self.options.stabilize is not None:
             p.set_stabilization(self.options.stabilize)
             result.stabilized = True
@@ -131,9 +134,8 @@ class NewtonSolver:
                         saved = self._save_committed()
                     damped = p.stabilization > 0.0
                     if damped:
-                        result.stabilization = max(result.stabilization,
-                                                   p.stabilization_force_norm()
-                                                   / max(p.internal_force_norm(), 1e-300))
+                        imbalance = self._imbalance()
+                        result.stabilization = max(result.stabilization, imbalance)
                     p.commit()
                     p.equilibrated = not damped     # the damper's force is out of balance
                     self.accepted_residual = float(result.residuals[-1])
@@ -153,13 +155,54 @@ class NewtonSolver:
                     ds, cut_from = 1.0 - s, None
                     continue
                 ds *= 0.5
+            if result.stabilized and self.options.settle and imbalance > STABILIZE_OFF:
+                if saved is None:
+                    saved = self._save_committed()
+                imbalance = self._settle(t_new, T_new, result, imbalance)
         except BaseException:
             self._undo(saved, t_old, t_done)
             raise
         finally:
             p.set_stabilization(0.0)
-        self.stabilizing = result.stabilized and result.stabilization > STABILIZE_OFF
+        result.imbalance = imbalance
+        self.stabilizing = result.stabilized and (
+            imbalance if self.options.settle else result.stabilization) > STABILIZE_OFF
         return result
+
+    def _imbalance(self) -> float:
+        """The damper's force over the internal force norm in the current iterate: the
+        force the committed state will be out of balance by."""
+        p = self.problem
+        return p.stabilization_force_norm() / max(p.internal_force_norm(), 1e-300)
+
+    def _settle(self, t: float, T: np.ndarray, result: NewtonResult,
+                imbalance: float) -> float:
+        """Pseudo-transient continuation at the step's end loads (``NewtonOptions.
+        settle``) from a damped commit out of balance by ``imbalance`` (its damper's
+        force over the internal force norm): damped sub-increments that hold the
+        loads, each committed, until one's imbalance falls below STABILIZE_OFF; the
+        factor follows the ratio of the last two imbalances (switched evolution
+        relaxation, Mulder & van Leer 1985). Returns the last imbalance."""
+        p, o = self.problem, self.options
+        s = s_max = o.stabilize
+        while result.settled < o.settle and imbalance > STABILIZE_OFF:
+            p.set_stabilization(s)
+            if not self.attempt(t, T, result, None):
+                p.u.x.array[:] = p.u_n.x.array
+                if s >= s_max:            # the damper at its full factor failed
+                    break
+                s = min(s_max, 4.0 * s)
+                continue
+            ratio = self._imbalance()
+            p.commit()
+            p.equilibrated = False        # out of balance by the damper's force
+            self.accepted_residual = float(result.residuals[-1])
+            result.settled += 1
+            result.increments += 1
+            result.stabilization = max(result.stabilization, ratio)
+            s = float(np.clip(s * ratio / imbalance, 1e-3 * s_max, s_max))
+            imbalance = ratio
+        return imbalance
 
     def _give_up(self, t_old, t_new, ds, result) -> ConvergenceError:
         o = self.options

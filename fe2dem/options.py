@@ -26,7 +26,7 @@ def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
                stall_committed: bool = False, noise_cut: float = 0.0) -> None:
     """``--eps-f``, ``--stall-tol``, ``--stall-atol-rel``, ``--atol-rel``,
     ``--stall-committed``, ``--noise-cut``, ``--noise-cap``, ``--max-iter``, ``--aitken``,
-    ``--anderson`` (see
+    ``--anderson``, ``--stabilize``, ``--settle`` (see
     :class:`fe2dem.scene_options.NewtonOptions`); 0 switches a stall test off. All are
     relative tolerances: ``--eps-f`` in (0, 1), the others in [0, 1)."""
     parser.add_argument("--eps-f", type=cli.tolerance, default=0.01,
@@ -74,6 +74,11 @@ def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
                              "viscous stress of S times the tangent on the strain "
                              "increment, in (0, 100] (a column that softens faster than "
                              "its load; its force is reported per step; default: off)")
+    parser.add_argument("--settle", type=cli.nonnegative_int, default=0, metavar="N",
+                        help="with --stabilize: a damped step takes up to N more damped "
+                             "sub-increments at its end loads until the damper carries "
+                             "less than 1e-3 of the internal force (pseudo-transient "
+                             "continuation; the step ends in balance; default 0: off)")
 
 
 def newton_options(args: argparse.Namespace, **more) -> NewtonOptions:
@@ -87,8 +92,17 @@ def newton_options(args: argparse.Namespace, **more) -> NewtonOptions:
                          noise_cut=getattr(args, "noise_cut", 0.0) or None,
                          noise_cap_rel=getattr(args, "noise_cap", NOISE_CAP),
                          stabilize=getattr(args, "stabilize", None),
+                         settle=_settle(args),
                          max_iter=getattr(args, "max_iter", NewtonOptions.max_iter),
                          **_acceleration(args)).replace(**more)
+
+
+def _settle(args) -> int:
+    """``--settle N``, refused without ``--stabilize``."""
+    n = getattr(args, "settle", 0)
+    if n and getattr(args, "stabilize", None) is None:
+        raise UserError(f"--settle {n} needs the damper: give --stabilize S too")
+    return n
 
 
 def _acceleration(args) -> dict:
@@ -167,9 +181,12 @@ def add_output(parser: argparse.ArgumentParser, default: str) -> None:
 
 def parse(parser: argparse.ArgumentParser) -> argparse.Namespace:
     """Parse the command line; from then on a user error ends in one line
-    (:func:`fe2dem.cli.install_error_handler`; ``--debug``: tracebacks)."""
+    (:func:`fe2dem.cli.install_error_handler`; ``--debug``: tracebacks). Switches of
+    :func:`add_newton` that exclude each other are refused here, before any work."""
     args = parser.parse_args()
     cli.install_error_handler(args)
+    if hasattr(args, "eps_f"):
+        newton_options(args)
     return args
 
 

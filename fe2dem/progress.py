@@ -37,6 +37,16 @@ def duration(seconds: float) -> str:
     return f"{s} s"
 
 
+def _damped(newton) -> str:
+    """The progress line's note on a step committed with the viscous damper: how many
+    sub-increments settled it, and the share of the internal force it left out of
+    balance ("" for an undamped step)."""
+    if not newton.stabilized:
+        return ""
+    settled = f", settled in {newton.settled}" if newton.settled else ""
+    return f" (stabilized{settled}, imbalance {newton.imbalance:.1e})"
+
+
 class Progress:
     """Steps done out of ``total_steps`` of a whole run, with time-left estimates.
 
@@ -93,7 +103,7 @@ class Progress:
         if info is not None:
             what = (f" t = {info.t / 3600.0:.4g} h, Newton {info.newton.iterations} its"
                     f"{' (stalled)' if info.newton.stalled else ''}"
-                    f"{' (stabilized)' if info.newton.stabilized else ''}")
+                    f"{_damped(info.newton)}")
         line = (f"[{label}] step {k}/{n}{what}; {r:.3g} s/step; case left ~ "
                 f"{duration(r * (n - k))}, run left ~ "
                 f"{duration(r * (self.total - self.finished))}")

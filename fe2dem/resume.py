@@ -177,7 +177,7 @@ NOT_IN_KEY = ("resume", "checkpoint_every", "verbose", "plots", "debug", "out", 
               "cases", "rves", "beta", "balance",
               # the damper acts only where a step would otherwise fail, i.e. where a run
               # without it ends: a run without it is a prefix of the run with it
-              "stabilize")
+              "stabilize", "settle")
 #: arguments added after runs were checkpointed, with the value that gives those runs'
 #: results: left out of the key at that value, so that such a run can be resumed
 LATER_DEFAULTS = {"rve_solver": "explicit", "noise_cap": 0.05, "anderson": 0, "jump_tol": 0.0,

@@ -183,6 +183,17 @@ class NewtonOptions(_Record):
         the material cannot, and the committed state is out of balance by its force,
         reported per step as ``NewtonResult.stabilization`` (its norm over the internal
         force norm). None (default): such a step fails with ConvergenceError.
+    settle : int >= 0
+        With ``stabilize``: a step that reached its end loads damped, its viscous force
+        above 1e-3 of the internal force norm, takes up to this many more damped
+        sub-increments at those loads (pseudo-transient continuation, Kelley & Keyes
+        1998): the damper refers to the last commit, so each one moves the structure
+        along the viscous flow toward an equilibrium, and the factor follows the
+        out-of-balance force (switched evolution relaxation: ``s <- s f_k / f_{k-1}``,
+        between 1e-3 and 1 times ``stabilize``; a failed sub-increment goes back to
+        four times the factor, and to none once it fails at ``stabilize``). The step
+        then ends in balance instead of handing the imbalance to the next one
+        (``NewtonResult.settled``). Default 0: off.
     balance_initial_stress : bool
         Subtract the residual of the initial state (committed stress, loads at t0) from
         every later residual, so that an initial stress slightly out of balance with the
@@ -211,6 +222,7 @@ class NewtonOptions(_Record):
     acceleration: str | None = None
     anderson_depth: int = 2
     stabilize: float | None = None
+    settle: int = 0
     balance_initial_stress: bool = False
     petsc_options: dict | None = field(default=None, compare=False)
 
@@ -236,6 +248,10 @@ class NewtonOptions(_Record):
         _choice(o, "acceleration", self.acceleration, ACCELERATIONS)
         _integer(o, "anderson_depth", self.anderson_depth, 1)
         _optional(_number, o, "stabilize", self.stabilize, 0.0)
+        _integer(o, "settle", self.settle, 0)
+        if self.settle and self.stabilize is None:
+            raise UserError(f"{o}.settle = {self.settle} needs a damper: set stabilize "
+                            "(a factor > 0) too, or settle = 0")
         _flag(o, "balance_initial_stress", self.balance_initial_stress)
         _petsc(o, self.petsc_options)
 

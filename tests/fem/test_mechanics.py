@@ -5,6 +5,7 @@ import pytest
 
 from fe2dem import (ConvergenceError, DisplacementField, Pressure, Roller, Scene,
                     Temperature, ThermoElastic, Traction)
+from fe2dem.errors import UserError
 from fe2dem.scene_options import HeatOptions, NewtonOptions, TimeStepping
 from fe2dem.spaces import Spaces
 from fe2dem.tangent import isotropic_mandel
@@ -840,7 +841,7 @@ class Snapping(ThermoElastic):
         return r
 
 
-def _snap_build(stabilize):
+def _snap_build(stabilize, settle=0):
     """A column under a top pressure ramped to 1.02 x the peak over five steps of 0.2,
     then held."""
     mesh, _, ft = column.build(2)
@@ -848,13 +849,14 @@ def _snap_build(stabilize):
     bcs = [Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
            Pressure(column.TOP, lambda t: 1.02 * peak * min(t, 1.0))]
     return Scene(mesh, ft, Snapping(E, 0.0, BETA), mechanical_bcs=bcs,
-                 newton=NewtonOptions(tangent="initial", stabilize=stabilize),
+                 newton=NewtonOptions(tangent="initial", stabilize=stabilize,
+                                      settle=settle),
                  stepping=TimeStepping(dt=0.2, verbose=False))
 
 
-def _snap_scene(stabilize, n_hold):
+def _snap_scene(stabilize, n_hold, settle=0):
     """:func:`_snap_build` run for five steps and ``n_hold`` more."""
-    scene = _snap_build(stabilize)
+    scene = _snap_build(stabilize, settle)
     infos = [scene.step() for _ in range(5 + n_hold)]
     return scene, infos
 
@@ -892,3 +894,30 @@ def test_stabilization_carries_a_column_through_its_collapse():
     assert not infos[-1].newton.stabilized
     assert np.allclose(-scene.stress[:, 1, 1], 1.02 * E * Snapping.e1, rtol=1e-6)
     assert np.all(eps_yy < 0)
+
+
+def test_settle_ends_the_collapse_step_at_the_far_equilibrium():
+    """With ``settle`` the damped step does not hand its imbalance to the next ones: it
+    goes on at its end load (pseudo-transient continuation) until the damper carries
+    less than 1e-3 of the internal force, so the collapse step itself ends on the far
+    side of the softening branch, e = e2 + (1.02 - 0.5) e1, and the next step starts
+    undamped and in balance. Too few sub-increments leave it out of balance, as without
+    settle."""
+    e_end = 3.5 * Snapping.e1 + (1.02 - 0.5) * Snapping.e1
+    scene, infos = _snap_scene(0.5, 1, settle=40)
+    collapse = infos[4].newton
+    assert collapse.stabilized and collapse.settled > 0
+    assert collapse.imbalance <= 1e-3 < collapse.stabilization
+    assert not scene.mechanics.newton.stabilizing
+    top = -scene.displacement_at(np.array([0.5, 1.0]))[0][1]
+    assert abs(top - e_end) < 2e-3 * e_end, (top, e_end)
+    assert not infos[5].newton.stabilized
+    assert np.allclose(-scene.stress[:, 1, 1], 1.02 * E * Snapping.e1, rtol=1e-3)
+    short, infos = _snap_scene(0.5, 0, settle=1)
+    assert infos[4].newton.settled == 1 and infos[4].newton.imbalance > 1e-3
+    assert short.mechanics.newton.stabilizing
+
+
+def test_settle_needs_a_damper():
+    with pytest.raises(UserError, match="settle"):
+        NewtonOptions(settle=5)

@@ -5,6 +5,7 @@ import argparse
 import pytest
 
 from fe2dem import options
+from fe2dem.errors import UserError
 from fe2dem.scene_options import NewtonOptions
 
 
@@ -60,6 +61,16 @@ def test_max_iter_switch(capsys):
         with pytest.raises(SystemExit):
             p.parse_args(["--max-iter", bad])
         assert "--max-iter" in capsys.readouterr().err
+
+
+def test_settle_switch():
+    p = argparse.ArgumentParser()
+    options.add_newton(p)
+    assert options.newton_options(p.parse_args([])).settle == 0
+    o = options.newton_options(p.parse_args(["--stabilize", "0.5", "--settle", "30"]))
+    assert (o.stabilize, o.settle) == (0.5, 30)
+    with pytest.raises(UserError, match="--stabilize"):
+        options.newton_options(p.parse_args(["--settle", "30"]))
 
 
 def test_newton_options_refuse_an_unknown_field():

@@ -176,7 +176,8 @@ def make_material(beta):
     if args.material == "dem":
         params = dem_kernel.DEMParams(mu=mu, c_s=800.0, beta=beta, eta=eta, ftol=args.ftol,
                                       relaxation=args.relaxation, solver=args.rve_solver)
-        tangent, rve_tangent = demo.tangents(args.tangent, isotropic_mandel(test.K, test.G))
+        tangent, rve_tangent = demo.tangents(args.tangent, isotropic_mandel(test.K, test.G),
+                                              packing, params)
         return (lambda s: DEMMaterial(dem_kernel.RVEBatch.from_packing(
                     packing, s.n_points, params, storage=args.storage),
                     skip_tol=args.skip_tol, skip_tangent=isotropic_mandel(test.K, test.G),

@@ -85,7 +85,7 @@ def dem_rves(K: float, G: float):
     """The DEM path: a factory of one RVE per Gauss point, and the Newton tangent."""
     import dem_kernel
     from fe2dem.dem_material import DEMMaterial
-    tangent, rve_tangent = demo.tangents(args.tangent, isotropic_mandel(K, G))
+    tangent, rve_tangent = demo.tangents(args.tangent, isotropic_mandel(K, G), packing, params)
 
     def factory(spaces):
         return DEMMaterial(dem_kernel.RVEBatch.from_packing(packing, spaces.n_points,

@@ -52,7 +52,7 @@ _WHERE = {
                 "tensor_to_mandel stress_to_mandel mandel_to_stress",
     "elastic": "ThermoElastic",
     "io": "Output",
-    "tangent": "make_tangent isotropic_mandel",
+    "tangent": "make_tangent isotropic_mandel ScaledTangent",
     "bcs": "Temperature TemperatureField HeatFlux Displacement DisplacementField Roller "
            "Traction Pressure square_wave",
     "dem_material": "DEMMaterial PrescribedThermal",

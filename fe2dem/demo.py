@@ -64,7 +64,7 @@ def public(results: list[dict]) -> list[dict]:
 
 
 # ------------------------------------------------------------------- switches
-TANGENT_CHOICES = ("element", "material", "relaxed", "initial", "fd")
+TANGENT_CHOICES = ("element", "scaled", "material", "relaxed", "initial", "fd")
 
 
 def single_step(scene):
@@ -80,16 +80,27 @@ def add_tangent(parser) -> None:
     """``--tangent``: the Newton tangent of a scene of DEM RVEs."""
     parser.add_argument("--tangent", default="element", choices=TANGENT_CHOICES,
                         help="Newton tangent: element (isotropic, from the RVE's element "
-                             "tests; default), material (the DEM stiffness of Eq. 18), "
+                             "tests; default), scaled (element, scaled at each point by the "
+                             "share of its Eq. 18 contact stiffness the RVE has left: RVEs "
+                             "that lose their contacts), material (the DEM stiffness of Eq. 18), "
                              "relaxed (each RVE's relaxed consistent tangent from its "
                              "stiffness matrix), initial (frozen) or fd (finite differences)")
 
 
-def tangents(choice: str, element):
+def tangents(choice: str, element, packing=None, params=None):
     """(scene tangent, RVE tangent) of ``--tangent choice``: ``element`` gives the
-    element-test matrix ``element`` (Mandel, 3 x 3), ``relaxed`` the RVEs' relaxed
-    consistent tangent through ``"material"``; the RVEs' own tangent is ``"relaxed"``
-    for that choice, else ``"affine"`` (Eq. 18)."""
+    element-test matrix ``element`` (Mandel, 3 x 3), ``scaled`` the same matrix scaled
+    by each RVE's Eq. 18 stiffness over that of ``packing`` (with DEM ``params``;
+    :class:`fe2dem.tangent.ScaledTangent`), ``relaxed`` the RVEs' relaxed consistent
+    tangent through ``"material"``; the RVEs' own tangent is ``"relaxed"`` for that
+    choice, else ``"affine"`` (Eq. 18)."""
+    if choice == "scaled":
+        import dem_kernel
+        from .material import tensor_to_mandel
+        from .tangent import ScaledTangent
+        D18 = tensor_to_mandel(dem_kernel.RVEBatch.from_packing(
+            packing, 1, params).committed_response().tangent)[0]
+        return ScaledTangent(element, float(np.trace(D18))), "affine"
     scene = element if choice == "element" else "material" if choice == "relaxed" else choice
     return scene, "relaxed" if choice == "relaxed" else "affine"
 

@@ -8,6 +8,8 @@
 * ``"fd"``: finite differences of the material's stress, m extra ``material.update``
   calls per evaluation (perturbing each Mandel strain component by ``h``), then the
   base state again so that the trial state is the unperturbed one;
+* :class:`ScaledTangent`: a fixed matrix (the element-test tangent) scaled at each point
+  by how much of its contact stiffness the RVE has left (RVEs that lose their contacts);
 * a callable ``f(grad_du, temperature) -> (n, m, m)`` or a fixed (m, m) / (n, m, m) array.
 """
 
@@ -55,6 +57,42 @@ class FiniteDifferenceTangent:
         return 0.5 * (D + D.swapaxes(-1, -2))
 
 
+class ScaledTangent:
+    """A fixed tangent ``D`` (Mandel; e.g. the element-test matrix of an RVE's relaxed
+    response) scaled at each point by the share of contact stiffness its RVE has left:
+    ``D_q = D min(1, max(floor, tr D18_q / tr D18_ref))``, with ``D18_q`` the point's own
+    Eq. 18 (affine) stiffness in the current iterate and ``D18_ref`` that of the packing
+    ``D`` was measured on.
+
+    A fixed tangent does not see an RVE that loses its contacts: a frictional packing
+    at constant volume whose grains shrink on cooling (the paper's constant-volume
+    columns at 5 beta0 from their third cycle) goes from 20 kPa to none, and a point
+    with no contact carries no stress at any strain until its grains touch again.
+    Newton's correction, spread by the stiff fixed tangent, then hardly compresses it,
+    and the residual stays where it is. The Eq. 18 stiffness is several times too
+    stiff for a jammed packing (the element test gives the relaxed one) but vanishes
+    with its contacts, so its ratio to the packing's measures what the RVE has left;
+    ``floor`` keeps the Jacobian regular (a point with no contact at all). Capped at
+    1: stiffening (heating) is left to the fixed tangent, as without the scaling."""
+
+    def __init__(self, D, reference_trace: float, floor: float = 1e-3):
+        if not (np.isfinite(reference_trace) and reference_trace > 0):
+            raise ValueError(f"ScaledTangent: the reference trace must be > 0, got "
+                             f"{reference_trace!r}")
+        if not 0 < floor <= 1:
+            raise ValueError(f"ScaledTangent: floor must be in (0, 1], got {floor!r}")
+        self.D = np.asarray(D, dtype=float)
+        self.reference_trace, self.floor = float(reference_trace), float(floor)
+
+    def scale(self, response) -> np.ndarray:
+        """The factor of each point, (n,)."""
+        tr = np.trace(np.asarray(response.tangent), axis1=-2, axis2=-1)
+        return np.clip(tr / self.reference_trace, self.floor, 1.0)
+
+    def __call__(self, response, grad_du, temperature):
+        return self.D * self.scale(response)[:, None, None]
+
+
 class UserTangent:
     def __init__(self, f):
         self.f = f
@@ -83,7 +121,7 @@ def make_tangent(choice, material=None, h: float = 1e-7):
                          "a callable (grad_du, T) -> (n, m, m) or an array")
     if callable(choice) and not isinstance(choice, np.ndarray):
         if isinstance(choice, (MaterialTangent, InitialTangent, FiniteDifferenceTangent,
-                               UserTangent)):
+                               ScaledTangent, UserTangent)):
             return choice
         return UserTangent(choice)
     return UserTangent(np.asarray(choice, dtype=float))

@@ -8,7 +8,7 @@ from fe2dem import (ConvergenceError, DisplacementField, Pressure, Roller, Scene
 from fe2dem.errors import UserError
 from fe2dem.scene_options import HeatOptions, NewtonOptions, TimeStepping
 from fe2dem.spaces import Spaces
-from fe2dem.tangent import isotropic_mandel
+from fe2dem.tangent import ScaledTangent, isotropic_mandel
 from meshes import column
 
 E, NU, BETA = 1e7, 0.3, 1e-4
@@ -921,3 +921,55 @@ def test_settle_ends_the_collapse_step_at_the_far_equilibrium():
 def test_settle_needs_a_damper():
     with pytest.raises(UserError, match="settle"):
         NewtonOptions(settle=5)
+
+
+class LostContacts(ThermoElastic):
+    """Every third Gauss point keeps 1 % of the stiffness (an RVE whose grains lost
+    most of their contacts); its own (Eq. 18-like) tangent says so."""
+    share = 0.01
+
+    def response(self, state):
+        r = super().response(state)
+        c = np.where(np.arange(self.n_points) % 3 == 0, self.share, 1.0)
+        r.stress = r.stress * c[:, None, None]
+        r.tangent = r.tangent * c[:, None, None]
+        return r
+
+
+def _lost_contacts_column(tangent):
+    mesh, _, ft = column.build(2)
+    bcs = [Roller(column.LEFT, 0), Roller(column.BOTTOM, 1), Pressure(column.TOP, 1e4)]
+    return Scene(mesh, ft, LostContacts(E, NU, BETA), mechanical_bcs=bcs,
+                 newton=NewtonOptions(tangent=tangent, max_cuts=1),
+                 stepping=TimeStepping(dt=1.0, verbose=False))
+
+
+def test_scaled_tangent_follows_points_that_lost_their_contacts():
+    """A fixed tangent as stiff as the intact points (the element-test tangent) spreads
+    Newton's correction as if the soft points were intact: the error in the soft
+    points falls by 1 % per iteration and the step fails. Scaled by each point's own
+    stiffness over the intact one, it is the exact tangent of this linear material:
+    one correction, and the displacement of the plain "material" tangent."""
+    D = ThermoElastic(E, NU, BETA).stiffness
+    with pytest.raises(ConvergenceError):
+        _lost_contacts_column(D).step()
+    scaled = ScaledTangent(D, float(np.trace(D)))
+    scene = _lost_contacts_column(scaled)
+    info = scene.step()
+    assert info.newton.iterations == 1
+    exact = _lost_contacts_column("material")
+    exact.step()
+    assert np.allclose(scene.u.x.array, exact.u.x.array, rtol=1e-8, atol=1e-14)
+    assert np.abs(scene.u.x.array).max() > 10 * 1e4 / E       # the soft points gave way
+
+
+def test_scaled_tangent_factor_is_clipped_to_floor_and_one():
+    D = np.diag([3.0, 3.0, 2.0])
+    t = ScaledTangent(D, 8.0, floor=1e-3)
+
+    class R:
+        tangent = np.array([np.zeros((3, 3)), 0.5 * D, 4.0 * D])
+    assert np.allclose(t.scale(R), [1e-3, 0.5, 1.0])
+    assert np.allclose(t(R, None, None)[1], 0.5 * D)
+    with pytest.raises(ValueError, match="reference trace"):
+        ScaledTangent(D, 0.0)

@@ -87,7 +87,7 @@ class NewtonOptions(_Record):
 
     Attributes
     ----------
-    tangent : "material", "initial", "fd", callable or array
+    tangent : "material", "initial", "fd", ScaledTangent, callable or array
         The Jacobian's tangent (:mod:`fe2dem.tangent`).
     eps_f : float in (0, 1)
         Eq. 22 tolerance on ||R||/||R0|| (paper: 0.01).

@@ -35,3 +35,17 @@ def test_lines_are_rate_limited_but_a_case_end_always_prints(monkeypatch):
         t[0] += 1.0
         p.step("B", k, 5)
     assert [line.split()[2].rstrip(";") for line in lines] == ["1/5", "5/5"]
+
+
+def test_a_damped_step_says_how_it_settled_and_what_it_left(monkeypatch):
+    from types import SimpleNamespace
+    from fe2dem.newton import NewtonResult
+    clock = iter([0.0, 1.0, 2.0])
+    monkeypatch.setattr("fe2dem.progress.time.perf_counter", lambda: next(clock))
+    lines = []
+    p = Progress(2, every_s=0.0, printer=lines.append, timers=False)
+    damped = NewtonResult(iterations=7, stabilized=True, settled=3, imbalance=4e-4)
+    p.step("C", 1, 2, SimpleNamespace(t=3600.0, newton=damped))
+    assert "Newton 7 its (stabilized, settled in 3, imbalance 4.0e-04);" in lines[-1]
+    p.step("C", 2, 2, SimpleNamespace(t=7200.0, newton=NewtonResult(iterations=2)))
+    assert "Newton 2 its;" in lines[-1]

@@ -187,8 +187,10 @@ class NewtonSolver:
         s = s_max = o.stabilize
         while result.settled < o.settle and imbalance > STABILIZE_OFF:
             p.set_stabilization(s)
+            committed = result.residuals            # those of the last commit
             if not self.attempt(t, T, result, None):
                 p.u.x.array[:] = p.u_n.x.array
+                result.residuals = committed
                 if s >= s_max:            # the damper at its full factor failed
                     break
                 s = min(s_max, 4.0 * s)

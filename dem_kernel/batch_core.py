@@ -303,7 +303,7 @@ class BatchCore:
         p = self.params
         return RelaxParams(float(p.kn), float(p.kt), float(p.mu), float(p.damping),
                            float(p.ftol), int(p.min_steps), int(p.max_steps),
-                           _SCHEMES[p.relaxation], float(p.fire_dt_max))
+                           _SCHEMES[p.relaxation], float(p.fire_dt_max), float(p.gas_tol))
 
     def _layouts(self):
         """((state, its pair-slot offsets), ...) of the committed and the trial state

@@ -566,15 +566,19 @@ def fire_step(g, ws, dt, dt_c, dt_max, alpha, n_pos):
 
 
 @njit(cache=True, error_model="numpy")
-def step_status(step, n, sum_f, sum_fc, n_c, max_pen, n_ramp, min_steps, ftol):
-    """Unbalanced-force ratio after a step and the status it gives: (status, ratio)."""
+def step_status(step, n, sum_f, sum_fc, n_c, max_pen, n_ramp, min_steps, ftol, f_gas):
+    """Unbalanced-force ratio after a step and the status it gives: (status, ratio).
+    A relaxation whose contact forces per grain fall below ``f_gas`` (``gas_tol`` kn
+    r_mean) is stress-free, an equilibrium too: a packing that lost its confinement
+    (unjammed) is a gas of a few colliding grains whose ratio never falls below
+    ``ftol``."""
     if n_c > 0:
         ratio = (sum_f / n) / (sum_fc / n_c)
     else:
         ratio = 0.0 if sum_f == 0.0 else 1.0
     if max_pen > 0.25 or not math.isfinite(ratio):
         return STATUS_UNSTABLE, ratio
-    if step + 1 >= n_ramp + min_steps and ratio < ftol:
+    if step + 1 >= n_ramp + min_steps and (ratio < ftol or sum_fc < f_gas * n):
         return STATUS_OK, ratio
     return STATUS_NOT_CONVERGED, ratio
 
@@ -615,9 +619,12 @@ def relax_rve(r, w, grains, st, load, ctl, work):
         return npair, 0, 0, 0.0
     a_rb = a
     rmax_ref = 0.0
+    rsum = 0.0
     for p in range(n):
+        rsum += g.reach_ref[p]
         if g.reach_ref[p] > rmax_ref:
             rmax_ref = g.reach_ref[p]
+    f_gas = ctl.gas_tol * ctl.kn * rsum / n       # contact force per grain of a gas
     dmax = 0.0
     ratio = 0.0
     steps = 0
@@ -655,7 +662,7 @@ def relax_rve(r, w, grains, st, load, ctl, work):
                                                         ctl.dt_max_factor * dt, alpha, n_pos)
             dt_prev = dt_c
         status, ratio = step_status(step, n, sum_f, sum_fc, n_c, max_pen, n_ramp,
-                                    ctl.min_steps, ctl.ftol)
+                                    ctl.min_steps, ctl.ftol, f_gas)
         if status != STATUS_NOT_CONVERGED:
             break
     st.h[r][:, :] = h

@@ -380,8 +380,11 @@ def relax_rve3(r, w, grains, st, load, ctl, work):
         return npair, 0, 0, 0.0
     a_rb = a
     rmax_ref = 0.0
+    rsum = 0.0
     for p in range(n):
         rmax_ref = max(rmax_ref, rad[p])
+        rsum += rad[p]
+    f_gas = ctl.gas_tol * ctl.kn * rsum / n       # contact force per grain of a gas
     dmax = 0.0
     ratio = 0.0
     steps = 0
@@ -413,7 +416,7 @@ def relax_rve3(r, w, grains, st, load, ctl, work):
             fire = (dt_c, fire[1], alpha, n_pos)
             dt_prev = dt_c
         status, ratio = step_status(step, n, sum_f, sum_fc, n_c, max_pen, n_ramp,
-                                    ctl.min_steps, ctl.ftol)
+                                    ctl.min_steps, ctl.ftol, f_gas)
         if status != STATUS_NOT_CONVERGED:
             break
     st.h[r][:, :] = mats[M_H]

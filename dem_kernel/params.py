@@ -37,6 +37,14 @@ class DEMParams:
         Equilibrium tolerance on the unbalanced-force ratio
         mean|net particle force| / mean|contact force|, 0 < ftol < 1 (a ratio of 1 is
         reached by grains that carry no balanced force at all).
+    gas_tol : float
+        A relaxation whose contact forces per grain fall below ``gas_tol`` kn r_mean
+        (r_mean the grains' mean radius) ends as stress-free, 0 <= gas_tol < 1 (default
+        1e-5: about 30 Pa for the shipped 20 kPa packings, whose overlaps are 0.5 % of a
+        radius; 0: off). A packing that lost its confinement (a frictional packing
+        cycled at constant volume, docs/cases.md §3) is a gas of a few colliding grains
+        whose unbalanced-force ratio never falls below ``ftol``: without the test its
+        relaxation runs to ``max_steps``.
     max_steps : int
         Cap on DEM steps per ``apply`` (ramp included).
     strain_per_step : float
@@ -110,6 +118,7 @@ class DEMParams:
     z_p: float | None = None
     damping: float = 0.7
     ftol: float = 1.0e-4
+    gas_tol: float = 1.0e-5
     max_steps: int = 50_000
     strain_per_step: float = 2.0e-5
     dt_safety: float = 0.3
@@ -144,6 +153,8 @@ class DEMParams:
                              f"loading it), got {self.strain_per_step!r}")
         if not self.ftol < 1.0:
             raise ValueError(f"DEMParams.ftol must be in (0, 1), got {self.ftol!r}")
+        if not (isinstance(self.gas_tol, (int, float)) and 0.0 <= self.gas_tol < 1.0):
+            raise ValueError(f"DEMParams.gas_tol must be in [0, 1), got {self.gas_tol!r}")
         if not self.dt_safety <= 1.0:
             raise ValueError(f"DEMParams.dt_safety must be in (0, 1] (a fraction of the "
                              f"critical time step), got {self.dt_safety!r}")

@@ -35,9 +35,10 @@ ContactLaw = namedtuple("ContactLaw", "kn kt mu eta rho_c")
 LoadTable = namedtuple("LoadTable", "h_start theta U a0 a1 n_ramp")
 
 #: kn, kt, mu, damp, ftol (floats), min_steps, max_steps, scheme (ints: 0 damped
-#: leapfrog, 1 FIRE), dt_max_factor (float: largest FIRE step / dt)
+#: leapfrog, 1 FIRE), dt_max_factor (float: largest FIRE step / dt), gas_tol (float: a
+#: relaxation whose contact forces per grain fall below gas_tol kn r_mean is stress-free)
 RelaxParams = namedtuple("RelaxParams", "kn kt mu damp ftol min_steps max_steps scheme "
-                                        "dt_max_factor")
+                                        "dt_max_factor gas_tol", defaults=(0.0,))
 
 #: scratch of ``relax_batch``, per worker (first axis = worker): f (nw, nmax, 2), tq, disp,
 #: reach, nxt (nw, nmax); ti, tj, tft (nw, cmax); head (nw, bins); mats (nw, 10, 2, 2);

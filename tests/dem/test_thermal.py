@@ -1,4 +1,6 @@
 """Thermal expansion of grains (Eq. 14-16 rebuilt): free and constrained heating."""
+import warnings
+
 import numpy as np
 import pytest
 
@@ -104,31 +106,33 @@ def test_constant_volume_cycling_at_five_beta0_unjams_the_column_packing():
     0 <-> 100 °C cycle, and at 5 beta0 its second cooling leaves it without stress: the
     grains shrink by 0.5 % into a cell that does not follow them (why the paper-size
     constant-volume columns stop in their third cooling, docs/cases.md §3). At beta0
-    the relaxation saturates. The unjamming RVE finds no equilibrium: after 5000 DEM
-    steps it keeps 6 % of its pressure and is still moving (after the default 50 000:
-    no stress, coordination 0.29, a gas of a few colliding grains that never meets the
-    unbalanced-force test)."""
+    the relaxation saturates. The unjammed RVE is a gas of colliding grains whose
+    unbalanced-force ratio never falls below ftol: it ends by ``gas_tol`` (stress-free),
+    and without that test it runs to ``max_steps``."""
     import os
-    import warnings
     from dem_kernel import Packing, packing_path
     path = packing_path("disks_random_400_20kPa_mu05.h5")
     if not os.path.exists(path):
         pytest.skip("packing missing")
     pk = Packing.load(path)
     ends = {}
-    for beta in (1e-5, 5e-5):
-        b = RVEBatch.from_packing(pk, 1, DEMParams(mu=0.5, beta=beta, max_steps=5000))
+    for beta, gas_tol in ((1e-5, 1e-5), (5e-5, 1e-5), (5e-5, 0.0)):
+        b = RVEBatch.from_packing(pk, 1, DEMParams(mu=0.5, beta=beta, gas_tol=gas_tol,
+                                                   max_steps=20_000))
         p0 = -0.5 * np.trace(b.committed_response().stress[0])
         after = []
         for _ in range(2):
             for T in (100.0, 0.0):
                 with warnings.catch_warnings():
-                    warnings.simplefilter("ignore", RuntimeWarning)   # the gas: max_steps
+                    warnings.simplefilter("ignore", RuntimeWarning)   # max_steps, gas_tol 0
                     r = b.apply(np.zeros((1, 2, 2)), np.array([T]))
                 b.commit()
             after.append(-0.5 * np.trace(r.stress[0]))
-        ends[beta] = after, b.outputs()["coordination"][0], bool(r.converged[0])
-    (b0, z0, ok0), (b5, z5, ok5) = ends[1e-5], ends[5e-5]
-    assert 0.75 * p0 < b0[1] < b0[0] < p0 and ok0 and z0 > 2.8   # beta0: a little
+        ends[beta, gas_tol] = after, int(r.steps[0]), bool(r.converged[0])
+    b0, _, ok0 = ends[1e-5, 1e-5]
+    assert 0.75 * p0 < b0[1] < b0[0] < p0 and ok0            # beta0: relaxes a little
+    b5, steps5, ok5 = ends[5e-5, 1e-5]
     assert b5[0] < 0.8 * p0                                  # 5 beta0: a lot, then
-    assert b5[1] < 0.1 * p0 and z5 < z0 and not ok5          # unjamming, no equilibrium
+    assert b5[1] < 2e-3 * p0 and ok5 and steps5 < 20_000     # no confinement left
+    _, steps_off, ok_off = ends[5e-5, 0.0]
+    assert not ok_off and steps_off == 20_000                # the gas never settles

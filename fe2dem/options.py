@@ -24,7 +24,7 @@ NOISE_CAP = NewtonOptions.noise_cap_rel
 def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
                stall_atol_rel: float = 0.0, atol_rel: float = 1e-10,
                stall_committed: bool = False, noise_cut: float = 0.0) -> None:
-    """``--eps-f``, ``--stall-tol``, ``--stall-atol-rel``, ``--atol-rel``,
+    """``--eps-f``, ``--stall-tol``, ``--stall-atol-rel``, ``--atol-rel``, ``--atol``,
     ``--stall-committed``, ``--noise-cut``, ``--noise-cap``, ``--max-iter``, ``--aitken``,
     ``--anderson``, ``--stabilize``, ``--settle`` (see
     :class:`fe2dem.scene_options.NewtonOptions`); 0 switches a stall test off. All are
@@ -40,6 +40,11 @@ def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
     parser.add_argument("--atol-rel", type=cli.tolerance_or_off, default=atol_rel,
                         help="absolute Newton floor relative to the internal force norm: "
                              "any iterate below it is accepted, improving or not")
+    parser.add_argument("--atol", type=cli.positive_float, default=None, metavar="F",
+                        help="absolute Newton floor on ||R|| [N/m in 2D, N in 3D], > 0: "
+                             "any iterate below it is accepted (a column whose RVEs lost "
+                             "their contacts, whose internal force is all DEM noise; "
+                             "default: off, the --atol-rel floor)")
     parser.add_argument("--stall-committed", action=argparse.BooleanOptionalAction,
                         default=stall_committed,
                         help="the stall test also accepts Newton's best iterate once it is "
@@ -86,6 +91,7 @@ def newton_options(args: argparse.Namespace, **more) -> NewtonOptions:
     ``more`` fields of :class:`~fe2dem.scene_options.NewtonOptions` on top (e.g.
     ``tangent=``, ``predictor=args.predictor``, ``balance_initial_stress=True``)."""
     return NewtonOptions(eps_f=args.eps_f, atol_rel=args.atol_rel,
+                         atol=getattr(args, "atol", None),
                          stall_tol=args.stall_tol or None,
                          stall_atol_rel=args.stall_atol_rel or None,
                          stall_committed=bool(getattr(args, "stall_committed", False)),

@@ -73,6 +73,17 @@ def test_settle_switch():
         options.newton_options(p.parse_args(["--settle", "30"]))
 
 
+def test_atol_switch(capsys):
+    p = argparse.ArgumentParser()
+    options.add_newton(p)
+    assert options.newton_options(p.parse_args([])).atol is None
+    assert options.newton_options(p.parse_args(["--atol", "100"])).atol == 100.0
+    for bad in ("0", "-1", "nan"):
+        with pytest.raises(SystemExit):
+            p.parse_args(["--atol", bad])
+        assert "--atol" in capsys.readouterr().err
+
+
 def test_newton_options_refuse_an_unknown_field():
     p = argparse.ArgumentParser()
     options.add_newton(p)

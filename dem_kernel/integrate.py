@@ -566,6 +566,16 @@ def fire_step(g, ws, dt, dt_c, dt_max, alpha, n_pos):
 
 
 @njit(cache=True, error_model="numpy")
+def reach_scales(reach_ref):
+    """(largest, mean) reference reach of an RVE's grains."""
+    rmax, rsum = 0.0, 0.0
+    for p in range(reach_ref.shape[0]):
+        rsum += reach_ref[p]
+        rmax = max(rmax, reach_ref[p])
+    return rmax, rsum / max(reach_ref.shape[0], 1)
+
+
+@njit(cache=True, error_model="numpy")
 def step_status(step, n, sum_f, sum_fc, n_c, max_pen, n_ramp, min_steps, ftol, f_gas):
     """Unbalanced-force ratio after a step and the status it gives: (status, ratio).
     A relaxation whose contact forces per grain fall below ``f_gas`` (``gas_tol`` kn
@@ -618,13 +628,8 @@ def relax_rve(r, w, grains, st, load, ctl, work):
     if npair < 0:
         return npair, 0, 0, 0.0
     a_rb = a
-    rmax_ref = 0.0
-    rsum = 0.0
-    for p in range(n):
-        rsum += g.reach_ref[p]
-        if g.reach_ref[p] > rmax_ref:
-            rmax_ref = g.reach_ref[p]
-    f_gas = ctl.gas_tol * ctl.kn * rsum / n       # contact force per grain of a gas
+    rmax_ref, rmean_ref = reach_scales(g.reach_ref)
+    f_gas = ctl.gas_tol * ctl.kn * rmean_ref      # contact force per grain of a gas
     dmax = 0.0
     ratio = 0.0
     steps = 0

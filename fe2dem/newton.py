@@ -19,7 +19,9 @@ interpolated linearly), up to ``max_cuts`` times; then, with
 on the strain increment (:meth:`fe2dem.mechanics.MechanicsProblem.set_stabilization`)
 and ``max_cuts`` more
 cuts, else (or if that fails too) :class:`ConvergenceError` is
-raised and the committed sub-increments are undone. The options are a
+raised and the committed sub-increments are undone. With ``NewtonOptions.settle`` a
+damped step still out of balance at its end loads goes on there with damped
+sub-increments until it is in balance (pseudo-transient continuation, ``_settle``). The options are a
 :class:`fe2dem.scene_options.NewtonOptions`.
 """
 

@@ -25,7 +25,7 @@ from .cell3d import (branch3, cell_scalars, inv3_into, matmul3_into, polar3_into
                      ramp_F3)
 from .contacts import STATUS_NOT_CONVERGED
 from .contacts3d import rebuild_pairs3
-from .integrate import fire_adapt, fire_coefficients, step_status
+from .integrate import fire_adapt, fire_coefficients, reach_scales, step_status
 
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
@@ -379,12 +379,8 @@ def relax_rve3(r, w, grains, st, load, ctl, work):
     if npair < 0:
         return npair, 0, 0, 0.0
     a_rb = a
-    rmax_ref = 0.0
-    rsum = 0.0
-    for p in range(n):
-        rmax_ref = max(rmax_ref, rad[p])
-        rsum += rad[p]
-    f_gas = ctl.gas_tol * ctl.kn * rsum / n       # contact force per grain of a gas
+    rmax_ref, rmean_ref = reach_scales(rad)
+    f_gas = ctl.gas_tol * ctl.kn * rmean_ref      # contact force per grain of a gas
     dmax = 0.0
     ratio = 0.0
     steps = 0

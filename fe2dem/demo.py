@@ -174,14 +174,13 @@ def record_boundary(hist: dict, scene, info, sides: dict, corner) -> None:
     hist["corner"].append(scene.displacement_at(corner)[0].tolist())
     hist["newton"].append(info.newton.iterations)
     hist["stalled"].append(bool(info.newton.stalled))
-    # ||R|| accepted by the noise-floor test (0: none; older checkpoints have no list)
-    hist.setdefault("noise_floor", [0.0] * (len(hist["stalled"]) - 1)).append(
-        float(info.newton.noise_floor))
+    n = len(hist["stalled"]) - 1        # steps before this one (lists older checkpoints lack)
+    # ||R|| accepted by the noise-floor test (0: none)
+    hist.setdefault("noise_floor", [0.0] * n).append(float(info.newton.noise_floor))
     # damper force / internal force of a stabilised step (0: none; NewtonOptions.stabilize)
-    hist.setdefault("stabilization", [0.0] * (len(hist["stalled"]) - 1)).append(
+    hist.setdefault("stabilization", [0.0] * n).append(
         float(info.newton.stabilization if info.newton.stabilized else 0.0))
     # ... and what it left at the end of the step (settle), with its sub-increments
-    n = len(hist["stalled"]) - 1
     hist.setdefault("imbalance", [0.0] * n).append(
         float(info.newton.imbalance if info.newton.stabilized else 0.0))
     hist.setdefault("settled", [0] * n).append(int(info.newton.settled))

@@ -21,8 +21,8 @@ and ``max_cuts`` more
 cuts, else (or if that fails too) :class:`ConvergenceError` is
 raised and the committed sub-increments are undone. With ``NewtonOptions.settle`` a
 damped step still out of balance at its end loads goes on there with damped
-sub-increments until it is in balance (pseudo-transient continuation, ``_settle``). The options are a
-:class:`fe2dem.scene_options.NewtonOptions`.
+sub-increments until it is in balance (pseudo-transient continuation, ``_settle``).
+The options are a :class:`fe2dem.scene_options.NewtonOptions`.
 """
 
 from __future__ import annotations
@@ -134,15 +134,8 @@ class NewtonSolver:
                     cut_from = self.attempt_noise or None
                     if s_new < 1.0 and saved is None:    # the first partial commit
                         saved = self._save_committed()
-                    damped = p.stabilization > 0.0
-                    if damped:
-                        imbalance = self._imbalance()
-                        result.stabilization = max(result.stabilization, imbalance)
-                    p.commit()
-                    p.equilibrated = not damped     # the damper's force is out of balance
-                    self.accepted_residual = float(result.residuals[-1])
+                    imbalance = self._commit(result)
                     s, t_done = s_new, t
-                    result.increments += 1
                     continue
                 result.cuts += 1
                 cut_from = self.attempt_best
@@ -171,11 +164,19 @@ class NewtonSolver:
             imbalance if self.options.settle else result.stabilization) > STABILIZE_OFF
         return result
 
-    def _imbalance(self) -> float:
-        """The damper's force over the internal force norm in the current iterate: the
-        force the committed state will be out of balance by."""
+    def _commit(self, result: NewtonResult) -> float:
+        """Commit the converged (sub-)increment; returns the share of the internal force
+        norm the damper's force leaves it out of balance by (0: undamped)."""
         p = self.problem
-        return p.stabilization_force_norm() / max(p.internal_force_norm(), 1e-300)
+        damped = p.stabilization > 0.0
+        imbalance = (p.stabilization_force_norm() / max(p.internal_force_norm(), 1e-300)
+                     if damped else 0.0)
+        result.stabilization = max(result.stabilization, imbalance)
+        p.commit()
+        p.equilibrated = not damped     # the damper's force is out of balance
+        self.accepted_residual = float(result.residuals[-1])
+        result.increments += 1
+        return imbalance
 
     def _settle(self, t: float, T: np.ndarray, result: NewtonResult,
                 imbalance: float) -> float:
@@ -197,13 +198,8 @@ class NewtonSolver:
                     break
                 s = min(s_max, 4.0 * s)
                 continue
-            ratio = self._imbalance()
-            p.commit()
-            p.equilibrated = False        # out of balance by the damper's force
-            self.accepted_residual = float(result.residuals[-1])
+            ratio = self._commit(result)
             result.settled += 1
-            result.increments += 1
-            result.stabilization = max(result.stabilization, ratio)
             s = float(np.clip(s * ratio / imbalance, 1e-3 * s_max, s_max))
             imbalance = ratio
         return imbalance

@@ -281,6 +281,12 @@ class MechanicsProblem:
         self.last_response = resp
         return resp
 
+    def set_dirichlet_values(self) -> None:
+        """Put the Dirichlet values of the current loads into ``u``."""
+        for bc in self.dirichlet_bcs:
+            bc.set(self.u.x.array)
+        self.u.x.scatter_forward()
+
     def assemble_residual(self) -> PETSc.Vec:
         """R(u) with the Dirichlet increment lifted in (rows of Dirichlet dofs: u - g)."""
         b = self._b

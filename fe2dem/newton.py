@@ -240,6 +240,7 @@ class NewtonSolver:
         rearranged = optional_method(p.material, "rearranged")
         comm = p.spaces.mesh.comm
         since = 0           # the windows of the tests run from this iterate (an avalanche)
+        first = 0           # the iterate of the first correction (1: a checked prediction)
         for it in itertools.count():
             predicted = predictor and it == 0
             mark = _ITERATE_ALONE if (predicted or marker is None) else marker()
@@ -257,6 +258,12 @@ class NewtonSolver:
                 since = it      # points went over to other branches: a collapse under way
             if it == 0:
                 floors = self._floors(nrm)
+            if predicted and nrm <= floors[0]:
+                # a prediction inside the absolute floor is checked by a true update at
+                # the same iterate (Dirichlet values set) before a correction moves it
+                p.set_dirichlet_values()
+                first = 1
+                continue
             if predicted:
                 pass            # a prediction is never accepted: always correct it once
             elif nrm <= floors[0] or (it > 0 and nrm <= o.eps_f * residuals[0]):
@@ -279,7 +286,7 @@ class NewtonSolver:
             if p.ksp.getConvergedReason() < 0:
                 p.last_failure = f"linear solve failed ({p.ksp.getConvergedReason()})"
                 return False
-            self._correct(accel, first=it == 0, rising=it > 0 and nrm > residuals[-2])
+            self._correct(accel, first=it == first, rising=it > first and nrm > residuals[-2])
 
     def _collapsing(self, moved: int, comm) -> bool:
         """Did more than ``collapse_share`` of all Gauss points (and at least one) go

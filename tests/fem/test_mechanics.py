@@ -973,3 +973,34 @@ def test_scaled_tangent_factor_is_clipped_to_floor_and_one():
     assert np.allclose(t(R, None, None)[1], 0.5 * D)
     with pytest.raises(ValueError, match="reference trace"):
         ScaledTangent(D, 0.0)
+
+
+def test_a_prediction_inside_the_absolute_floor_is_checked_by_an_update_not_corrected():
+    """With ``predictor=True`` and an absolute floor ``atol`` above the predicted
+    residual, the step is checked by one true update at the predicted iterate with the
+    Dirichlet values put in (no linear solve) and accepted if that update is inside the
+    floor too; with the default floor the prediction is corrected as before."""
+    from fe2dem import Displacement
+    from fe2dem.spaces import Spaces
+    mesh, ft = distorted_column(3)
+    n = Spaces(mesh).n_points
+    g = -1e-9                                  # a top displacement far below the floor
+    out = {}
+    for atol in (None, 1.0):
+        mat = PredictingNonlinear(n)
+        scene = Scene(mesh, ft, mat, stepping=TimeStepping(dt=1.0, verbose=False),
+                      newton=NewtonOptions(eps_f=1e-10, predictor=True, atol=atol),
+                      mechanical_bcs=[Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
+                                      Displacement(column.TOP, lambda t: g * t, 1)])
+        scene.run(1)
+        res = scene.history[0].newton
+        top = scene.mechanics.dirichlet_bcs[-1].dof_indices()[0]
+        u_top = scene.mechanics.u.x.array[top]
+        out[atol] = (res.iterations, mat.calls, mat.predictions, u_top, res.residuals)
+    its, calls, preds, u_top, residuals = out[1.0]
+    assert (its, calls, preds) == (0, 1, 1)
+    assert np.allclose(u_top, g, rtol=1e-12, atol=0)       # the Dirichlet values are in
+    assert len(residuals) == 2 and residuals[1] <= 1.0
+    its_default, calls_default, _, u_default, _ = out[None]
+    assert its_default >= 1 and calls_default == its_default
+    assert np.allclose(u_default, g, rtol=1e-12, atol=0)

@@ -150,6 +150,16 @@ class DEMMaterial:
         residual rose from one iterate to the next). 0 (default): off. Counted in
         ``jumps`` (and ``last_jumps``, those of the last update: :meth:`rearranged`,
         after which Newton starts its stall and stagnation windows again).
+    jump_reach : float, optional
+        How far an iterate may move a jumped point and still continue its trial: only
+        while its strain increment changed since the last iterate by at most
+        ``jump_reach`` times the increment itself (max-norms; default 0.5). A point
+        moved further restarts from its commit and loses its mark, and such a move marks
+        none: a trial continued through a correction as large as the step carries the
+        slips of that excursion (a softened tangent's overshoot), and a stress that
+        follows a large move is no jump. Measured (docs/performance.md): the 2 x 2
+        constant-volume column at 5 beta0 with ``--tangent scaled`` ended stress-free
+        without the bound and at the element tangent's 15.7 kPa with it.
     share_identical : bool, optional
         Compute the RVEs of points with the same history label and the same inputs once
         and copy the result to the others (module docstring). False (default): every
@@ -196,7 +206,7 @@ class DEMMaterial:
                  warm_start: bool = False, share_identical: bool = False,
                  share_tol: float = 1e-12, page_out_idle: bool = False,
                  tangent: str = "affine", balance: str = "cost", comm=None,
-                 jump_tol: float = 0.0):
+                 jump_tol: float = 0.0, jump_reach: float = 0.5):
         if tangent not in ("affine", "relaxed"):
             raise ValueError(f"tangent must be 'affine' or 'relaxed', got {tangent!r}")
         if tangent == "relaxed" and getattr(batch, "kind_name", "disk") != "disk":
@@ -217,6 +227,9 @@ class DEMMaterial:
         self.batch = batch
         self.warm_start = bool(warm_start)
         self.jump_tol = float(jump_tol)
+        if not (np.isfinite(jump_reach) and jump_reach > 0):
+            raise ValueError(f"jump_reach must be a finite number > 0, got {jump_reach!r}")
+        self.jump_reach = float(jump_reach)
         self.jumps = 0                         # points marked jumped (jump_tol)
         self.last_jumps = 0                    # ... by the last update (rearranged())
         self.share_identical = bool(share_identical)
@@ -296,6 +309,9 @@ class DEMMaterial:
             # that changes between iterations can make Newton cycle between two states
             act &= (load >= self.skip_tol) | self._ran
         previous = self._trial
+        near = None if previous is None else self._near(total, previous[2])
+        if near is not None:
+            self._jumped &= near           # moved too far: back to the commit (jump_reach)
         # warm start: every point continues its trial; else the jumped ones (none
         # without a previous trial in this attempt: the marks go with it)
         start = "trial" if (self.warm_start and previous is not None) else self._jumped.copy()
@@ -340,7 +356,7 @@ class DEMMaterial:
             self.skipped += int(idle.sum())
         self.last_jumps = 0
         if self.jump_tol > 0 and previous is not None and self._attempts <= 1:
-            self._mark_jumps(resp, previous, act, total)
+            self._mark_jumps(resp, previous, act & near, total)
         self._trial = (resp, act, total, temperature)
         self._ran |= act
         self.last_steps = np.asarray(r.steps)
@@ -369,6 +385,12 @@ class DEMMaterial:
         rep = first[group.reshape(n)]
         copied = act & (rep != np.arange(n))
         return act & ~copied, copied, rep, row_hash(key)
+
+    def _near(self, total, previous_total) -> np.ndarray:
+        """The points whose increment moved since the previous iterate by at most
+        ``jump_reach`` times itself (max-norms): those a jump may continue."""
+        move = np.abs(total - previous_total).max(axis=(1, 2))
+        return move <= self.jump_reach * np.abs(total).max(axis=(1, 2))
 
     def _mark_jumps(self, resp, previous, act, total) -> None:
         """Mark the points whose stress jumped between the ``previous`` trial and

@@ -153,13 +153,15 @@ class DEMMaterial:
     jump_reach : float, optional
         How far an iterate may move a jumped point and still continue its trial: only
         while its strain increment changed since the last iterate by at most
-        ``jump_reach`` times the increment itself (max-norms; default 0.5). A point
-        moved further restarts from its commit and loses its mark, and such a move marks
-        none: a trial continued through a correction as large as the step carries the
-        slips of that excursion (a softened tangent's overshoot), and a stress that
-        follows a large move is no jump. Measured (docs/performance.md): the 2 x 2
-        constant-volume column at 5 beta0 with ``--tangent scaled`` ended stress-free
-        without the bound and at the element tangent's 15.7 kPa with it.
+        ``jump_reach`` times the increment itself (max-norms; default 0.75). A point
+        moved further restarts from its commit and is not marked again in the attempt
+        (the marks, and Newton's restarts of its windows after them, stay bounded), and
+        such a move marks none: a trial continued through a correction as large as the
+        step carries the slips of that excursion (a softened tangent's overshoot), and
+        a stress that follows a large move is no jump. Measured (docs/performance.md
+        "Bounding the continuation"): the 2 x 2 constant-volume column at 5 beta0 with
+        ``--tangent scaled`` ends stress-free without the bound, at 15.3 kPa with it
+        (15.7 kPa restarting every iterate from its commit).
     share_identical : bool, optional
         Compute the RVEs of points with the same history label and the same inputs once
         and copy the result to the others (module docstring). False (default): every
@@ -206,7 +208,7 @@ class DEMMaterial:
                  warm_start: bool = False, share_identical: bool = False,
                  share_tol: float = 1e-12, page_out_idle: bool = False,
                  tangent: str = "affine", balance: str = "cost", comm=None,
-                 jump_tol: float = 0.0, jump_reach: float = 0.5):
+                 jump_tol: float = 0.0, jump_reach: float = 0.75):
         if tangent not in ("affine", "relaxed"):
             raise ValueError(f"tangent must be 'affine' or 'relaxed', got {tangent!r}")
         if tangent == "relaxed" and getattr(batch, "kind_name", "disk") != "disk":
@@ -263,6 +265,7 @@ class DEMMaterial:
         self._label_t = self._label             # labels of the current trials
         self._ran = np.zeros(n, bool)           # points run by DEM in this attempt
         self._jumped = np.zeros(n, bool)        # ... that jumped (jump_tol): continued
+        self._unmarked = np.zeros(n, bool)      # ... whose mark a far move took (jump_reach)
         self._attempts = 0                      # Newton attempts since the last commit
         self._trial = None
         self.page_out_idle = bool(page_out_idle)
@@ -310,8 +313,9 @@ class DEMMaterial:
             act &= (load >= self.skip_tol) | self._ran
         previous = self._trial
         near = None if previous is None else self._near(total, previous[2])
-        if near is not None:
-            self._jumped &= near           # moved too far: back to the commit (jump_reach)
+        if near is not None:               # moved too far: back to the commit, for the
+            self._unmarked |= self._jumped & ~near      # rest of the attempt (jump_reach)
+            self._jumped &= near
         # warm start: every point continues its trial; else the jumped ones (none
         # without a previous trial in this attempt: the marks go with it)
         start = "trial" if (self.warm_start and previous is not None) else self._jumped.copy()
@@ -397,7 +401,7 @@ class DEMMaterial:
         ``resp`` (see ``jump_tol``): ``|sigma - sigma_prev - D_prev : d eps| >
         jump_tol |sigma_committed|``."""
         p_resp, p_act, p_total, _ = previous
-        pts = np.flatnonzero(act & p_act & ~self._jumped)
+        pts = np.flatnonzero(act & p_act & ~self._jumped & ~self._unmarked)
         if pts.size == 0:
             return
         de = total[pts] - p_total[pts]
@@ -535,6 +539,7 @@ class DEMMaterial:
         self.last_jumps = 0
         self._ran[:] = False
         self._jumped[:] = False
+        self._unmarked[:] = False
         self._trial = None
 
     def commit(self) -> None:
@@ -552,6 +557,7 @@ class DEMMaterial:
         self._committed = resp
         self._ran[:] = False
         self._jumped[:] = False
+        self._unmarked[:] = False
         self._attempts = 0
         self._trial = None
 
@@ -584,6 +590,7 @@ class DEMMaterial:
         self._label_t = self._label
         self._ran = np.zeros(self.n_points, bool)
         self._jumped = np.zeros(self.n_points, bool)
+        self._unmarked = np.zeros(self.n_points, bool)
         self._attempts = 0
         self._trial = None
 

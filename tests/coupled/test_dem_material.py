@@ -439,26 +439,26 @@ def test_jumped_points_continue_from_their_trial(packing):
 
 def test_a_jumped_point_moved_beyond_jump_reach_restarts_from_its_commit(packing):
     """``jump_reach``: a move of the iterate larger than ``jump_reach`` times the
-    increment marks no jump (points 0, 1: their increment changed by 3/4 of itself), and
+    increment marks no jump (points 0, 1: their increment changed by 0.8 of itself), and
     a jumped point moved that far by a later iterate loses its mark and restarts from
-    its commit, bit for bit (an overshooting correction leaves no slip in the trial);
-    one moved less continues."""
+    its commit, bit for bit (an overshooting correction leaves no slip in the trial),
+    and is not marked again in that attempt; one moved less continues."""
     g1 = np.zeros((3, 2, 2))
     g1[:, 0, 1] = g1[:, 1, 0] = 1e-4
-    g1[:2, 0, 0] = -1e-4
+    g1[:2, 0, 0] = -0.8e-4
     g2 = g1.copy()
-    g2[:2, 0, 0] = -4e-4               # points 0, 1: move 3e-4 = 0.75 of |increment| 4e-4
+    g2[:2, 0, 0] = -4e-4               # points 0, 1: move 3.2e-4 = 0.8 of |increment| 4e-4
     T = np.zeros(3)
-    m = make(packing, 3, jump_tol=1e-12)            # default reach 0.5
+    m = make(packing, 3, jump_tol=1e-12)            # default reach 0.75
     m.update(g1, T)
     m.update(g2, T)
     assert m.jumps == 0 and m.attempt_mark() is not None
-    wide = make(packing, 3, jump_tol=1e-12, jump_reach=0.8)
+    wide = make(packing, 3, jump_tol=1e-12, jump_reach=0.9)
     wide.update(g1, T)
     wide.update(g2, T)
     assert wide.jumps == 2 and not wide._jumped[2]
     g3 = g2.copy()
-    g3[0, 0, 0] = -2.2e-4              # point 0 moves back by 1.8e-4 = 0.82 of 2.2e-4
+    g3[0, 0, 0] = -2e-4                # point 0 moves back by 2e-4 = 1.0 of 2e-4
     g3[1, 0, 0] = -3.9e-4              # point 1 moves by 1e-5: continues
     plain = make(packing, 3)
     plain.update(g3, T)
@@ -466,6 +466,14 @@ def test_a_jumped_point_moved_beyond_jump_reach_restarts_from_its_commit(packing
     assert np.array_equal(s3[0], plain.update(g3, T).stress[0])   # from its commit
     assert list(wide._jumped) == [False, True, False]
     assert wide.last_steps[1] < 0.5 * plain.last_steps[1]         # continued
+    g4 = g3.copy()
+    g4[0, 0, 0] = -2.01e-4             # a small move: point 0 is not marked again
+    wide.update(g4, T)
+    assert list(wide._jumped) == [False, True, False] and wide.jumps == 2
+    wide.discard()                     # a new attempt may mark it again
+    wide.update(g1, T)
+    wide.update(g2, T)
+    assert wide.jumps == 4
     with pytest.raises(ValueError, match="jump_reach"):
         make(packing, 3, jump_tol=0.02, jump_reach=0.0)
 

@@ -46,3 +46,24 @@ def test_ellipse_fabric_evolves_at_ten_beta0(tmp_path):
     assert 0.8 < cos2[-1] < c["orientation_mean_cos2theta_initial"] - 1e-3
     assert np.all(np.diff(cos2) < 0), cos2
     assert c["void_ratio_mean_end"] < c["void_ratio_mean_initial"] - 1e-3
+
+
+def test_the_constant_volume_column_at_five_beta0_does_not_depend_on_the_newton_path(tmp_path):
+    """The 2 x 2 constant-volume column at 5 beta0 over three cycles ends at the same
+    pressure whether every iterate restarts each RVE from its commit (the paper's scheme,
+    element tangent, ``--jump-tol 0``) or Newton runs with the scaled tangent, whose
+    first corrections overshoot, and continues jumped RVEs (``--jump-tol 0.02``): the
+    continuation is bounded by ``DEMMaterial.jump_reach``. Unbounded, the continued
+    RVEs kept the slips of the overshoots and the column lost its whole confinement
+    (NSR 0.02 kPa against 15.7 kPa)."""
+    args = ("--cases", "CVR", "--n", "2", "--cycles", "3", "--steps-per-phase", "2",
+            "--beta", "5e-5")
+    plain = run_demo("granular_column.py", tmp_path / "plain", *args, "--jump-tol", "0")
+    scaled = run_demo("granular_column.py", tmp_path / "scaled", *args, "--tangent",
+                      "scaled", "--atol", "100")
+    p, s = plain["cases"][0], scaled["cases"][0]
+    assert p["NSR_end_Pa"] > 0.6 * p["NSR_initial_Pa"]          # relaxed, confined
+    assert abs(s["NSR_end_Pa"] - p["NSR_end_Pa"]) < 0.05 * p["NSR_initial_Pa"], (
+        s["NSR_end_Pa"], p["NSR_end_Pa"])
+    assert abs(s["NSR_peak_first_cycle_Pa"] - p["NSR_peak_first_cycle_Pa"]) < (
+        0.02 * p["NSR_initial_Pa"])

@@ -154,11 +154,12 @@ class DEMMaterial:
         How far an iterate may move a jumped point and still continue its trial: only
         while its strain increment changed since the last iterate by at most
         ``jump_reach`` times the increment itself (max-norms; default 0.75). A point
-        moved further restarts from its commit and is not marked again in the attempt
-        (the marks, and Newton's restarts of its windows after them, stay bounded), and
-        such a move marks none: a trial continued through a correction as large as the
-        step carries the slips of that excursion (a softened tangent's overshoot), and
-        a stress that follows a large move is no jump. Measured (docs/performance.md
+        moved further loses its mark and restarts from its commit, and such a move marks
+        none: a trial continued through a correction as large as the step carries the
+        slips of that excursion (a softened tangent's overshoot), and a stress change
+        that follows a large move is no jump. A point may be marked again later in the
+        attempt; only its first mark counts in ``jumps`` and :meth:`rearranged` (so
+        Newton's restarts of its windows stay bounded). Measured (docs/performance.md
         "Bounding the continuation"): the 2 x 2 constant-volume column at 5 beta0 with
         ``--tangent scaled`` ends stress-free without the bound, at 15.3 kPa with it
         (15.7 kPa restarting every iterate from its commit).
@@ -265,7 +266,7 @@ class DEMMaterial:
         self._label_t = self._label             # labels of the current trials
         self._ran = np.zeros(n, bool)           # points run by DEM in this attempt
         self._jumped = np.zeros(n, bool)        # ... that jumped (jump_tol): continued
-        self._unmarked = np.zeros(n, bool)      # ... whose mark a far move took (jump_reach)
+        self._marked = np.zeros(n, bool)        # ... marked jumped in this attempt
         self._attempts = 0                      # Newton attempts since the last commit
         self._trial = None
         self.page_out_idle = bool(page_out_idle)
@@ -313,9 +314,8 @@ class DEMMaterial:
             act &= (load >= self.skip_tol) | self._ran
         previous = self._trial
         near = None if previous is None else self._near(total, previous[2])
-        if near is not None:               # moved too far: back to the commit, for the
-            self._unmarked |= self._jumped & ~near      # rest of the attempt (jump_reach)
-            self._jumped &= near
+        if near is not None:
+            self._jumped &= near           # moved too far: back to the commit (jump_reach)
         # warm start: every point continues its trial; else the jumped ones (none
         # without a previous trial in this attempt: the marks go with it)
         start = "trial" if (self.warm_start and previous is not None) else self._jumped.copy()
@@ -401,7 +401,7 @@ class DEMMaterial:
         ``resp`` (see ``jump_tol``): ``|sigma - sigma_prev - D_prev : d eps| >
         jump_tol |sigma_committed|``."""
         p_resp, p_act, p_total, _ = previous
-        pts = np.flatnonzero(act & p_act & ~self._jumped & ~self._unmarked)
+        pts = np.flatnonzero(act & p_act & ~self._jumped)
         if pts.size == 0:
             return
         de = total[pts] - p_total[pts]
@@ -411,10 +411,12 @@ class DEMMaterial:
         dev = np.linalg.norm((resp.stress[pts] - pred).reshape(pts.size, -1), axis=1)
         scale = np.linalg.norm(self._committed.stress[pts].reshape(pts.size, -1), axis=1)
         new = pts[dev > self.jump_tol * scale]
+        first = int(np.sum(~self._marked[new]))      # a point marked again is no new jump
         self._jumped[new] = True
-        self.jumps += int(new.size)
-        self.last_jumps = int(new.size)
-        self.batch.timers.count("rve_jumps", int(new.size))
+        self._marked[new] = True
+        self.jumps += first
+        self.last_jumps = first
+        self.batch.timers.count("rve_jumps", first)
 
     def _extrapolate(self, resp, pts, total, temperature, tangent=None):
         """Response at points ``pts`` through the tangent, without DEM:
@@ -539,7 +541,7 @@ class DEMMaterial:
         self.last_jumps = 0
         self._ran[:] = False
         self._jumped[:] = False
-        self._unmarked[:] = False
+        self._marked[:] = False
         self._trial = None
 
     def commit(self) -> None:
@@ -557,7 +559,7 @@ class DEMMaterial:
         self._committed = resp
         self._ran[:] = False
         self._jumped[:] = False
-        self._unmarked[:] = False
+        self._marked[:] = False
         self._attempts = 0
         self._trial = None
 
@@ -590,7 +592,7 @@ class DEMMaterial:
         self._label_t = self._label
         self._ran = np.zeros(self.n_points, bool)
         self._jumped = np.zeros(self.n_points, bool)
-        self._unmarked = np.zeros(self.n_points, bool)
+        self._marked = np.zeros(self.n_points, bool)
         self._attempts = 0
         self._trial = None
 

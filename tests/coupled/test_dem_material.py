@@ -441,8 +441,8 @@ def test_a_jumped_point_moved_beyond_jump_reach_restarts_from_its_commit(packing
     """``jump_reach``: a move of the iterate larger than ``jump_reach`` times the
     increment marks no jump (points 0, 1: their increment changed by 0.8 of itself), and
     a jumped point moved that far by a later iterate loses its mark and restarts from
-    its commit, bit for bit (an overshooting correction leaves no slip in the trial),
-    and is not marked again in that attempt; one moved less continues."""
+    its commit, bit for bit (an overshooting correction leaves no slip in the trial);
+    one moved less continues. A point marked again in the attempt is no new jump."""
     g1 = np.zeros((3, 2, 2))
     g1[:, 0, 1] = g1[:, 1, 0] = 1e-4
     g1[:2, 0, 0] = -0.8e-4
@@ -467,9 +467,10 @@ def test_a_jumped_point_moved_beyond_jump_reach_restarts_from_its_commit(packing
     assert list(wide._jumped) == [False, True, False]
     assert wide.last_steps[1] < 0.5 * plain.last_steps[1]         # continued
     g4 = g3.copy()
-    g4[0, 0, 0] = -2.01e-4             # a small move: point 0 is not marked again
-    wide.update(g4, T)
-    assert list(wide._jumped) == [False, True, False] and wide.jumps == 2
+    g4[0, 0, 0] = -2.01e-4             # a small move: point 0 is marked again, but
+    wide.update(g4, T)                 # not counted as a new jump
+    assert list(wide._jumped) == [True, True, False]
+    assert wide.jumps == 2 and wide.rearranged() == 0
     wide.discard()                     # a new attempt may mark it again
     wide.update(g1, T)
     wide.update(g2, T)

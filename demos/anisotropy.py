@@ -159,6 +159,7 @@ def run(key: str, beta: float) -> dict:
                       packings[key], s.n_points, params, storage=args.storage),
                       skip_tol=args.skip_tol, skip_tangent=tangents[key],
                       warm_start=args.warm_start, jump_tol=args.jump_tol,
+                      jump_reach=args.jump_reach,
                       page_out_idle=args.storage is not None,
                       balance=args.balance),
                   stepping=TimeStepping(dt=dt, verbose=rank0 and args.verbose),

@@ -182,6 +182,7 @@ def make_material(beta):
                     packing, s.n_points, params, storage=args.storage),
                     skip_tol=args.skip_tol, skip_tangent=isotropic_mandel(test.K, test.G),
                     warm_start=args.warm_start, jump_tol=args.jump_tol,
+                    jump_reach=args.jump_reach,
                     page_out_idle=args.storage is not None,
                     balance=args.balance,
                     tangent=rve_tangent)), tangent

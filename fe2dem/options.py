@@ -156,13 +156,19 @@ def add_rve_solver(parser: argparse.ArgumentParser) -> None:
 
 
 def add_jump_tol(parser: argparse.ArgumentParser, default: float = 0.0) -> None:
-    """``--jump-tol`` (``DEMMaterial(jump_tol=...)``: RVEs that jump to another
-    equilibrium between Newton iterates continue from their trial)."""
+    """``--jump-tol`` and ``--jump-reach`` (``DEMMaterial(jump_tol=..., jump_reach=...)``:
+    RVEs that jump to another equilibrium between Newton iterates continue from their
+    trial while the iterates stay near)."""
     parser.add_argument("--jump-tol", type=cli.nonnegative_float, default=default,
                         help="an RVE whose stress jumps between two Newton iterates by more "
                              "than this times its stress (an avalanche) continues from its "
                              f"trial for the rest of the attempt, >= 0 (default {default:g}; "
                              "0: off)")
+    parser.add_argument("--jump-reach", type=cli.positive_float, default=0.75,
+                        help="such an RVE continues only while an iterate changes its "
+                             "strain increment by at most this times the increment; "
+                             "moved further, it restarts from its commit, > 0 (default "
+                             "0.75; a large value: unbounded)")
 
 
 def add_balance(parser: argparse.ArgumentParser) -> None:

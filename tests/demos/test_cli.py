@@ -58,6 +58,8 @@ CASES = [
     (COL, ["--noise-cap", "1.5"], 2, "--noise-cap"),
     (COL, ["--jump-tol=-0.1"], 2, "--jump-tol"),
     (ANI, ["--jump-tol", "x"], 2, "--jump-tol"),
+    (COL, ["--jump-reach", "0"], 2, "--jump-reach"),
+    (ANI, ["--jump-reach=-1"], 2, "--jump-reach"),
     (COL, ["--anderson=-1"], 2, "--anderson"),
     (ANI, ["--max-iter", "0"], 2, "--max-iter"),
     (COL, ["--settle=-1"], 2, "--settle"),

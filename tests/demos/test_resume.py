@@ -92,8 +92,11 @@ def test_case_key_leaves_out_what_does_not_change_results():
     base = dict(ftol=1e-4, tangent="element", out="x", resume=True)
     old = case_key(argparse.Namespace(**base), case="CVR", beta=1e-5)
     new = case_key(argparse.Namespace(**base, balance="cost", rve_solver="explicit",
-                                      noise_cap=0.05), case="CVR", beta=1e-5)
+                                      noise_cap=0.05, jump_reach=0.75), case="CVR",
+                   beta=1e-5)
     assert new == old and "out" not in new
     other = case_key(argparse.Namespace(**base, balance="mesh", rve_solver="polish"),
                      case="CVR", beta=1e-5)
     assert other != old and other["rve_solver"] == "polish"
+    unbounded = case_key(argparse.Namespace(**base, jump_reach=1e9), case="CVR", beta=1e-5)
+    assert unbounded != old and unbounded["jump_reach"] == 1e9

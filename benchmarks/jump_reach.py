@@ -2,7 +2,7 @@
 swept on two runs whose Newton paths matter (docs/performance.md "Bounding the
 continuation").
 
-    python benchmarks/jump_reach.py [--reaches 1e9 1.0 0.75 0.5] [--quick]
+    python benchmarks/jump_reach.py [--reaches 1e9 1.0 0.8 0.75 0.6 0.5] [--quick]
 
 - the 2 x 2 constant-volume column at 5 beta0 (3 cycles of 2 x 2 steps) with the scaled
   tangent, against the paper's scheme (every iterate from its commit, ``--jump-tol 0``,
@@ -39,7 +39,7 @@ def _row(run: str, reach, s: dict, result: str, value: float) -> dict:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--reaches", type=float, nargs="+", default=[1e9, 1.0, 0.75, 0.5],
+    parser.add_argument("--reaches", type=float, nargs="+", default=[1e9, 1.0, 0.8, 0.75, 0.6, 0.5],
                         help="--jump-reach values (1e9: unbounded)")
     parser.add_argument("--quick", action="store_true", help="the column only")
     args = parser.parse_args(argv)

@@ -153,7 +153,7 @@ class DEMMaterial:
     jump_reach : float, optional
         How far an iterate may move a jumped point and still continue its trial: only
         while its strain increment changed since the last iterate by at most
-        ``jump_reach`` times the increment itself (max-norms; default 0.75). A point
+        ``jump_reach`` times the increment itself (max-norms; default 0.6). A point
         moved further loses its mark and restarts from its commit, and such a move marks
         none: a trial continued through a correction as large as the step carries the
         slips of that excursion (a softened tangent's overshoot), and a stress change
@@ -161,7 +161,7 @@ class DEMMaterial:
         attempt; only its first mark counts in ``jumps`` and :meth:`rearranged` (so
         Newton's restarts of its windows stay bounded). Measured (docs/performance.md
         "Bounding the continuation"): the 2 x 2 constant-volume column at 5 beta0 with
-        ``--tangent scaled`` ends stress-free without the bound, at 15.3 kPa with it
+        ``--tangent scaled`` ends stress-free without the bound, at 15.6 kPa with it
         (15.7 kPa restarting every iterate from its commit).
     share_identical : bool, optional
         Compute the RVEs of points with the same history label and the same inputs once
@@ -209,7 +209,7 @@ class DEMMaterial:
                  warm_start: bool = False, share_identical: bool = False,
                  share_tol: float = 1e-12, page_out_idle: bool = False,
                  tangent: str = "affine", balance: str = "cost", comm=None,
-                 jump_tol: float = 0.0, jump_reach: float = 0.75):
+                 jump_tol: float = 0.0, jump_reach: float = 0.6):
         if tangent not in ("affine", "relaxed"):
             raise ValueError(f"tangent must be 'affine' or 'relaxed', got {tangent!r}")
         if tangent == "relaxed" and getattr(batch, "kind_name", "disk") != "disk":

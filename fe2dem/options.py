@@ -164,11 +164,11 @@ def add_jump_tol(parser: argparse.ArgumentParser, default: float = 0.0) -> None:
                              "than this times its stress (an avalanche) continues from its "
                              f"trial for the rest of the attempt, >= 0 (default {default:g}; "
                              "0: off)")
-    parser.add_argument("--jump-reach", type=cli.positive_float, default=0.75,
+    parser.add_argument("--jump-reach", type=cli.positive_float, default=0.6,
                         help="such an RVE continues only while an iterate changes its "
                              "strain increment by at most this times the increment; "
                              "moved further, it restarts from its commit, > 0 (default "
-                             "0.75; a large value: unbounded)")
+                             "0.6; a large value: unbounded)")
 
 
 def add_balance(parser: argparse.ArgumentParser) -> None:

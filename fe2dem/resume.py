@@ -181,7 +181,7 @@ NOT_IN_KEY = ("resume", "checkpoint_every", "verbose", "plots", "debug", "out", 
 #: arguments added after runs were checkpointed, with the value that gives those runs'
 #: results: left out of the key at that value, so that such a run can be resumed
 LATER_DEFAULTS = {"rve_solver": "explicit", "noise_cap": 0.05, "anderson": 0, "jump_tol": 0.0,
-                  "max_iter": 25, "atol": None, "jump_reach": 0.75}
+                  "max_iter": 25, "atol": None, "jump_reach": 0.6}
 
 
 def case_key(args, **case) -> dict:

@@ -449,7 +449,7 @@ def test_a_jumped_point_moved_beyond_jump_reach_restarts_from_its_commit(packing
     g2 = g1.copy()
     g2[:2, 0, 0] = -4e-4               # points 0, 1: move 3.2e-4 = 0.8 of |increment| 4e-4
     T = np.zeros(3)
-    m = make(packing, 3, jump_tol=1e-12)            # default reach 0.75
+    m = make(packing, 3, jump_tol=1e-12)            # default reach 0.6
     m.update(g1, T)
     m.update(g2, T)
     assert m.jumps == 0 and m.attempt_mark() is not None

@@ -92,7 +92,7 @@ def test_case_key_leaves_out_what_does_not_change_results():
     base = dict(ftol=1e-4, tangent="element", out="x", resume=True)
     old = case_key(argparse.Namespace(**base), case="CVR", beta=1e-5)
     new = case_key(argparse.Namespace(**base, balance="cost", rve_solver="explicit",
-                                      noise_cap=0.05, jump_reach=0.75), case="CVR",
+                                      noise_cap=0.05, jump_reach=0.6), case="CVR",
                    beta=1e-5)
     assert new == old and "out" not in new
     other = case_key(argparse.Namespace(**base, balance="mesh", rve_solver="polish"),

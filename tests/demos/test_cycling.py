@@ -67,3 +67,21 @@ def test_the_constant_volume_column_at_five_beta0_does_not_depend_on_the_newton_
         s["NSR_end_Pa"], p["NSR_end_Pa"])
     assert abs(s["NSR_peak_first_cycle_Pa"] - p["NSR_peak_first_cycle_Pa"]) < (
         0.02 * p["NSR_initial_Pa"])
+
+
+@pytest.mark.slow
+def test_the_constant_volume_column_at_five_beta0_loses_its_confinement(tmp_path):
+    """The reduced constant-volume column (4 x 4 cells) at 5 beta0 over six cycles runs
+    to the end with the element tangent and the bounded continuation, its stress
+    relaxing cycle after cycle until, in a cooling, its RVEs lose their contacts (as one
+    RVE of the packing does alone at constant volume, tests/dem/test_thermal.py) and the
+    heatings after it do not bring the stress back (about 5 minutes; measured: NSR after
+    cycles 1-6 16.2, 12.2, 0, 0, 0, 0 kPa)."""
+    s = run_demo("granular_column.py", tmp_path, "--cases", "CVR", "--cycles", "6",
+                 "--beta", "5e-5", "--jump-tol", "0.02", "--noise-cap", "0.2",
+                 "--noise-cut", "0.25", "--atol", "100", timeout=1800)
+    c = s["cases"][0]
+    assert c["steps"] == 60
+    assert c["NSR_peak_first_cycle_Pa"] > 1.2 * c["NSR_initial_Pa"]   # heating: +35 %
+    assert c["NSR_peak_last_cycle_Pa"] < 0.01 * c["NSR_initial_Pa"]   # unjammed
+    assert abs(c["NSR_end_Pa"]) < 0.01 * c["NSR_initial_Pa"]

@@ -30,34 +30,33 @@ COLUMN = ["--cases", "CVR", "--n", "2", "--cycles", "3", "--steps-per-phase", "2
 ANISOTROPY = ["--rves", "B", "--beta", "5e-5", "--jump-tol", "0.02"]
 
 
-def _row(run: str, reach, s: dict, result: str, value: float) -> dict:
+def _row(run: str, reach, s: dict, result: str) -> dict:
+    """One CSV row of the summary ``s``: Newton work, wall time and its ``result``."""
     c = s["cases"][0]
     return dict(run=run, jump_reach=reach, newton_iterations=c["newton_iterations_total"],
                 stalled=c["newton_stalled_steps"], wall_s=round(s["process_wall_s"], 2),
-                result=result, value=value)
+                result=result, value=c[result])
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--reaches", type=float, nargs="+", default=[1e9, 1.0, 0.8, 0.75, 0.6, 0.5],
+    parser.add_argument("--reaches", type=float, nargs="+",
+                        default=[1e9, 1.0, 0.8, 0.75, 0.6, 0.5],
                         help="--jump-reach values (1e9: unbounded)")
     parser.add_argument("--quick", action="store_true", help="the column only")
     args = parser.parse_args(argv)
     rows = []
     s = run_demo(COLUMN + ["--jump-tol", "0"], threads=1, demo="granular_column.py")
-    rows.append(_row("column CV 5beta0, paper scheme", "-", s, "NSR_end_Pa",
-                     s["cases"][0]["NSR_end_Pa"]))
+    rows.append(_row("column CV 5beta0, paper scheme", "-", s, "NSR_end_Pa"))
     for r in args.reaches:
         s = run_demo(COLUMN + ["--tangent", "scaled", "--atol", "100", "--jump-reach",
                                f"{r:g}"], threads=1, demo="granular_column.py")
-        rows.append(_row("column CV 5beta0, scaled tangent", r, s, "NSR_end_Pa",
-                         s["cases"][0]["NSR_end_Pa"]))
+        rows.append(_row("column CV 5beta0, scaled tangent", r, s, "NSR_end_Pa"))
     if not args.quick:
         for r in args.reaches:
             s = run_demo(ANISOTROPY + ["--jump-reach", f"{r:g}"], threads=1,
                          demo="anisotropy.py")
-            rows.append(_row("anisotropy B 5beta0", r, s, "corner_uy_end_m",
-                             s["cases"][0]["corner_uy_end_m"]))
+            rows.append(_row("anisotropy B 5beta0", r, s, "corner_uy_end_m"))
     write_csv(RESULTS / "jump_reach.csv", rows)
     for row in rows:
         print(f"jump_reach {row['run']}, reach {row['jump_reach']}: "

@@ -313,8 +313,9 @@ class DEMMaterial:
             # that changes between iterations can make Newton cycle between two states
             act &= (load >= self.skip_tol) | self._ran
         previous = self._trial
-        near = None if previous is None else self._near(total, previous[2])
-        if near is not None:
+        jumps = self.jump_tol > 0 and previous is not None
+        near = self._near(total, previous[2]) if jumps else None
+        if jumps:
             self._jumped &= near           # moved too far: back to the commit (jump_reach)
         # warm start: every point continues its trial; else the jumped ones (none
         # without a previous trial in this attempt: the marks go with it)
@@ -359,7 +360,7 @@ class DEMMaterial:
             self._extrapolate(resp, idle, total, temperature)
             self.skipped += int(idle.sum())
         self.last_jumps = 0
-        if self.jump_tol > 0 and previous is not None and self._attempts <= 1:
+        if jumps and self._attempts <= 1:
             self._mark_jumps(resp, previous, act & near, total)
         self._trial = (resp, act, total, temperature)
         self._ran |= act

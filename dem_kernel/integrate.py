@@ -190,6 +190,15 @@ def touch(k, i, j, l, geo, v, om, ft, dU, law, f, tq, stats):
 DISK_ROWS = 15
 
 
+@njit(cache=True, inline="always")
+def row_length(cap):
+    """Length of the rows of a per-pair work array for ``cap`` pairs: a multiple of 8
+    that is not a multiple of 512, so that the rows do not start 4 KiB apart (loads of
+    one row and stores to another would alias in the cache: 3x slower, measured)."""
+    m = (cap + 7) // 8 * 8
+    return m + 8 if m % 512 == 0 else m
+
+
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
 def disk_forces(s, v, om, rx, pi, pj, ft, npair, h, dU, a, law, f, tq, W):
     """Contact forces of a disk RVE into ``f`` (n, 2) and ``tq`` (n,) (zeroed here); see
@@ -197,7 +206,8 @@ def disk_forces(s, v, om, rx, pi, pj, ft, npair, h, dU, a, law, f, tq, W):
 
     Three passes over the pairs, so that the middle one, the geometry and the contact
     law, has no indexed load or store and compiles to SIMD code (1.4x the fused loop
-    it replaces, measured on the 400-disk packing):
+    it replaces, measured on the 400-disk packing; the indices read from ``pi``, ``pj``
+    are used unsigned, which spares Numba's wrap-around of negative indices):
 
     1. gather: each pair's fractional branch, radii, relative velocity, spins and
        spring force into rows of ``W``;
@@ -213,8 +223,8 @@ def disk_forces(s, v, om, rx, pi, pj, ft, npair, h, dU, a, law, f, tq, W):
         W[7], W[8]
     fx_, fy_, ti_, tj_, fc_, pen_ = W[9], W[10], W[11], W[12], W[13], W[14]
     for k in range(npair):                              # 1. gather
-        i = pi[k]
-        j = pj[k]
+        i = np.uint64(pi[k])        # unsigned: no wrap-around of negative indices
+        j = np.uint64(pj[k])
         d0[k] = s[j, 0] - s[i, 0]
         d1[k] = s[j, 1] - s[i, 1]
         ri_[k] = a * rx[i]
@@ -263,8 +273,8 @@ def disk_forces(s, v, om, rx, pi, pj, ft, npair, h, dU, a, law, f, tq, W):
         ft[k] = fs_[k]
         if pen_[k] < 0.0:
             continue
-        i = pi[k]
-        j = pj[k]
+        i = np.uint64(pi[k])
+        j = np.uint64(pj[k])
         f[j, 0] += fx_[k]
         f[j, 1] += fy_[k]
         f[i, 0] -= fx_[k]
@@ -510,7 +520,7 @@ def warm_scratch(kind, n, pi):
     if kind == KIND_DISK:
         return WarmScratch(np.full((1, 4), np.nan), np.empty(1, pi.dtype),
                            np.empty(1, pi.dtype), np.empty((1, 2)),
-                           np.empty((DISK_ROWS, cap)))
+                           np.empty((DISK_ROWS, row_length(cap))))
     return WarmScratch(np.full((n, 4), np.nan), np.empty(cap, pi.dtype),
                        np.empty(cap, pi.dtype), np.empty((cap, 2)),
                        np.empty((EP_ROWS, cap)))

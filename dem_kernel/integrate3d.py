@@ -19,13 +19,14 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
-from .cell3d import (branch3, cell_scalars, inv3_into, matmul3_into, polar3_into,
+from .cell3d import (cell_scalars, inv3_into, matmul3_into, polar3_into,
                      ramp_F3)
 from .contacts import STATUS_NOT_CONVERGED
 from .contacts3d import rebuild_pairs3
-from .integrate import fire_adapt, fire_coefficients, reach_scales, step_status
+from .integrate import fire_adapt, fire_coefficients, reach_scales, row_length, step_status
 
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
@@ -34,45 +35,64 @@ M_H, M_HINV, M_FK, M_FPINV, M_G, M_US, M_DU, M_HRB, M_HRBINV, M_M, M_DR, M_RK = 
 M_TMP = 12          # rows 12, 13: scratch of polar3_into
 
 
+#: rows of the per-pair work array of :func:`compute_forces3`
+SPHERE_ROWS = 17
+
+
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def compute_forces3(s, v, om, rad, pi, pj, ft, npair, h, dU, a, ctl, dt, f, tq):
+def compute_forces3(s, v, om, rad, pi, pj, ft, npair, h, dU, a, ctl, dt, f, tq, W):
     """Contact forces of one RVE into ``f``, torques into ``tq`` (n, 3) (zeroed here).
 
     ``a`` grain length factor (Eq. 16), ``ctl`` :class:`~dem_kernel.tables.RelaxParams`
     (kn, kt, mu), ``dU`` stretch increment of the step minus I (affine slip; the rigid
     spin gives none), ``dt`` the step of the current velocities. Arms to the contact
     point (middle of the overlap): ``r_i = (a R_i - delta/2) n``, ``r_j = -(a R_j -
-    delta/2) n``. Returns (sum |contact force|, touching contacts, max overlap/distance).
+    delta/2) n``. ``W`` (:data:`SPHERE_ROWS`, >= npair) is scratch. Returns (sum
+    |contact force|, touching contacts, max overlap/distance).
+
+    Three passes over the pairs, as :func:`dem_kernel.integrate.disk_forces`: gather
+    each pair's inputs into rows of ``W``; geometry and contact law without a branch
+    or an indexed access (SIMD code; its results overwrite inputs it no longer needs:
+    with more distinct rows LLVM cannot prove them apart and keeps the loop scalar);
+    scatter in pair order. 1.7x the fused loop it replaces (500-sphere packing).
     """
     kn, kt, mu = ctl.kn, ctl.kt, ctl.mu
-    f[:, :] = 0.0
-    tq[:, :] = 0.0
+    hm = cell_scalars(h)
+    du = cell_scalars(dU)
+    # inputs; the outputs F, c = n x ft, a_i (-1: no contact), a_j overwrite rows 3-10
+    d0_, d1_, d2_, ri_, rj_, vx_, vy_, vz_ = W[0], W[1], W[2], W[3], W[4], W[5], W[6], W[7]
+    wix, wiy, wiz, wjx, wjy, wjz, px_, py_, pz_ = W[8], W[9], W[10], W[11], W[12], W[13], \
+        W[14], W[15], W[16]
+    fx_, fy_, fz_, cx_, cy_, cz_, ai_, aj_ = vx_, vy_, vz_, wix, wiy, wiz, ri_, rj_
+    for k in range(npair):                              # 1. gather
+        i = np.uint64(pi[k])        # unsigned: no wrap-around of negative indices
+        j = np.uint64(pj[k])
+        d0_[k] = s[j, 0] - s[i, 0]
+        d1_[k] = s[j, 1] - s[i, 1]
+        d2_[k] = s[j, 2] - s[i, 2]
+        ri_[k] = a * rad[i]
+        rj_[k] = a * rad[j]
+        vx_[k] = v[j, 0] - v[i, 0]
+        vy_[k] = v[j, 1] - v[i, 1]
+        vz_[k] = v[j, 2] - v[i, 2]
+        wix[k] = om[i, 0]
+        wiy[k] = om[i, 1]
+        wiz[k] = om[i, 2]
+        wjx[k] = om[j, 0]
+        wjy[k] = om[j, 1]
+        wjz[k] = om[j, 2]
+        px_[k] = ft[k, 0]
+        py_[k] = ft[k, 1]
+        pz_[k] = ft[k, 2]
     sum_fc = 0.0
     n_c = 0
-    max_pen = 0.0
-    hm = cell_scalars(h)                # loop invariants (the stores below may alias)
-    du = cell_scalars(dU)
-    # pairs are sorted by i: the force and torque on i are summed in registers and
-    # written once per particle (``acc``: the running sums of particle ``cur``)
-    cur = -1
-    acc = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    for k in range(npair):
-        i = pi[k]
-        j = pj[k]
-        if i != cur:
-            flush3(f, tq, cur, acc)
-            cur = i
-            acc = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        lx, ly, lz = branch3(s, i, j, hm)
-        ri = a * rad[i]
-        rj = a * rad[j]
+    for k in range(npair):                              # 2. geometry and contact law
+        lx, ly, lz = image3(d0_[k], d1_[k], d2_[k], hm)
+        ri = ri_[k]
+        rj = rj_[k]
         rs = ri + rj
         d2 = lx * lx + ly * ly + lz * lz
-        if d2 >= rs * rs:
-            ft[k, 0] = 0.0          # (three stores: ~8 % faster than ft[k, :] = 0)
-            ft[k, 1] = 0.0
-            ft[k, 2] = 0.0
-            continue
+        touching = d2 < rs * rs
         d = math.sqrt(d2)
         nx = lx / d
         ny = ly / d
@@ -82,25 +102,61 @@ def compute_forces3(s, v, om, rad, pi, pj, ft, npair, h, dU, a, ctl, dt, f, tq):
         aj = rj - 0.5 * delta
         fn = kn * delta
         # displacement of j's contact point w.r.t. i's: dU l + (v_j - v_i - w x n) dt
-        wx = ai * om[i, 0] + aj * om[j, 0]
-        wy = ai * om[i, 1] + aj * om[j, 1]
-        wz = ai * om[i, 2] + aj * om[j, 2]
-        ux = du[0] * lx + du[1] * ly + du[2] * lz + (v[j, 0] - v[i, 0] - (wy * nz - wz * ny)) * dt
-        uy = du[3] * lx + du[4] * ly + du[5] * lz + (v[j, 1] - v[i, 1] - (wz * nx - wx * nz)) * dt
-        uz = du[6] * lx + du[7] * ly + du[8] * lz + (v[j, 2] - v[i, 2] - (wx * ny - wy * nx)) * dt
-        twist = 0.5 * dt * ((om[i, 0] + om[j, 0]) * nx + (om[i, 1] + om[j, 1]) * ny
-                            + (om[i, 2] + om[j, 2]) * nz)
-        px, py, pz, q2 = tangential_force(ft, k, nx, ny, nz, twist, ux, uy, uz, kt, mu * fn)
-        ft[k, 0] = px
-        ft[k, 1] = py
-        ft[k, 2] = pz
+        wx = ai * wix[k] + aj * wjx[k]
+        wy = ai * wiy[k] + aj * wjy[k]
+        wz = ai * wiz[k] + aj * wjz[k]
+        ux = du[0] * lx + du[1] * ly + du[2] * lz + (vx_[k] - (wy * nz - wz * ny)) * dt
+        uy = du[3] * lx + du[4] * ly + du[5] * lz + (vy_[k] - (wz * nx - wx * nz)) * dt
+        uz = du[6] * lx + du[7] * ly + du[8] * lz + (vz_[k] - (wx * ny - wy * nx)) * dt
+        twist = 0.5 * dt * ((wix[k] + wjx[k]) * nx + (wiy[k] + wjy[k]) * ny
+                            + (wiz[k] + wjz[k]) * nz)
+        px, py, pz, q2 = tangential_force(px_[k], py_[k], pz_[k], nx, ny, nz, twist,
+                                          ux, uy, uz, kt, mu * fn)
+        px = px if touching else 0.0
+        py = py if touching else 0.0
+        pz = pz if touching else 0.0
+        px_[k] = px
+        py_[k] = py
+        pz_[k] = pz
         # force F on j from i (-F on i); torques r x F = -a (n x ft) = -a c on both
-        Fx = fn * nx + px
-        Fy = fn * ny + py
-        Fz = fn * nz + pz
-        cx = ny * pz - nz * py
-        cy = nz * px - nx * pz
-        cz = nx * py - ny * px
+        fx_[k] = fn * nx + px
+        fy_[k] = fn * ny + py
+        fz_[k] = fn * nz + pz
+        cx_[k] = ny * pz - nz * py
+        cy_[k] = nz * px - nx * pz
+        cz_[k] = nx * py - ny * px
+        ai_[k] = ai if touching else -1.0
+        aj_[k] = aj
+        sum_fc += math.sqrt(fn * fn + q2) if touching else 0.0
+        n_c += 1 if touching else 0
+    f[:, :] = 0.0
+    tq[:, :] = 0.0
+    max_pen = 0.0
+    # pairs are sorted by i: the force and torque on i are summed in registers and
+    # written once per particle (``acc``: the running sums of particle ``cur``)
+    cur = -1
+    acc = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    for k in range(npair):                              # 3. scatter
+        ft[k, 0] = px_[k]
+        ft[k, 1] = py_[k]
+        ft[k, 2] = pz_[k]
+        ai = ai_[k]
+        if ai < 0.0:
+            continue
+        ii = pi[k]
+        i = np.uint64(ii)
+        j = np.uint64(pj[k])
+        if ii != cur:
+            flush3(f, tq, cur, acc)
+            cur = ii
+            acc = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        aj = aj_[k]
+        Fx = fx_[k]
+        Fy = fy_[k]
+        Fz = fz_[k]
+        cx = cx_[k]
+        cy = cy_[k]
+        cz = cz_[k]
         f[j, 0] += Fx
         f[j, 1] += Fy
         f[j, 2] += Fz
@@ -109,10 +165,10 @@ def compute_forces3(s, v, om, rad, pi, pj, ft, npair, h, dU, a, ctl, dt, f, tq):
         tq[j, 2] -= aj * cz
         acc = (acc[0] + Fx, acc[1] + Fy, acc[2] + Fz, acc[3] + ai * cx, acc[4] + ai * cy,
                acc[5] + ai * cz)
-        sum_fc += math.sqrt(fn * fn + q2)
-        n_c += 1
-        if delta * delta > max_pen * d2:
-            max_pen = delta * delta / d2
+        delta = 2.0 * (a * rad[i] - ai)       # overlap and distance of the contact
+        dd = ai + aj
+        if delta * delta > max_pen * dd * dd:
+            max_pen = delta * delta / (dd * dd)
     flush3(f, tq, cur, acc)
     return sum_fc, n_c, math.sqrt(max_pen)
 
@@ -131,20 +187,30 @@ def flush3(f, tq, i, acc):
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
-def tangential_force(ft, k, nx, ny, nz, twist, ux, uy, uz, kt, fmax):
-    """New tangential force of pair k: the last one turned into the contact plane
-    (:func:`turn_history`), minus ``kt`` times the tangential part of the relative
-    displacement u, clipped to the Coulomb limit ``fmax``; returns (px, py, pz, |p|^2)."""
-    px, py, pz = turn_history(ft[k, 0], ft[k, 1], ft[k, 2], nx, ny, nz, twist)
+def tangential_force(fx, fy, fz, nx, ny, nz, twist, ux, uy, uz, kt, fmax):
+    """New tangential force of a contact from its last one ``(fx, fy, fz)``: turned into
+    the contact plane (:func:`turn_history`), minus ``kt`` times the tangential part of
+    the relative displacement u, clipped to the Coulomb limit ``fmax`` (without a
+    branch); returns (px, py, pz, |p|^2)."""
+    px, py, pz = turn_history(fx, fy, fz, nx, ny, nz, twist)
     un = ux * nx + uy * ny + uz * nz
     px -= kt * (ux - un * nx)
     py -= kt * (uy - un * ny)
     pz -= kt * (uz - un * nz)
     q2 = px * px + py * py + pz * pz
-    if q2 > fmax * fmax:                        # Coulomb slider
-        sc = fmax / math.sqrt(q2)
-        return px * sc, py * sc, pz * sc, fmax * fmax
-    return px, py, pz, q2
+    sc = min(1.0, fmax / math.sqrt(max(q2, 1e-300)))     # Coulomb slider
+    return px * sc, py * sc, pz * sc, min(q2, fmax * fmax)
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
+def image3(d0, d1, d2, hm):
+    """Minimum image ``h (d - round(d))`` of a fractional branch ``d`` (the cell as
+    :func:`~dem_kernel.cell3d.cell_scalars`)."""
+    d0 -= math.floor(d0 + 0.5)
+    d1 -= math.floor(d1 + 0.5)
+    d2 -= math.floor(d2 + 0.5)
+    return (hm[0] * d0 + hm[1] * d1 + hm[2] * d2, hm[3] * d0 + hm[4] * d1 + hm[5] * d2,
+            hm[6] * d0 + hm[7] * d1 + hm[8] * d2)
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
@@ -387,6 +453,7 @@ def relax_rve3(r, w, grains, st, load, ctl, work):
     status = STATUS_NOT_CONVERGED
     dt_prev = dt
     fire = (dt, ctl.dt_max_factor * dt, 0.1, 0)     # FIRE: dt_c, dt_max, alpha, n_pos
+    W = np.empty((SPHERE_ROWS, row_length(c1 - c0)))   # per-pair rows of the force loop
     for step in range(ctl.max_steps):
         steps = step + 1
         if step < n_ramp:
@@ -400,8 +467,8 @@ def relax_rve3(r, w, grains, st, load, ctl, work):
                 return npair, step, 0, ratio
             dmax = 0.0
             a_rb = a
-        sum_fc, n_c, max_pen = compute_forces3(s, v, om, rad, pi, pj, ft, npair,
-                                               mats[M_H], mats[M_DU], a, ctl, dt_prev, f, tq)
+        sum_fc, n_c, max_pen = compute_forces3(s, v, om, rad, pi, pj, ft, npair, mats[M_H],
+                                               mats[M_DU], a, ctl, dt_prev, f, tq, W)
         if ctl.scheme == 0 or step < n_ramp:
             sum_f, dmax = leapfrog3(s, v, om, invm, invI, f, tq, mats[M_HINV], ctl.damp,
                                     dt, disp)

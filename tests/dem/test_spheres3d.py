@@ -9,7 +9,7 @@ import pytest
 from dem_kernel import (DEMParams, Packing, RVEBatch, RVEBatch3D, fcc_packing, make_batch,
                         packing_path)
 from dem_kernel.generate3d import FCC_DIRECTIONS, fcc_overlap
-from dem_kernel.integrate3d import compute_forces3
+from dem_kernel.integrate3d import SPHERE_ROWS, compute_forces3
 from dem_kernel.mandel import tangent_to_mandel
 from dem_kernel.tables import RelaxParams
 
@@ -91,7 +91,8 @@ def test_coulomb_limit_and_torques_of_the_kernel():
     args = (np.array([0], np.uint16), np.array([1], np.uint16))
     hist = []
     for _ in range(60):
-        compute_forces3(s, v, om, rad, *args, ft, 1, h, np.zeros((3, 3)), 1.0, ctl, dt, f, tq)
+        compute_forces3(s, v, om, rad, *args, ft, 1, h, np.zeros((3, 3)), 1.0, ctl, dt, f, tq,
+                        np.empty((SPHERE_ROWS, 8)))
         hist.append(ft[0, 1])
     fn = kn * DELTA
     assert hist[0] == pytest.approx(-kt * 1e-3 * dt, rel=1e-9)

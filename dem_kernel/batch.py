@@ -22,6 +22,7 @@ from .batch_io import BatchIO
 from .contacts import STATUS_CELL_TOO_SMALL, STATUS_PAIR_OVERFLOW, build_pairs, transfer_history
 from .homogenise import Outputs
 from .geometry import KIND_DISK, KIND_SUPERELLIPSE
+from .integrate import DISK_ROWS
 from .mandel import stress_to_mandel, tangent_to_mandel  # noqa: F401 (re-exported)
 from .params import DEMParams
 from .probes import BatchProbes
@@ -66,6 +67,7 @@ class RVEBatch(ImplicitUpdate, BatchCore, BatchIO, BatchProbes):
     _Outputs = Outputs
     _WORK_INDEX = np.int32          # scratch pair lists (the states': pair_dtype)
     _N_MATS = 10                    # rows of the kernel's 2 x 2 matrices (integrate.py)
+    _PAIR_ROWS = DISK_ROWS          # per-pair rows of the disk force loop
 
     def __init__(self, packings, params: DEMParams | None = None, lock_rotation: bool = False,
                  storage=None):

@@ -26,6 +26,7 @@ from .batch3d_io import BatchIO3D
 from .cell3d import polar3, rotation_vector
 from .contacts import STATUS_CELL_TOO_SMALL, STATUS_PAIR_OVERFLOW, transfer_history
 from .contacts3d import build_pairs3
+from .integrate3d import SPHERE_ROWS
 from .packing import Packing
 from .params import DEMParams
 from .state3d import MAX_SPHERES, PAIR_INDEX, MechState3, copy_rves3, history_counts3
@@ -59,6 +60,7 @@ class RVEBatch3D(BatchCore, BatchIO3D):
     _ramp_round = 1.0 - 1e-9
     _WORK_INDEX = PAIR_INDEX
     _N_MATS = 14                    # rows of the kernel's 3 x 3 matrices (integrate3d.py)
+    _PAIR_ROWS = SPHERE_ROWS        # per-pair rows of the force loop
 
     def __init__(self, packings, params: DEMParams | None = None, lock_rotation: bool = False,
                  storage=None):

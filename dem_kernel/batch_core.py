@@ -38,6 +38,7 @@ import numba
 import numpy as np
 
 from .batch_kernels import homogenise_batch, relax_batch
+from .integrate import row_length
 from .contacts import (STATUS_CELL_TOO_SMALL, STATUS_NOT_CONVERGED, STATUS_OK,
                        STATUS_PAIR_OVERFLOW, STATUS_UNSTABLE)
 from .mandel import stress_to_mandel, tangent_to_mandel
@@ -246,8 +247,9 @@ class BatchCore:
     def _alloc_work(self, nworkers=None):
         """Per-worker scratch of the relaxation (``_Workspace`` fields; first axis =
         worker): forces, torques, displacements, reaches, pair-list scratch, cell-list
-        bins, the kernel's small matrices (``_N_MATS`` of them) and the velocities of
-        the RVE a worker relaxes."""
+        bins, the kernel's small matrices (``_N_MATS`` of them), the velocities of
+        the RVE a worker relaxes and the per-pair rows of its force loop
+        (``_PAIR_ROWS`` of them)."""
         nw = numba.get_num_threads() if nworkers is None else nworkers
         nmax = int(np.diff(self.poff).max())
         cmax = int(np.diff(self.coff).max())
@@ -260,7 +262,8 @@ class BatchCore:
             ti=np.zeros((nw, cmax), self._WORK_INDEX), tj=np.zeros((nw, cmax), self._WORK_INDEX),
             tft=np.zeros((nw, cmax) + spin), head=np.zeros((nw, _CELL_BINS), np.int32),
             nxt=np.zeros((nw, nmax), np.int32), mats=np.zeros((nw, self._N_MATS, d, d)),
-            v=np.zeros((nw, nmax, d)), om=np.zeros((nw, nmax) + spin))
+            v=np.zeros((nw, nmax, d)), om=np.zeros((nw, nmax) + spin),
+            pw=np.zeros((nw, self._PAIR_ROWS, row_length(cmax))))
         self._w.update(self._more_work(nw, cmax))
 
     #: names of ``_more_work`` arrays kept per trial pair slot (paged out with the trial)

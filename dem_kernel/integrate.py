@@ -317,7 +317,7 @@ def compute_forces(kind, g, ws, sc, npair, h, dU, a, law):
     ``(U_step - I) l`` (the rigid spin of the step produces no slip) plus the fluctuating
     translations and spins times ``dt``. ``law`` = (kn, kt, mu, dt).
 
-    Disks: one fused pass (:func:`disk_forces`). Superellipses: the geometry of every
+    Disks: :func:`disk_forces` (the pair rows ``ws[11]``). Superellipses: the geometry of every
     pair first (:func:`superellipse_geometry`, warm-started normals ``ws.psi``, current
     bounding radii ``ws.reach``, ``sc`` :data:`WarmScratch`), then the contact law
     (:func:`pair_forces`). The kernels take flat arrays: a tuple argument in the force
@@ -331,7 +331,7 @@ def compute_forces(kind, g, ws, sc, npair, h, dU, a, law):
     """
     if kind == KIND_DISK:
         return disk_forces(g.s, g.v, g.om, g.rx, g.pi, g.pj, g.ft, npair, h, dU, a, law,
-                           ws[0], ws[1], sc.wp)
+                           ws[0], ws[1], ws[11])
     superellipse_geometry(g.s, h, g.th, g.rx, g.ry, g.ep, a, g.pi, g.pj, npair, ws[10],
                           ws[3], sc.cs, sc.wp)
     return pair_forces(g.pi, g.pj, g.v, g.om, g.ft, npair, dU, law, sc.wp, ws[0], ws[1])
@@ -508,22 +508,17 @@ def worker_view(w, n, c0, c1, work):
     cap = c1 - c0
     return (work.f[w, :n], work.tq[w, :n], work.disp[w, :n], work.reach[w, :n],
             work.ti[w, :cap], work.tj[w, :cap], work.tft[w, :cap], work.head[w],
-            work.nxt[w, :n], work.mats[w], work.psi[c0:c1])
+            work.nxt[w, :n], work.mats[w], work.psi[c0:c1], work.pw[w])
 
 
 @njit(cache=True, error_model="numpy")
 def warm_scratch(kind, n, pi):
-    """:data:`WarmScratch` of an RVE: for superellipses cos/sin (16 B per grain), the
-    merge buffers of ``rebuild_warm`` and the rows of ``ellipse_pass``; for disks only
-    ``wp``, the per-pair rows of :func:`disk_forces` (the other arrays length 1)."""
-    cap = pi.shape[0]
-    if kind == KIND_DISK:
-        return WarmScratch(np.full((1, 4), np.nan), np.empty(1, pi.dtype),
-                           np.empty(1, pi.dtype), np.empty((1, 2)),
-                           np.empty((DISK_ROWS, row_length(cap))))
-    return WarmScratch(np.full((n, 4), np.nan), np.empty(cap, pi.dtype),
-                       np.empty(cap, pi.dtype), np.empty((cap, 2)),
-                       np.empty((EP_ROWS, cap)))
+    """:data:`WarmScratch` of an RVE (16 B per grain for cos/sin, the only allocation
+    that grows with the grains; length 1 for disks)."""
+    cs = np.full((n if kind != KIND_DISK else 1, 4), np.nan)
+    ncap = pi.shape[0] if kind != KIND_DISK else 1
+    return WarmScratch(cs, np.empty(ncap, pi.dtype), np.empty(ncap, pi.dtype),
+                       np.empty((ncap, 2)), np.empty((EP_ROWS, ncap)))
 
 
 @njit(cache=True, error_model="numpy")
@@ -531,7 +526,7 @@ def refresh_pairs(kind, g, ws, h, skin, npair, sc):
     """Rebuild the Verlet list of an RVE (``g`` :data:`RVEView`, ``ws`` worker scratch,
     ``sc`` :data:`WarmScratch`; superellipses keep their warm cache); returns the new
     pair count (negative: overflow)."""
-    f, tq, disp, reach, tmp_i, tmp_j, tmp_ft, head, nxt, mats, psi = ws
+    f, tq, disp, reach, tmp_i, tmp_j, tmp_ft, head, nxt, mats, psi, pw = ws
     if kind == KIND_DISK:
         return rebuild_pairs(g.s, reach, h, skin, g.pi, g.pj, g.ft, npair,
                              tmp_i, tmp_j, tmp_ft, head, nxt)

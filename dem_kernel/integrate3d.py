@@ -26,7 +26,7 @@ from .cell3d import (cell_scalars, inv3_into, matmul3_into, polar3_into,
                      ramp_F3)
 from .contacts import STATUS_NOT_CONVERGED
 from .contacts3d import rebuild_pairs3
-from .integrate import fire_adapt, fire_coefficients, reach_scales, row_length, step_status
+from .integrate import fire_adapt, fire_coefficients, reach_scales, step_status
 
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
@@ -453,7 +453,7 @@ def relax_rve3(r, w, grains, st, load, ctl, work):
     status = STATUS_NOT_CONVERGED
     dt_prev = dt
     fire = (dt, ctl.dt_max_factor * dt, 0.1, 0)     # FIRE: dt_c, dt_max, alpha, n_pos
-    W = np.empty((SPHERE_ROWS, row_length(c1 - c0)))   # per-pair rows of the force loop
+    W = work.pw[w]                       # per-pair rows of the force loop
     for step in range(ctl.max_steps):
         steps = step + 1
         if step < n_ramp:

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from dem_kernel import DEMParams, Packing, RVEBatch, packing_path
-from dem_kernel.integrate import (KIND_SUPERELLIPSE, RVEView, WarmScratch, compute_forces,
-                                  rebuild_warm)
+from dem_kernel.integrate import (DISK_ROWS, KIND_SUPERELLIPSE, RVEView, WarmScratch,
+                                  compute_forces, rebuild_warm)
 from dem_kernel.superellipse import (_support_ellipse, _support_general, contact_superellipse)
 from dem_kernel.warm_contact import (EP_ROWS, SEP_SHIFT, _ellipse_pair, contact_warm_cs,
                                      ellipse_pass, eval_normal, rotate)
@@ -181,7 +181,8 @@ def test_force_loop_warm_equals_cold(eps):
     def forces(psi_):
         f, tq, cs = np.zeros((n, 2)), np.zeros(n), np.full((n, 4), np.nan)
         g = RVEView(s, v, th, om, b.rx, b.ry, b.ep, reach, None, None, pi, pj, ft.copy())
-        ws = (f, tq, None, reach, None, None, None, None, None, None, psi_)
+        ws = (f, tq, None, reach, None, None, None, None, None, None, psi_,
+              np.zeros((DISK_ROWS, 8)))
         sc = WarmScratch(cs, None, None, None, np.zeros((EP_ROWS, cap)))
         out = compute_forces(KIND_SUPERELLIPSE, g, ws, sc, npair, h, dU, 1.0,
                              (1e6, 1e6, 0.5, 1e-5))

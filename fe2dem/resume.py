@@ -180,16 +180,27 @@ NOT_IN_KEY = ("resume", "checkpoint_every", "verbose", "plots", "debug", "out", 
               "stabilize", "settle")
 #: arguments added after runs were checkpointed, with the value that gives those runs'
 #: results: left out of the key at that value, so that such a run can be resumed
+#: (``jump_reach``: checkpoints made before the bound existed continued jumped RVEs
+#: without one; 1e9 reproduces that, so they resume with ``--jump-reach 1e9`` and are
+#: refused under the bounded default.)
 LATER_DEFAULTS = {"rve_solver": "explicit", "noise_cap": 0.05, "anderson": 0, "jump_tol": 0.0,
-                  "max_iter": 25, "atol": None, "jump_reach": 0.6}
+                  "max_iter": 25, "atol": None, "jump_reach": 1e9}
+#: arguments that act only when another one is on: (that argument, its "off" value);
+#: left out of the key while it is off
+ACTS_ONLY_WITH = {"jump_reach": ("jump_tol", 0.0)}
 
 
 def case_key(args, **case) -> dict:
     """The key of a case: every argument that changes its results (``args`` less
-    :data:`NOT_IN_KEY`, and less those of :data:`LATER_DEFAULTS` at their value) and the
-    case's own values (``case``, e.g. ``case="CSR", beta=1e-5``)."""
-    key = {k: v for k, v in sorted(vars(args).items())
-           if k not in NOT_IN_KEY and not (k in LATER_DEFAULTS and v == LATER_DEFAULTS[k])}
+    :data:`NOT_IN_KEY`, less those of :data:`LATER_DEFAULTS` at their value and those of
+    :data:`ACTS_ONLY_WITH` whose switch is off) and the case's own values (``case``,
+    e.g. ``case="CSR", beta=1e-5``)."""
+    given = vars(args)
+    key = {k: v for k, v in sorted(given.items())
+           if k not in NOT_IN_KEY and not (k in LATER_DEFAULTS and v == LATER_DEFAULTS[k])
+           and not (k in ACTS_ONLY_WITH
+                    and given.get(ACTS_ONLY_WITH[k][0], ACTS_ONLY_WITH[k][1])
+                    == ACTS_ONLY_WITH[k][1])}
     return {**key, **case}
 
 

@@ -84,7 +84,9 @@ def test_checkpoint_with_other_arguments_is_not_used(tmp_path):
 def test_case_key_leaves_out_what_does_not_change_results():
     """A case's key ignores the balance of the RVE updates (same results) and an option
     added later at the value runs had before it (``--rve-solver explicit``), so that a
-    run checkpointed before either existed resumes; another solver is another key."""
+    run checkpointed before either existed resumes; another solver is another key.
+    ``--jump-reach`` counts only with ``--jump-tol`` on, and a run checkpointed before
+    the bound existed (unbounded) is not resumed under the bounded default."""
     import argparse
 
     from fe2dem.resume import case_key
@@ -92,11 +94,15 @@ def test_case_key_leaves_out_what_does_not_change_results():
     base = dict(ftol=1e-4, tangent="element", out="x", resume=True)
     old = case_key(argparse.Namespace(**base), case="CVR", beta=1e-5)
     new = case_key(argparse.Namespace(**base, balance="cost", rve_solver="explicit",
-                                      noise_cap=0.05, jump_reach=0.6), case="CVR",
-                   beta=1e-5)
+                                      noise_cap=0.05, jump_tol=0.0, jump_reach=0.6),
+                   case="CVR", beta=1e-5)
     assert new == old and "out" not in new
     other = case_key(argparse.Namespace(**base, balance="mesh", rve_solver="polish"),
                      case="CVR", beta=1e-5)
     assert other != old and other["rve_solver"] == "polish"
-    unbounded = case_key(argparse.Namespace(**base, jump_reach=1e9), case="CVR", beta=1e-5)
-    assert unbounded != old and unbounded["jump_reach"] == 1e9
+    jumps = dict(base, jump_tol=0.02)
+    old_jumps = case_key(argparse.Namespace(**jumps), case="CVR", beta=1e-5)
+    bounded = case_key(argparse.Namespace(**jumps, jump_reach=0.6), case="CVR", beta=1e-5)
+    assert bounded != old_jumps and bounded["jump_reach"] == 0.6
+    unbounded = case_key(argparse.Namespace(**jumps, jump_reach=1e9), case="CVR", beta=1e-5)
+    assert unbounded == old_jumps

@@ -649,13 +649,14 @@ def fire_step(g, ws, dt, dt_c, dt_max, alpha, n_pos):
 
 
 @njit(cache=True, error_model="numpy")
-def reach_scales(reach_ref):
-    """(largest, mean) reference reach of an RVE's grains."""
+def grain_scales(sizes):
+    """(largest, mean) of an RVE's grain sizes at the reference temperature: the
+    reaches (bounding radii) of 2D grains, the radii of spheres."""
     rmax, rsum = 0.0, 0.0
-    for p in range(reach_ref.shape[0]):
-        rsum += reach_ref[p]
-        rmax = max(rmax, reach_ref[p])
-    return rmax, rsum / max(reach_ref.shape[0], 1)
+    for p in range(sizes.shape[0]):
+        rsum += sizes[p]
+        rmax = max(rmax, sizes[p])
+    return rmax, rsum / max(sizes.shape[0], 1)
 
 
 @njit(cache=True, error_model="numpy")
@@ -711,7 +712,7 @@ def relax_rve(r, w, grains, st, load, ctl, work):
     if npair < 0:
         return npair, 0, 0, 0.0
     a_rb = a
-    rmax_ref, rmean_ref = reach_scales(g.reach_ref)
+    rmax_ref, rmean_ref = grain_scales(g.reach_ref)
     f_gas = ctl.gas_tol * ctl.kn * rmean_ref      # contact force per grain of a gas
     dmax = 0.0
     ratio = 0.0

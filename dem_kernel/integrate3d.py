@@ -26,7 +26,7 @@ from .cell3d import (cell_scalars, inv3_into, matmul3_into, polar3_into,
                      ramp_F3)
 from .contacts import STATUS_NOT_CONVERGED
 from .contacts3d import rebuild_pairs3
-from .integrate import fire_adapt, fire_coefficients, reach_scales, step_status
+from .integrate import fire_adapt, fire_coefficients, grain_scales, step_status
 
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
@@ -445,7 +445,7 @@ def relax_rve3(r, w, grains, st, load, ctl, work):
     if npair < 0:
         return npair, 0, 0, 0.0
     a_rb = a
-    rmax_ref, rmean_ref = reach_scales(rad)
+    rmax_ref, rmean_ref = grain_scales(rad)
     f_gas = ctl.gas_tol * ctl.kn * rmean_ref      # contact force per grain of a gas
     dmax = 0.0
     ratio = 0.0

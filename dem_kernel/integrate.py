@@ -206,24 +206,37 @@ def disk_forces(s, v, om, rx, pi, pj, ft, npair, h, dU, a, law, f, tq, W):
 
     Three passes over the pairs, so that the middle one, the geometry and the contact
     law, has no indexed load or store and compiles to SIMD code (1.4x the fused loop
-    it replaces, measured on the 400-disk packing; the indices read from ``pi``, ``pj``
-    are used unsigned, which spares Numba's wrap-around of negative indices):
+    it replaces, measured on the 400-disk packing; docs/performance.md):
 
-    1. gather: each pair's fractional branch, radii, relative velocity, spins and
-       spring force into rows of ``W``;
-    2. minimum image, overlap, normal, contact arms and :func:`contact_force` for every
-       pair, branch-free (a pair that does not touch gets zero force and zero spring);
-    3. scatter the forces and torques onto the grains, in pair order (the sums are those
-       of a single loop), and the statistics of the touching contacts.
+    1. :func:`gather_disks`: each pair's inputs into rows of ``W``;
+    2. :func:`disk_law`: minimum image, overlap, normal, contact arms and
+       :func:`contact_force` for every pair, branch-free (a pair that does not touch
+       gets zero force and zero spring);
+    3. :func:`scatter_disks`: the forces and torques onto the grains, in pair order (the
+       sums are those of a single loop), and the statistics of the touching contacts.
     """
-    dt = law[3]
-    h00, h01, h10, h11 = h[0, 0], h[0, 1], h[1, 0], h[1, 1]
-    u00, u01, u10, u11 = dU[0, 0], dU[0, 1], dU[1, 0], dU[1, 1]
-    d0, d1, ri_, rj_, dvx, dvy, omi, omj, fs_ = W[0], W[1], W[2], W[3], W[4], W[5], W[6], \
-        W[7], W[8]
-    fx_, fy_, ti_, tj_, fc_, pen_ = W[9], W[10], W[11], W[12], W[13], W[14]
-    for k in range(npair):                              # 1. gather
-        i = np.uint64(pi[k])        # unsigned: no wrap-around of negative indices
+    gather_disks(s, v, om, rx, pi, pj, ft, npair, a, W)
+    disk_law(W, npair, h, dU, law)
+    return scatter_disks(pi, pj, ft, npair, W, f, tq)
+
+
+@njit(cache=True, inline="always")
+def disk_rows(W):
+    """The rows of :func:`disk_forces`' work array: fractional branch (2), radii (2),
+    relative velocity (2), spins (2), spring force; force on j (2), torques of i and j,
+    |contact force|, (overlap / distance)^2 (-1: no contact)."""
+    return (W[0], W[1], W[2], W[3], W[4], W[5], W[6], W[7], W[8], W[9], W[10], W[11],
+            W[12], W[13], W[14])
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
+def gather_disks(s, v, om, rx, pi, pj, ft, npair, a, W):
+    """Pass 1 of :func:`disk_forces`: the inputs of every pair into rows of ``W``. The
+    indices are used unsigned: Numba then emits no wrap-around of negative indices,
+    which cost as much as the arithmetic."""
+    d0, d1, ri_, rj_, dvx, dvy, omi, omj, fs_ = disk_rows(W)[:9]
+    for k in range(npair):
+        i = np.uint64(pi[k])
         j = np.uint64(pj[k])
         d0[k] = s[j, 0] - s[i, 0]
         d1[k] = s[j, 1] - s[i, 1]
@@ -234,7 +247,18 @@ def disk_forces(s, v, om, rx, pi, pj, ft, npair, h, dU, a, law, f, tq, W):
         omi[k] = om[i]
         omj[k] = om[j]
         fs_[k] = ft[k]
-    for k in range(npair):                              # 2. geometry and contact law
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
+def disk_law(W, npair, h, dU, law):
+    """Pass 2 of :func:`disk_forces`: geometry (``contact_disk`` without its branch) and
+    contact law of every pair, rows of ``W`` in, rows out; no indexed access, so LLVM
+    vectorises it."""
+    dt = law[3]
+    h00, h01, h10, h11 = h[0, 0], h[0, 1], h[1, 0], h[1, 1]
+    u00, u01, u10, u11 = dU[0, 0], dU[0, 1], dU[1, 0], dU[1, 1]
+    d0, d1, ri_, rj_, dvx, dvy, omi, omj, fs_, fx_, fy_, ti_, tj_, fc_, pen_ = disk_rows(W)
+    for k in range(npair):
         ds0 = d0[k] - math.floor(d0[k] + 0.5)          # minimum image
         ds1 = d1[k] - math.floor(d1[k] + 0.5)
         lx = h00 * ds0 + h01 * ds1
@@ -243,7 +267,7 @@ def disk_forces(s, v, om, rx, pi, pj, ft, npair, h, dU, a, law, f, tq, W):
         rj = rj_[k]
         d2 = lx * lx + ly * ly
         rs = ri + rj
-        touching = d2 < rs * rs                         # contact_disk, without a branch
+        touching = d2 < rs * rs
         d = math.sqrt(d2)
         nx = lx / d
         ny = ly / d
@@ -264,12 +288,19 @@ def disk_forces(s, v, om, rx, pi, pj, ft, npair, h, dU, a, law, f, tq, W):
         tj_[k] = (rjx * Fy - rjy * Fx) if touching else 0.0
         fc_[k] = math.sqrt(fn * fn + fs * fs)
         pen_[k] = delta * delta / d2 if touching else -1.0
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
+def scatter_disks(pi, pj, ft, npair, W, f, tq):
+    """Pass 3 of :func:`disk_forces`: new springs into ``ft``, forces and torques of the
+    touching pairs onto their grains; returns (sum |f|, touching, max overlap/distance)."""
+    fs_, fx_, fy_, ti_, tj_, fc_, pen_ = disk_rows(W)[8:]
     f[:, :] = 0.0
     tq[:] = 0.0
     sum_fc = 0.0
     n_c = 0
     max_pen = 0.0
-    for k in range(npair):                              # 3. scatter
+    for k in range(npair):
         ft[k] = fs_[k]
         if pen_[k] < 0.0:
             continue

@@ -40,32 +40,46 @@ SPHERE_ROWS = 17
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
-def compute_forces3(s, v, om, rad, pi, pj, ft, npair, h, dU, a, ctl, dt, f, tq, W):
+def compute_forces3(s, v, om, rad, pi, pj, ft, npair, h, dU, a, law, f, tq, W):
     """Contact forces of one RVE into ``f``, torques into ``tq`` (n, 3) (zeroed here).
 
-    ``a`` grain length factor (Eq. 16), ``ctl`` :class:`~dem_kernel.tables.RelaxParams`
-    (kn, kt, mu), ``dU`` stretch increment of the step minus I (affine slip; the rigid
-    spin gives none), ``dt`` the step of the current velocities. Arms to the contact
-    point (middle of the overlap): ``r_i = (a R_i - delta/2) n``, ``r_j = -(a R_j -
-    delta/2) n``. ``W`` (:data:`SPHERE_ROWS`, >= npair) is scratch. Returns (sum
-    |contact force|, touching contacts, max overlap/distance).
+    ``a`` grain length factor (Eq. 16), ``law`` = (kn, kt, mu, dt) with ``dt`` the step
+    of the current velocities, ``dU`` stretch increment of the step minus I (affine
+    slip; the rigid spin gives none). Arms to the contact point (middle of the overlap):
+    ``r_i = (a R_i - delta/2) n``, ``r_j = -(a R_j - delta/2) n``. ``W``
+    (:data:`SPHERE_ROWS`, >= npair) is scratch. Returns (sum |contact force|, touching
+    contacts, max overlap/distance).
 
-    Three passes over the pairs, as :func:`dem_kernel.integrate.disk_forces`: gather
-    each pair's inputs into rows of ``W``; geometry and contact law without a branch
-    or an indexed access (SIMD code; its results overwrite inputs it no longer needs:
-    with more distinct rows LLVM cannot prove them apart and keeps the loop scalar);
-    scatter in pair order. 1.7x the fused loop it replaces (500-sphere packing).
+    Three passes over the pairs, as :func:`dem_kernel.integrate.disk_forces`:
+    :func:`gather_spheres`, :func:`sphere_law` (SIMD code: no branch, no indexed
+    access), :func:`scatter_spheres` (in pair order). 1.7x the fused loop it replaces
+    (500-sphere packing, docs/performance.md).
     """
-    kn, kt, mu = ctl.kn, ctl.kt, ctl.mu
-    hm = cell_scalars(h)
-    du = cell_scalars(dU)
-    # inputs; the outputs F, c = n x ft, a_i (-1: no contact), a_j overwrite rows 3-10
-    d0_, d1_, d2_, ri_, rj_, vx_, vy_, vz_ = W[0], W[1], W[2], W[3], W[4], W[5], W[6], W[7]
-    wix, wiy, wiz, wjx, wjy, wjz, px_, py_, pz_ = W[8], W[9], W[10], W[11], W[12], W[13], \
-        W[14], W[15], W[16]
-    fx_, fy_, fz_, cx_, cy_, cz_, ai_, aj_ = vx_, vy_, vz_, wix, wiy, wiz, ri_, rj_
-    for k in range(npair):                              # 1. gather
-        i = np.uint64(pi[k])        # unsigned: no wrap-around of negative indices
+    gather_spheres(s, v, om, rad, pi, pj, ft, npair, a, W)
+    sum_fc, n_c = sphere_law(W, npair, h, dU, law)
+    return sum_fc, n_c, scatter_spheres(pi, pj, ft, npair, rad, a, W, f, tq)
+
+
+@njit(cache=True, inline="always")
+def sphere_rows(W):
+    """The rows of :func:`compute_forces3`' work array. Inputs: fractional branch (3),
+    radii (2), relative velocity (3), spins of i (3) and j (3), spring force (3). The
+    outputs of :func:`sphere_law` overwrite inputs it has read: force on j over the
+    velocity, ``c = n x ft`` over the spins of i, the arms ``a_i`` (-1: no contact) and
+    ``a_j`` over the radii, the new spring over the old one (with more distinct rows
+    LLVM cannot prove them apart and leaves the loop scalar)."""
+    return (W[0], W[1], W[2], W[3], W[4], W[5], W[6], W[7], W[8], W[9], W[10], W[11],
+            W[12], W[13], W[14], W[15], W[16])
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
+def gather_spheres(s, v, om, rad, pi, pj, ft, npair, a, W):
+    """Pass 1 of :func:`compute_forces3`: the inputs of every pair into rows of ``W``
+    (indices used unsigned: no wrap-around code)."""
+    d0_, d1_, d2_, ri_, rj_, vx_, vy_, vz_, wix, wiy, wiz, wjx, wjy, wjz, px_, py_, pz_ = \
+        sphere_rows(W)
+    for k in range(npair):
+        i = np.uint64(pi[k])
         j = np.uint64(pj[k])
         d0_[k] = s[j, 0] - s[i, 0]
         d1_[k] = s[j, 1] - s[i, 1]
@@ -84,9 +98,21 @@ def compute_forces3(s, v, om, rad, pi, pj, ft, npair, h, dU, a, ctl, dt, f, tq, 
         px_[k] = ft[k, 0]
         py_[k] = ft[k, 1]
         pz_[k] = ft[k, 2]
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
+def sphere_law(W, npair, h, dU, law):
+    """Pass 2 of :func:`compute_forces3`: geometry and contact law of every pair (rows
+    of ``W`` in and out, :func:`sphere_rows`); returns (sum |contact force|, touching)."""
+    kn, kt, mu, dt = law
+    hm = cell_scalars(h)
+    du = cell_scalars(dU)
+    d0_, d1_, d2_, ri_, rj_, vx_, vy_, vz_, wix, wiy, wiz, wjx, wjy, wjz, px_, py_, pz_ = \
+        sphere_rows(W)
+    fx_, fy_, fz_, cx_, cy_, cz_, ai_, aj_ = vx_, vy_, vz_, wix, wiy, wiz, ri_, rj_
     sum_fc = 0.0
     n_c = 0
-    for k in range(npair):                              # 2. geometry and contact law
+    for k in range(npair):
         lx, ly, lz = image3(d0_[k], d1_[k], d2_[k], hm)
         ri = ri_[k]
         rj = rj_[k]
@@ -129,6 +155,16 @@ def compute_forces3(s, v, om, rad, pi, pj, ft, npair, h, dU, a, ctl, dt, f, tq, 
         aj_[k] = aj
         sum_fc += math.sqrt(fn * fn + q2) if touching else 0.0
         n_c += 1 if touching else 0
+    return sum_fc, n_c
+
+
+@njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
+def scatter_spheres(pi, pj, ft, npair, rad, a, W, f, tq):
+    """Pass 3 of :func:`compute_forces3`: new springs into ``ft``, forces and torques
+    of the touching pairs onto their grains; returns the largest overlap / distance."""
+    rows = sphere_rows(W)
+    fx_, fy_, fz_, cx_, cy_, cz_, ai_, aj_ = rows[5:11] + rows[3:5]
+    px_, py_, pz_ = rows[14:]
     f[:, :] = 0.0
     tq[:, :] = 0.0
     max_pen = 0.0
@@ -136,7 +172,7 @@ def compute_forces3(s, v, om, rad, pi, pj, ft, npair, h, dU, a, ctl, dt, f, tq, 
     # written once per particle (``acc``: the running sums of particle ``cur``)
     cur = -1
     acc = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    for k in range(npair):                              # 3. scatter
+    for k in range(npair):
         ft[k, 0] = px_[k]
         ft[k, 1] = py_[k]
         ft[k, 2] = pz_[k]
@@ -170,7 +206,7 @@ def compute_forces3(s, v, om, rad, pi, pj, ft, npair, h, dU, a, ctl, dt, f, tq, 
         if delta * delta > max_pen * dd * dd:
             max_pen = delta * delta / (dd * dd)
     flush3(f, tq, cur, acc)
-    return sum_fc, n_c, math.sqrt(max_pen)
+    return math.sqrt(max_pen)
 
 
 @njit(cache=True, inline="always")
@@ -467,8 +503,9 @@ def relax_rve3(r, w, grains, st, load, ctl, work):
                 return npair, step, 0, ratio
             dmax = 0.0
             a_rb = a
+        law = (ctl.kn, ctl.kt, ctl.mu, dt_prev)
         sum_fc, n_c, max_pen = compute_forces3(s, v, om, rad, pi, pj, ft, npair, mats[M_H],
-                                               mats[M_DU], a, ctl, dt_prev, f, tq, W)
+                                               mats[M_DU], a, law, f, tq, W)
         if ctl.scheme == 0 or step < n_ramp:
             sum_f, dmax = leapfrog3(s, v, om, invm, invI, f, tq, mats[M_HINV], ctl.damp,
                                     dt, disp)

@@ -13,7 +13,6 @@ import pytest
 from dem_kernel import Packing, packing_path
 from dem_kernel.integrate import DISK_ROWS, disk_forces, row_length
 from dem_kernel.integrate3d import SPHERE_ROWS, compute_forces3
-from dem_kernel.tables import RelaxParams
 
 KN, KT, MU, DT = 1e6, 8e5, 0.5, 1e-5
 
@@ -117,9 +116,8 @@ def test_force_loop_equals_the_contact_law_pair_by_pair(name, dtype):
                             (KN, KT, MU, DT), f, tq, W)
     else:
         W = np.full((SPHERE_ROWS, row_length(npair)), np.nan)
-        ctl = RelaxParams(KN, KT, MU, 0.0, 1e-4, 0, 1, 1, 1.0, 1e-5)
         stats = compute_forces3(s, v, om, pk.radius, i, j, ft_new, npair, pk.cell, dU, a,
-                                ctl, DT, f, tq, W)
+                                (KN, KT, MU, DT), f, tq, W)
     scale_f = np.abs(f_ref).max()
     assert np.allclose(f, f_ref, rtol=0, atol=1e-11 * scale_f)
     assert np.allclose(tq, tq_ref, rtol=0, atol=1e-11 * np.abs(tq_ref).max())

@@ -11,7 +11,6 @@ from dem_kernel import (DEMParams, Packing, RVEBatch, RVEBatch3D, fcc_packing, m
 from dem_kernel.generate3d import FCC_DIRECTIONS, fcc_overlap
 from dem_kernel.integrate3d import SPHERE_ROWS, compute_forces3
 from dem_kernel.mandel import tangent_to_mandel
-from dem_kernel.tables import RelaxParams
 
 R1, R2, DELTA, L = 4e-3, 3e-3, 1e-4, 0.05
 N_DIR = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
@@ -87,11 +86,11 @@ def test_coulomb_limit_and_torques_of_the_kernel():
     ft = np.zeros((1, 3))
     f = np.zeros((2, 3))
     tq = np.zeros((2, 3))
-    ctl = RelaxParams(kn, kt, mu, 0.0, 1e-4, 0, 1, 0, 1.0)
     args = (np.array([0], np.uint16), np.array([1], np.uint16))
     hist = []
     for _ in range(60):
-        compute_forces3(s, v, om, rad, *args, ft, 1, h, np.zeros((3, 3)), 1.0, ctl, dt, f, tq,
+        compute_forces3(s, v, om, rad, *args, ft, 1, h, np.zeros((3, 3)), 1.0,
+                        (kn, kt, mu, dt), f, tq,
                         np.empty((SPHERE_ROWS, 8)))
         hist.append(ft[0, 1])
     fn = kn * DELTA

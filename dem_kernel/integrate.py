@@ -235,16 +235,21 @@ def gather_disks(s, v, om, rx, pi, pj, ft, npair, a, W):
     indices are used unsigned: Numba then emits no wrap-around of negative indices,
     which cost as much as the arithmetic."""
     d0, d1, ri_, rj_, dvx, dvy, omi, omj, fs_ = disk_rows(W)[:9]
+    cur = -1
+    si0 = si1 = ri = vi0 = vi1 = oi = 0.0
     for k in range(npair):
-        i = np.uint64(pi[k])
+        if pi[k] != cur:            # grain i's values once for its run of pairs
+            cur = pi[k]
+            i = np.uint64(cur)
+            si0, si1, ri, vi0, vi1, oi = s[i, 0], s[i, 1], a * rx[i], v[i, 0], v[i, 1], om[i]
         j = np.uint64(pj[k])
-        d0[k] = s[j, 0] - s[i, 0]
-        d1[k] = s[j, 1] - s[i, 1]
-        ri_[k] = a * rx[i]
+        d0[k] = s[j, 0] - si0
+        d1[k] = s[j, 1] - si1
+        ri_[k] = ri
         rj_[k] = a * rx[j]
-        dvx[k] = v[j, 0] - v[i, 0]
-        dvy[k] = v[j, 1] - v[i, 1]
-        omi[k] = om[i]
+        dvx[k] = v[j, 0] - vi0
+        dvy[k] = v[j, 1] - vi1
+        omi[k] = oi
         omj[k] = om[j]
         fs_[k] = ft[k]
 

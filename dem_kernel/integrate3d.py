@@ -75,23 +75,31 @@ def sphere_rows(W):
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
 def gather_spheres(s, v, om, rad, pi, pj, ft, npair, a, W):
     """Pass 1 of :func:`compute_forces3`: the inputs of every pair into rows of ``W``
-    (indices used unsigned: no wrap-around code)."""
+    (indices used unsigned: no wrap-around code; grain i's values are loaded once for
+    its run of pairs, the lists being sorted by i)."""
     d0_, d1_, d2_, ri_, rj_, vx_, vy_, vz_, wix, wiy, wiz, wjx, wjy, wjz, px_, py_, pz_ = \
         sphere_rows(W)
+    cur = -1
+    si0 = si1 = si2 = ri = vi0 = vi1 = vi2 = oi0 = oi1 = oi2 = 0.0
     for k in range(npair):
-        i = np.uint64(pi[k])
+        if pi[k] != cur:
+            cur = pi[k]
+            i = np.uint64(cur)
+            si0, si1, si2, ri = s[i, 0], s[i, 1], s[i, 2], a * rad[i]
+            vi0, vi1, vi2 = v[i, 0], v[i, 1], v[i, 2]
+            oi0, oi1, oi2 = om[i, 0], om[i, 1], om[i, 2]
         j = np.uint64(pj[k])
-        d0_[k] = s[j, 0] - s[i, 0]
-        d1_[k] = s[j, 1] - s[i, 1]
-        d2_[k] = s[j, 2] - s[i, 2]
-        ri_[k] = a * rad[i]
+        d0_[k] = s[j, 0] - si0
+        d1_[k] = s[j, 1] - si1
+        d2_[k] = s[j, 2] - si2
+        ri_[k] = ri
         rj_[k] = a * rad[j]
-        vx_[k] = v[j, 0] - v[i, 0]
-        vy_[k] = v[j, 1] - v[i, 1]
-        vz_[k] = v[j, 2] - v[i, 2]
-        wix[k] = om[i, 0]
-        wiy[k] = om[i, 1]
-        wiz[k] = om[i, 2]
+        vx_[k] = v[j, 0] - vi0
+        vy_[k] = v[j, 1] - vi1
+        vz_[k] = v[j, 2] - vi2
+        wix[k] = oi0
+        wiy[k] = oi1
+        wiz[k] = oi2
         wjx[k] = om[j, 0]
         wjy[k] = om[j, 1]
         wjz[k] = om[j, 2]

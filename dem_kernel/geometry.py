@@ -35,14 +35,21 @@ def contact_disk(lx, ly, ri, rj):
     Returns (overlap, nx, ny, r_ic_x, r_ic_y, r_jc_x, r_jc_y); overlap <= 0: no contact.
     The contact point is the middle of the overlap, so that |r_ic| + |r_jc| = |l|.
     """
-    d2 = lx * lx + ly * ly
     rs = ri + rj
-    if d2 >= rs * rs:
+    if lx * lx + ly * ly >= rs * rs:
         return -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    d = math.sqrt(d2)
+    return disk_overlap(lx, ly, ri, rj)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def disk_overlap(lx, ly, ri, rj):
+    """``contact_disk`` without its test of contact (no branch; the force loop's SIMD
+    pass): (overlap, nx, ny, r_ic_x, r_ic_y, r_jc_x, r_jc_y), meaningful where the overlap
+    is > 0."""
+    d = math.sqrt(lx * lx + ly * ly)
     nx = lx / d
     ny = ly / d
-    delta = rs - d
+    delta = ri + rj - d
     ai = ri - 0.5 * delta
     aj = rj - 0.5 * delta
     return delta, nx, ny, ai * nx, ai * ny, -aj * nx, -aj * ny

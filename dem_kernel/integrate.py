@@ -23,7 +23,7 @@ from numba import njit
 from .cell import inv2_into, polar2_into, ramp_F
 from .contacts import STATUS_NOT_CONVERGED, STATUS_OK, STATUS_UNSTABLE, rebuild_pairs
 from .geometry import (KIND_DISK, KIND_SUPERELLIPSE, branch, contact_disk,  # noqa: F401
-                       pair_geometry, shape_slices)
+                       disk_overlap, pair_geometry, shape_slices)
 from .warm_contact import EP_ROWS, contact_warm_cs, ellipse_pass, rotate
 
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
@@ -268,21 +268,10 @@ def disk_law(W, npair, h, dU, law):
         ds1 = d1[k] - math.floor(d1[k] + 0.5)
         lx = h00 * ds0 + h01 * ds1
         ly = h10 * ds0 + h11 * ds1
-        ri = ri_[k]
-        rj = rj_[k]
         d2 = lx * lx + ly * ly
-        rs = ri + rj
+        rs = ri_[k] + rj_[k]
         touching = d2 < rs * rs
-        d = math.sqrt(d2)
-        nx = lx / d
-        ny = ly / d
-        delta = rs - d
-        ai = ri - 0.5 * delta
-        aj = rj - 0.5 * delta
-        rix = ai * nx
-        riy = ai * ny
-        rjx = -aj * nx
-        rjy = -aj * ny
+        delta, nx, ny, rix, riy, rjx, rjy = disk_overlap(lx, ly, ri_[k], rj_[k])
         dux = u00 * lx + u01 * ly + (dvx[k] - omj[k] * rjy + omi[k] * riy) * dt
         duy = u10 * lx + u11 * ly + (dvy[k] + omj[k] * rjx - omi[k] * rix) * dt
         fn, fs, Fx, Fy = contact_force(fs_[k], delta, nx, ny, dux, duy, law)

@@ -205,11 +205,14 @@ class RVEBatch(ImplicitUpdate, BatchCore, BatchIO, BatchProbes):
     def _more_work(self, nw, cmax) -> dict:
         # warm-start normals of superellipse pairs, per trial pair slot (see
         # integrate.worker_view; file-backed and paged out with the trial state when the
-        # batch has storage): disks need none; superellipses need no per-pair rows of the
-        # disk force loop (``pw``, allocated for disks by BatchCore._alloc_work)
+        # batch has storage); disks need none
         if self.kind == KIND_DISK:
             return dict(psi=np.zeros((1, 2)))
-        return dict(psi=self._zeros((int(self.coff[-1]), 2)), pw=np.zeros((nw, DISK_ROWS, 1)))
+        return dict(psi=self._zeros((int(self.coff[-1]), 2)))
+
+    def _pair_row_length(self, cmax) -> int:
+        # superellipses do not run the disk force loop: rows of length 1
+        return super()._pair_row_length(cmax) if self.kind == KIND_DISK else 1
 
     def _relax_seeds(self):
         return self._w["psi"] if self.kind != KIND_DISK else super()._relax_seeds()

@@ -263,8 +263,12 @@ class BatchCore:
             tft=np.zeros((nw, cmax) + spin), head=np.zeros((nw, _CELL_BINS), np.int32),
             nxt=np.zeros((nw, nmax), np.int32), mats=np.zeros((nw, self._N_MATS, d, d)),
             v=np.zeros((nw, nmax, d)), om=np.zeros((nw, nmax) + spin),
-            pw=np.zeros((nw, self._PAIR_ROWS, row_length(cmax))))
+            pw=np.zeros((nw, self._PAIR_ROWS, self._pair_row_length(cmax))))
         self._w.update(self._more_work(nw, cmax))
+
+    def _pair_row_length(self, cmax) -> int:
+        """Length of the per-pair rows of the force loop (``pw``)."""
+        return row_length(cmax)
 
     #: names of ``_more_work`` arrays kept per trial pair slot (paged out with the trial)
     _SLOT_WORK: tuple = ()

@@ -117,8 +117,13 @@ def check_cell(h: np.ndarray, dim: int = 2) -> None:
 def min_image(s, i, j, h):
     """Branch vector x_j - x_i of grains i, j at fractional positions ``s`` in the
     periodic cell ``h`` (minimum image; exact for sheared cells within the cut-off)."""
-    ds0 = s[j, 0] - s[i, 0]
-    ds1 = s[j, 1] - s[i, 1]
+    return image(s[j, 0] - s[i, 0], s[j, 1] - s[i, 1], h[0, 0], h[0, 1], h[1, 0], h[1, 1])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def image(ds0, ds1, h00, h01, h10, h11):
+    """Minimum image ``h (ds - round(ds))`` of a fractional branch ``ds`` in the cell
+    with entries ``h00 .. h11`` (row by row)."""
     ds0 -= math.floor(ds0 + 0.5)
     ds1 -= math.floor(ds1 + 0.5)
-    return h[0, 0] * ds0 + h[0, 1] * ds1, h[1, 0] * ds0 + h[1, 1] * ds1
+    return h00 * ds0 + h01 * ds1, h10 * ds0 + h11 * ds1

@@ -174,9 +174,13 @@ def cell_scalars(h):
 @njit(cache=True, inline="always", error_model="numpy")
 def branch3(s, i, j, hm):
     """Branch vector x_j - x_i (minimum image) with the cell as :func:`cell_scalars`."""
-    d0 = s[j, 0] - s[i, 0]
-    d1 = s[j, 1] - s[i, 1]
-    d2 = s[j, 2] - s[i, 2]
+    return image3(s[j, 0] - s[i, 0], s[j, 1] - s[i, 1], s[j, 2] - s[i, 2], hm)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def image3(d0, d1, d2, hm):
+    """Minimum image ``h (d - round(d))`` of a fractional branch ``d`` (the cell as
+    :func:`cell_scalars`)."""
     d0 -= math.floor(d0 + 0.5)
     d1 -= math.floor(d1 + 0.5)
     d2 -= math.floor(d2 + 0.5)

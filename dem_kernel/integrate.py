@@ -20,7 +20,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from .cell import inv2_into, polar2_into, ramp_F
+from .cell import image, inv2_into, polar2_into, ramp_F
 from .contacts import STATUS_NOT_CONVERGED, STATUS_OK, STATUS_UNSTABLE, rebuild_pairs
 from .geometry import (KIND_DISK, KIND_SUPERELLIPSE, branch, contact_disk,  # noqa: F401
                        disk_overlap, pair_geometry, shape_slices)
@@ -264,10 +264,7 @@ def disk_law(W, npair, h, dU, law):
     u00, u01, u10, u11 = dU[0, 0], dU[0, 1], dU[1, 0], dU[1, 1]
     d0, d1, ri_, rj_, dvx, dvy, omi, omj, fs_, fx_, fy_, ti_, tj_, fc_, pen_ = disk_rows(W)
     for k in range(npair):
-        ds0 = d0[k] - math.floor(d0[k] + 0.5)          # minimum image
-        ds1 = d1[k] - math.floor(d1[k] + 0.5)
-        lx = h00 * ds0 + h01 * ds1
-        ly = h10 * ds0 + h11 * ds1
+        lx, ly = image(d0[k], d1[k], h00, h01, h10, h11)
         d2 = lx * lx + ly * ly
         rs = ri_[k] + rj_[k]
         touching = d2 < rs * rs

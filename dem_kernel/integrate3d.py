@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .cell3d import (cell_scalars, inv3_into, matmul3_into, polar3_into,
+from .cell3d import (cell_scalars, image3, inv3_into, matmul3_into, polar3_into,
                      ramp_F3)
 from .contacts import STATUS_NOT_CONVERGED
 from .contacts3d import rebuild_pairs3
@@ -244,17 +244,6 @@ def tangential_force(fx, fy, fz, nx, ny, nz, twist, ux, uy, uz, kt, fmax):
     q2 = px * px + py * py + pz * pz
     sc = min(1.0, fmax / math.sqrt(max(q2, 1e-300)))     # Coulomb slider
     return px * sc, py * sc, pz * sc, min(q2, fmax * fmax)
-
-
-@njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
-def image3(d0, d1, d2, hm):
-    """Minimum image ``h (d - round(d))`` of a fractional branch ``d`` (the cell as
-    :func:`~dem_kernel.cell3d.cell_scalars`)."""
-    d0 -= math.floor(d0 + 0.5)
-    d1 -= math.floor(d1 + 0.5)
-    d2 -= math.floor(d2 + 0.5)
-    return (hm[0] * d0 + hm[1] * d1 + hm[2] * d2, hm[3] * d0 + hm[4] * d1 + hm[5] * d2,
-            hm[6] * d0 + hm[7] * d1 + hm[8] * d2)
 
 
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)

@@ -248,8 +248,8 @@ class BatchCore:
         """Per-worker scratch of the relaxation (``_Workspace`` fields; first axis =
         worker): forces, torques, displacements, reaches, pair-list scratch, cell-list
         bins, the kernel's small matrices (``_N_MATS`` of them), the velocities of
-        the RVE a worker relaxes and the per-pair rows of its force loop
-        (``_PAIR_ROWS`` of them)."""
+        the RVE a worker relaxes, the per-pair rows of its force loop
+        (``_PAIR_ROWS`` of them) and the per-grain rows of its grain sums."""
         nw = numba.get_num_threads() if nworkers is None else nworkers
         nmax = int(np.diff(self.poff).max())
         cmax = int(np.diff(self.coff).max())
@@ -263,7 +263,8 @@ class BatchCore:
             tft=np.zeros((nw, cmax) + spin), head=np.zeros((nw, _CELL_BINS), np.int32),
             nxt=np.zeros((nw, nmax), np.int32), mats=np.zeros((nw, self._N_MATS, d, d)),
             v=np.zeros((nw, nmax, d)), om=np.zeros((nw, nmax) + spin),
-            pw=np.zeros((nw, self._PAIR_ROWS, self._pair_row_length(cmax))))
+            pw=np.zeros((nw, self._PAIR_ROWS, self._pair_row_length(cmax))),
+            gs=np.zeros((nw, 4, nmax)))
         self._w.update(self._more_work(nw, cmax))
 
     def _pair_row_length(self, cmax) -> int:

@@ -359,90 +359,134 @@ def compute_forces(kind, g, ws, sc, npair, h, dU, a, law):
     return pair_forces(g.pi, g.pj, g.v, g.om, g.ft, npair, dU, law, sc.wp, ws[0], ws[1])
 
 
+@njit(cache=True, error_model="numpy")
+def largest(x):
+    """Largest entry of ``x`` (>= 0; 0 when empty): a loop of its own, so that the max
+    (which LLVM vectorises only without NaNs) keeps no grain pass scalar."""
+    m = 0.0
+    for p in range(x.shape[0]):
+        m = max(m, x[p])
+    return m
+
+
 @njit(cache=True, inline="always", error_model="numpy")
-def move(p, s, v, th, om, hinv, dt, disp):
-    """Advance particle p by its velocities over dt (positions in fractional
-    coordinates, wrapped into the cell); returns its displacement since the last
-    pair-list rebuild."""
-    dx = v[p, 0] * dt
-    dy = v[p, 1] * dt
-    s0 = s[p, 0] + hinv[0, 0] * dx + hinv[0, 1] * dy
-    s1 = s[p, 1] + hinv[1, 0] * dx + hinv[1, 1] * dy
-    s[p, 0] = s0 - math.floor(s0)
-    s[p, 1] = s1 - math.floor(s1)
-    th[p] += om[p] * dt
-    disp[p] += math.sqrt(dx * dx + dy * dy)
-    return disp[p]
+def move(vf, sf, th, om, hinv, dt, disp):
+    """Advance the grains by their velocities over dt (positions in fractional
+    coordinates, wrapped into the cell; ``vf``, ``sf`` the flat (2 n,) views of the
+    velocities and positions) and add the displacements to ``disp``; returns the
+    largest displacement since the last pair-list rebuild.
+
+    The grain loops take flat views, indexed ``2 p`` and ``2 p + 1``: on an (n, 2)
+    array the row stride is a run-time value and LLVM's vectoriser then keeps the loop
+    scalar (1.5 -> 0.6 us for this pass and 1.9 -> 1.0 us for :func:`fire_sums` and its
+    tree sums on 400 disks, measured)."""
+    h00, h01, h10, h11 = hinv[0, 0], hinv[0, 1], hinv[1, 0], hinv[1, 1]
+    for p in range(th.shape[0]):
+        dx = vf[2 * p] * dt
+        dy = vf[2 * p + 1] * dt
+        s0 = sf[2 * p] + h00 * dx + h01 * dy
+        s1 = sf[2 * p + 1] + h10 * dx + h11 * dy
+        sf[2 * p] = s0 - math.floor(s0)
+        sf[2 * p + 1] = s1 - math.floor(s1)
+        th[p] += om[p] * dt
+        disp[p] += math.sqrt(dx * dx + dy * dy)
+    return largest(disp)
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
-def leapfrog(s, v, th, om, invm, invI, f, tq, hinv, damp, dt, disp):
+@njit(cache=True, inline="always")
+def damped(x, vel, damp):
+    """Local non-viscous damping of one component: ``x - damp |x| sign(vel)``
+    (branch-free: the signs of the velocities are unpredictable); shared by 2D and 3D."""
+    return x - damp * abs(x) * ((vel > 0.0) - (vel < 0.0))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def add_into(x, y):
+    """x += y, element by element."""
+    for i in range(x.shape[0]):
+        x[i] += y[i]
+
+
+@njit(cache=True, error_model="numpy")
+def tree_sum(x, n):
+    """Sum of ``x[:n]`` by pairwise halving, overwriting ``x``: the upper half added onto
+    the lower one until one entry is left.
+
+    The grain loops' sums (Eq. 17's unbalanced force, FIRE's power) are formed this way
+    rather than as ``s += x[p]``: the halvings are element-wise loops that compile to
+    SIMD code without fast-math flags, so the order of the additions is fixed by ``n``
+    alone. A reduction vectorised under ``reassoc`` gave other last bits in a process
+    that compiled the kernels than in one that loaded them from Numba's cache (the
+    copies of a function compiled alone and inside its callers reassociate differently;
+    tests/dem/test_numba_cache.py), and through FIRE's velocity update those bits
+    changed the relaxation. Pairwise summation is also the more accurate one."""
+    m = n
+    while m > 1:
+        h = m // 2
+        add_into(x[:h], x[m - h:m])
+        m -= h
+    return x[0] if n > 0 else 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def leapfrog(s, v, th, om, invm, invI, f, tq, hinv, damp, dt, disp, gs):
     """Damped leapfrog update of one RVE; returns (sum |f|, max accumulated displacement).
+    ``gs`` (>= 1, n) is scratch.
 
     Local non-viscous damping: ``F_d = F - damp |F| sign(v)`` per component (also for the
     torque).
     """
-    n = s.shape[0]
-    sum_f = 0.0
-    dmax = 0.0
+    vf = v.reshape(-1)
+    ff = f.reshape(-1)
+    fn = gs[0]
+    n = th.shape[0]
     for p in range(n):
-        fx = f[p, 0]
-        fy = f[p, 1]
-        t = tq[p]
-        sum_f += math.sqrt(fx * fx + fy * fy)
-        if v[p, 0] > 0.0:
-            fx -= damp * abs(fx)
-        elif v[p, 0] < 0.0:
-            fx += damp * abs(fx)
-        if v[p, 1] > 0.0:
-            fy -= damp * abs(fy)
-        elif v[p, 1] < 0.0:
-            fy += damp * abs(fy)
-        if om[p] > 0.0:
-            t -= damp * abs(t)
-        elif om[p] < 0.0:
-            t += damp * abs(t)
-        v[p, 0] += fx * invm[p] * dt
-        v[p, 1] += fy * invm[p] * dt
-        om[p] += t * invI[p] * dt
-        dmax = max(dmax, move(p, s, v, th, om, hinv, dt, disp))
-    return sum_f, dmax
+        fx = ff[2 * p]
+        fy = ff[2 * p + 1]
+        fn[p] = math.sqrt(fx * fx + fy * fy)
+        vf[2 * p] += damped(fx, vf[2 * p], damp) * invm[p] * dt
+        vf[2 * p + 1] += damped(fy, vf[2 * p + 1], damp) * invm[p] * dt
+        om[p] += damped(tq[p], om[p], damp) * invI[p] * dt
+    return tree_sum(fn, n), move(vf, s.reshape(-1), th, om, hinv, dt, disp)
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
-def fire_sums(v, om, f, tq, invm, invI):
-    """The grain sums a FIRE step needs, in one pass at the velocities before the step:
+@njit(cache=True, error_model="numpy")
+def fire_sums(v, om, f, tq, invm, invI, gs):
+    """The grain sums a FIRE step needs, at the velocities before the step:
     (sum |f|, power ``P = f.v + tq om``, ``v.M.v``, ``F.M^-1.F``; rotations locked where
-    ``invI`` = 0)."""
-    sum_f = 0.0
-    P = 0.0
-    vmv = 0.0
-    fmf = 0.0
-    for p in range(v.shape[0]):
-        fx = f[p, 0]
-        fy = f[p, 1]
+    ``invI`` = 0). Each grain's terms go to the rows of ``gs`` (>= 4, n), then
+    :func:`tree_sum` adds them."""
+    vf = v.reshape(-1)
+    ff = f.reshape(-1)
+    n = om.shape[0]
+    fn, pw, kin, ff2 = gs[0], gs[1], gs[2], gs[3]
+    for p in range(n):
+        fx = ff[2 * p]
+        fy = ff[2 * p + 1]
+        vx = vf[2 * p]
+        vy = vf[2 * p + 1]
         t = tq[p]
+        w = om[p]
+        iI = invI[p]
         f2 = fx * fx + fy * fy
-        sum_f += math.sqrt(f2)
-        P += fx * v[p, 0] + fy * v[p, 1] + t * om[p]
-        vmv += (v[p, 0] * v[p, 0] + v[p, 1] * v[p, 1]) / invm[p]
-        if invI[p] > 0.0:
-            vmv += om[p] * om[p] / invI[p]
-        fmf += f2 * invm[p] + t * t * invI[p]
-    return sum_f, P, vmv, fmf
+        fn[p] = math.sqrt(f2)
+        pw[p] = fx * vx + fy * vy + t * w
+        kin[p] = (vx * vx + vy * vy) / invm[p] + (w * w / iI if iI > 0.0 else 0.0)
+        ff2[p] = f2 * invm[p] + t * t * iI
+    return tree_sum(fn, n), tree_sum(pw, n), tree_sum(kin, n), tree_sum(ff2, n)
 
 
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
+@njit(cache=True, error_model="numpy")
 def fire_move(s, v, th, om, invm, invI, f, tq, hinv, dt, A, B, disp):
     """``v <- A v + B M^-1 F`` (translations and spins), then ``x += dt v``; returns the
     largest accumulated displacement."""
-    dmax = 0.0
-    for p in range(s.shape[0]):
-        v[p, 0] = A * v[p, 0] + B * f[p, 0] * invm[p]
-        v[p, 1] = A * v[p, 1] + B * f[p, 1] * invm[p]
+    vf = v.reshape(-1)
+    ff = f.reshape(-1)
+    for p in range(om.shape[0]):
+        vf[2 * p] = A * vf[2 * p] + B * ff[2 * p] * invm[p]
+        vf[2 * p + 1] = A * vf[2 * p + 1] + B * ff[2 * p + 1] * invm[p]
         om[p] = A * om[p] + B * tq[p] * invI[p]
-        dmax = max(dmax, move(p, s, v, th, om, hinv, dt, disp))
-    return dmax
+    return move(vf, s.reshape(-1), th, om, hinv, dt, disp)
 
 
 @njit(cache=True, inline="always")
@@ -530,7 +574,7 @@ def worker_view(w, n, c0, c1, work):
     cap = c1 - c0
     return (work.f[w, :n], work.tq[w, :n], work.disp[w, :n], work.reach[w, :n],
             work.ti[w, :cap], work.tj[w, :cap], work.tft[w, :cap], work.head[w],
-            work.nxt[w, :n], work.mats[w], work.psi[c0:c1], work.pw[w])
+            work.nxt[w, :n], work.mats[w], work.psi[c0:c1], work.pw[w], work.gs[w])
 
 
 @njit(cache=True, error_model="numpy")
@@ -548,7 +592,7 @@ def refresh_pairs(kind, g, ws, h, skin, npair, sc):
     """Rebuild the Verlet list of an RVE (``g`` :data:`RVEView`, ``ws`` worker scratch,
     ``sc`` :data:`WarmScratch`; superellipses keep their warm cache); returns the new
     pair count (negative: overflow)."""
-    f, tq, disp, reach, tmp_i, tmp_j, tmp_ft, head, nxt, mats, psi, pw = ws
+    f, tq, disp, reach, tmp_i, tmp_j, tmp_ft, head, nxt, mats, psi, pw, gs = ws
     if kind == KIND_DISK:
         return rebuild_pairs(g.s, reach, h, skin, g.pi, g.pj, g.ft, npair,
                              tmp_i, tmp_j, tmp_ft, head, nxt)
@@ -662,7 +706,7 @@ def fire_step(g, ws, dt, dt_c, dt_max, alpha, n_pos):
     ``dt_max``, velocities zeroed when the power turns negative); returns
     (sum |f|, max displacement, dt_c, alpha, n_pos) with the step it used."""
     f, tq, disp = ws[0], ws[1], ws[2]
-    sum_f, P, vmv, fmf = fire_sums(g.v, g.om, f, tq, g.invm, g.invI)
+    sum_f, P, vmv, fmf = fire_sums(g.v, g.om, f, tq, g.invm, g.invI, ws[12])
     dt_c, alpha, n_pos = fire_adapt(P, dt, dt_c, dt_max, alpha, n_pos)
     A, B = fire_coefficients(P, vmv, fmf, dt_c, alpha)
     dmax = fire_move(g.s, g.v, g.th, g.om, g.invm, g.invI, f, tq, ws[9][1], dt_c, A, B,
@@ -766,7 +810,7 @@ def relax_rve(r, w, grains, st, load, ctl, work):
                                               (ctl.kn, ctl.kt, ctl.mu, dt_prev))
         if ctl.scheme == 0 or step < n_ramp:
             sum_f, dmax = leapfrog(g.s, g.v, g.th, g.om, g.invm, g.invI, f, tq, hinv,
-                                   ctl.damp, dt, disp)
+                                   ctl.damp, dt, disp, ws[12])
             dt_prev = dt
         else:
             sum_f, dmax, dt_c, alpha, n_pos = fire_step(g, ws, dt, dt_c,

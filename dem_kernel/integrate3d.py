@@ -26,7 +26,8 @@ from .cell3d import (cell_scalars, image3, inv3_into, matmul3_into, polar3_into,
                      ramp_F3)
 from .contacts import STATUS_NOT_CONVERGED
 from .contacts3d import rebuild_pairs3
-from .integrate import fire_adapt, fire_coefficients, grain_scales, step_status
+from .integrate import (damped, fire_adapt, fire_coefficients, grain_scales, largest,
+                        step_status, tree_sum)
 
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
@@ -265,87 +266,88 @@ def turn_history(fx, fy, fz, nx, ny, nz, twist):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def move3(p, s, v, hinv, dt, disp):
-    """Advance sphere p by its velocity over dt (fractional coordinates, wrapped);
-    returns its displacement since the last pair-list rebuild."""
-    dx = v[p, 0] * dt
-    dy = v[p, 1] * dt
-    dz = v[p, 2] * dt
-    for c in range(3):
-        x = s[p, c] + hinv[c, 0] * dx + hinv[c, 1] * dy + hinv[c, 2] * dz
-        s[p, c] = x - math.floor(x)
-    disp[p] += math.sqrt(dx * dx + dy * dy + dz * dz)
-    return disp[p]
-
-
-@njit(cache=True, inline="always")
-def _damped(x, vel, damp):
-    """Local non-viscous damping of one component: x - damp |x| sign(vel) (branch-free:
-    the signs of the velocities are unpredictable)."""
-    return x - damp * abs(x) * ((vel > 0.0) - (vel < 0.0))
-
-
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
-def leapfrog3(s, v, om, invm, invI, f, tq, hinv, damp, dt, disp):
-    """Damped leapfrog update of one RVE (spheres: isotropic inertia, so the spin needs
-    no orientation); returns (sum |f|, max accumulated displacement)."""
-    sum_f = 0.0
-    dmax = 0.0
-    for p in range(s.shape[0]):
-        sum_f += math.sqrt(f[p, 0] ** 2 + f[p, 1] ** 2 + f[p, 2] ** 2)
+def move3(vf, sf, hinv, dt, disp):
+    """Advance the spheres by their velocities over dt (fractional coordinates,
+    wrapped; ``vf``, ``sf`` the flat (3 n,) views of velocities and positions, as in
+    :func:`dem_kernel.integrate.move`) and add the displacements to ``disp``; returns the
+    largest displacement since the last pair-list rebuild."""
+    for p in range(disp.shape[0]):
+        dx = vf[3 * p] * dt
+        dy = vf[3 * p + 1] * dt
+        dz = vf[3 * p + 2] * dt
         for c in range(3):
-            v[p, c] += _damped(f[p, c], v[p, c], damp) * invm[p] * dt
-            om[p, c] += _damped(tq[p, c], om[p, c], damp) * invI[p] * dt
-        dmax = max(dmax, move3(p, s, v, hinv, dt, disp))
-    return sum_f, dmax
-
-
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
-def fire_sums3(v, om, f, tq, invm, invI):
-    """(sum |f|, power ``P = f.v + tq.om``, ``v.M.v``, ``F.M^-1.F``) before a FIRE step,
-    one pass (:func:`dem_kernel.integrate.fire_sums`)."""
-    sum_f = 0.0
-    P = 0.0
-    vmv = 0.0
-    fmf = 0.0
-    for p in range(v.shape[0]):
-        f2 = f[p, 0] ** 2 + f[p, 1] ** 2 + f[p, 2] ** 2
-        sum_f += math.sqrt(f2)
-        fmf += f2 * invm[p]
-        v2 = 0.0
-        w2 = 0.0
-        for c in range(3):
-            P += f[p, c] * v[p, c] + tq[p, c] * om[p, c]
-            v2 += v[p, c] * v[p, c]
-            w2 += om[p, c] * om[p, c]
-            fmf += tq[p, c] * tq[p, c] * invI[p]
-        vmv += v2 / invm[p]
-        if invI[p] > 0.0:
-            vmv += w2 / invI[p]
-    return sum_f, P, vmv, fmf
-
-
-@njit(cache=True, error_model="numpy", fastmath=_FAST)
-def fire_move3(s, v, om, invm, invI, f, tq, hinv, dt, A, B, disp):
-    """``v <- A v + B M^-1 F`` (translations and spins), then ``x += dt v``; returns the
-    largest accumulated displacement."""
-    dmax = 0.0
-    for p in range(s.shape[0]):
-        for c in range(3):
-            v[p, c] = A * v[p, c] + B * f[p, c] * invm[p]
-            om[p, c] = A * om[p, c] + B * tq[p, c] * invI[p]
-        dmax = max(dmax, move3(p, s, v, hinv, dt, disp))
-    return dmax
+            x = sf[3 * p + c] + hinv[c, 0] * dx + hinv[c, 1] * dy + hinv[c, 2] * dz
+            sf[3 * p + c] = x - math.floor(x)
+        disp[p] += math.sqrt(dx * dx + dy * dy + dz * dz)
+    return largest(disp)
 
 
 @njit(cache=True, error_model="numpy")
-def fire_step3(s, v, om, invm, invI, f, tq, hinv, disp, dt, fire):
+def leapfrog3(s, v, om, invm, invI, f, tq, hinv, damp, dt, disp, gs):
+    """Damped leapfrog update of one RVE (spheres: isotropic inertia, so the spin needs
+    no orientation); returns (sum |f|, max accumulated displacement). ``gs`` (>= 1, n)
+    is scratch."""
+    vf, wf, ff, tf = v.reshape(-1), om.reshape(-1), f.reshape(-1), tq.reshape(-1)
+    fn = gs[0]
+    n = disp.shape[0]
+    for p in range(n):
+        fn[p] = math.sqrt(ff[3 * p] ** 2 + ff[3 * p + 1] ** 2 + ff[3 * p + 2] ** 2)
+        for c in range(3):
+            q = 3 * p + c
+            vf[q] += damped(ff[q], vf[q], damp) * invm[p] * dt
+            wf[q] += damped(tf[q], wf[q], damp) * invI[p] * dt
+    return tree_sum(fn, n), move3(vf, s.reshape(-1), hinv, dt, disp)
+
+
+@njit(cache=True, error_model="numpy")
+def fire_sums3(v, om, f, tq, invm, invI, gs):
+    """(sum |f|, power ``P = f.v + tq.om``, ``v.M.v``, ``F.M^-1.F``) before a FIRE step,
+    each grain's terms into the rows of ``gs`` (>= 4, n), then summed by
+    :func:`dem_kernel.integrate.tree_sum` (as :func:`dem_kernel.integrate.fire_sums`)."""
+    vf, wf, ff, tf = v.reshape(-1), om.reshape(-1), f.reshape(-1), tq.reshape(-1)
+    fn, pw, kin, ff2 = gs[0], gs[1], gs[2], gs[3]
+    n = invm.shape[0]
+    for p in range(n):
+        f2 = ff[3 * p] ** 2 + ff[3 * p + 1] ** 2 + ff[3 * p + 2] ** 2
+        P = 0.0
+        v2 = 0.0
+        w2 = 0.0
+        t2 = 0.0
+        for c in range(3):
+            q = 3 * p + c
+            P += ff[q] * vf[q] + tf[q] * wf[q]
+            v2 += vf[q] * vf[q]
+            w2 += wf[q] * wf[q]
+            t2 += tf[q] * tf[q]
+        iI = invI[p]
+        fn[p] = math.sqrt(f2)
+        pw[p] = P
+        kin[p] = v2 / invm[p] + (w2 / iI if iI > 0.0 else 0.0)
+        ff2[p] = f2 * invm[p] + t2 * iI
+    return tree_sum(fn, n), tree_sum(pw, n), tree_sum(kin, n), tree_sum(ff2, n)
+
+
+@njit(cache=True, error_model="numpy")
+def fire_move3(s, v, om, invm, invI, f, tq, hinv, dt, A, B, disp):
+    """``v <- A v + B M^-1 F`` (translations and spins), then ``x += dt v``; returns the
+    largest accumulated displacement."""
+    vf, wf, ff, tf = v.reshape(-1), om.reshape(-1), f.reshape(-1), tq.reshape(-1)
+    for p in range(invm.shape[0]):
+        for c in range(3):
+            q = 3 * p + c
+            vf[q] = A * vf[q] + B * ff[q] * invm[p]
+            wf[q] = A * wf[q] + B * tf[q] * invI[p]
+    return move3(vf, s.reshape(-1), hinv, dt, disp)
+
+
+@njit(cache=True, error_model="numpy")
+def fire_step3(s, v, om, invm, invI, f, tq, hinv, disp, gs, dt, fire):
     """One FIRE update of an RVE; ``fire`` = (dt_c, dt_max, alpha, n_pos) (step adapted
     between dt/50 and dt_max, velocities zeroed when the power F.v turns negative; the
     update of :func:`dem_kernel.integrate.fire_coefficients`).
     Returns (sum |f|, max displacement, dt_c, alpha, n_pos)."""
     dt_c, dt_max, alpha, n_pos = fire
-    sum_f, P, vmv, fmf = fire_sums3(v, om, f, tq, invm, invI)
+    sum_f, P, vmv, fmf = fire_sums3(v, om, f, tq, invm, invI, gs)
     dt_c, alpha, n_pos = fire_adapt(P, dt, dt_c, dt_max, alpha, n_pos)
     A, B = fire_coefficients(P, vmv, fmf, dt_c, alpha)
     dmax = fire_move3(s, v, om, invm, invI, f, tq, hinv, dt_c, A, B, disp)
@@ -487,6 +489,7 @@ def relax_rve3(r, w, grains, st, load, ctl, work):
     dt_prev = dt
     fire = (dt, ctl.dt_max_factor * dt, 0.1, 0)     # FIRE: dt_c, dt_max, alpha, n_pos
     W = work.pw[w]                       # per-pair rows of the force loop
+    gs = work.gs[w]                      # per-grain rows of the grain sums (C rows)
     for step in range(ctl.max_steps):
         steps = step + 1
         if step < n_ramp:
@@ -505,11 +508,11 @@ def relax_rve3(r, w, grains, st, load, ctl, work):
                                                mats[M_DU], a, law, f, tq, W)
         if ctl.scheme == 0 or step < n_ramp:
             sum_f, dmax = leapfrog3(s, v, om, invm, invI, f, tq, mats[M_HINV], ctl.damp,
-                                    dt, disp)
+                                    dt, disp, gs)
             dt_prev = dt
         else:
             sum_f, dmax, dt_c, alpha, n_pos = fire_step3(s, v, om, invm, invI, f, tq,
-                                                         mats[M_HINV], disp, dt, fire)
+                                                         mats[M_HINV], disp, gs, dt, fire)
             fire = (dt_c, fire[1], alpha, n_pos)
             dt_prev = dt_c
         status, ratio = step_status(step, n, sum_f, sum_fc, n_c, max_pen, n_ramp,

@@ -45,8 +45,9 @@ RelaxParams = namedtuple("RelaxParams", "kn kt mu damp ftol min_steps max_steps 
 #: v (nw, nmax, 2), om (nw, nmax) the velocities of the RVE the worker relaxes (zeroed
 #: at its start: trial states keep no velocities); and per trial pair slot: psi (slots,
 #: 2), the superellipse warm-start normals (length 1 for disks); pw (nw, DISK_ROWS, >= cmax)
-#: the per-pair rows of the disk force loop (``integrate.disk_forces``)
-Workspace = namedtuple("Workspace", "f tq disp reach ti tj tft head nxt mats psi v om pw")
+#: the per-pair rows of the disk force loop (``integrate.disk_forces``); gs (nw, 4, nmax)
+#: the per-grain terms of the grain sums (``integrate.tree_sum``)
+Workspace = namedtuple("Workspace", "f tq disp reach ti tj tft head nxt mats psi v om pw gs")
 
 #: results of ``relax_batch`` per RVE: status, steps (int64), ratio (float)
 RelaxOut = namedtuple("RelaxOut", "status steps ratio")

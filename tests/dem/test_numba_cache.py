@@ -116,35 +116,43 @@ def test_cache_root_prefers_numba_cache_dir(tmp_path):
                                           Path.home() / ".cache" / "fe2dem")
 
 
-ELLIPSE_RUN = """
+RVE_RUN = """
 import hashlib, sys, warnings
 import numpy as np
 from dem_kernel import DEMParams, Packing, make_batch, packing_path
 warnings.simplefilter("ignore")
-p = Packing.load(packing_path("ellipses_random_400_20kPa.h5"))
+p = Packing.load(packing_path(sys.argv[1]))
 b = make_batch(p, 2, DEMParams(mu=0.5))
-g = 1e-4 * np.random.default_rng(0).standard_normal((2, 2, 2))
+d = b.dim
+g = 1e-4 * np.random.default_rng(0).standard_normal((2, d, d))
 r = b.apply(g, np.array([3.0, -2.0]))
 b.commit()
 r2 = b.apply(0.5 * g, np.array([4.0, -1.0]))
-print(hashlib.sha1(np.concatenate([r.stress.ravel(), r2.stress.ravel(), b.trial.s.ravel(),
-                                   b.trial.th]).tobytes()).hexdigest())
+print(hashlib.sha1(np.concatenate([r.stress.ravel(), r2.stress.ravel(),
+                                   b.trial.s.ravel()]).tobytes()).hexdigest())
 """
 
 
 @pytest.mark.slow
-def test_ellipse_bits_do_not_depend_on_the_cache(tmp_path):
-    """An ellipse RVE update gives the same bits in a process that compiles the kernels
-    and in one that loads them from Numba's cache (the superellipse geometry is compiled
-    without fastmath flags: with them the two differed in the last bits, and the
-    relaxations then took different paths). Two fresh processes in a new cache folder:
-    the first compiles, the second loads (about a minute)."""
+@pytest.mark.parametrize("packing", ["ellipses_random_400_20kPa.h5", "disks_random_400_20kPa.h5",
+                                     "spheres_random_500_20kPa.h5"])
+def test_rve_bits_do_not_depend_on_the_cache(tmp_path, packing):
+    """An RVE update gives the same bits in a process that compiles the kernels and in
+    one that loads them from Numba's cache. Two fresh processes in a new cache folder:
+    the first compiles, the second loads (about a minute each shape).
+
+    What broke it (each found by this test): fast-math flags on the superellipse
+    geometry; reductions vectorised under ``reassoc`` in the grain passes (the copies of
+    a function compiled alone and inside its callers sum in different orders: the
+    kernels now sum with ``integrate.tree_sum``); "contract" (FMA) in the SIMD grain
+    loops; a disk scatter without its branch on open pairs, its sums in the fast-math
+    force loop."""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
                PYTHONPATH=os.pathsep.join([str(Path(dem_kernel.__file__).parents[1]),
                                            os.environ.get("PYTHONPATH", "")]))
     digests = []
     for _ in range(2):
-        out = subprocess.run([sys.executable, "-c", ELLIPSE_RUN], env=env,
+        out = subprocess.run([sys.executable, "-c", RVE_RUN, packing], env=env,
                              capture_output=True, text=True, check=True)
         digests.append(out.stdout.split()[-1])
     assert any((tmp_path / "cache").rglob("*.nbi")), "nothing was cached"

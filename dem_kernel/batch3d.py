@@ -61,6 +61,7 @@ class RVEBatch3D(BatchCore, BatchIO3D):
     _WORK_INDEX = PAIR_INDEX
     _N_MATS = 14                    # rows of the kernel's 3 x 3 matrices (integrate3d.py)
     _PAIR_ROWS = SPHERE_ROWS        # per-pair rows of the force loop
+    _SCRATCH_IN_PAIR_ROWS = True    # ... which also hold the rebuild's and the sums' scratch
 
     def __init__(self, packings, params: DEMParams | None = None, lock_rotation: bool = False,
                  storage=None):

@@ -26,6 +26,7 @@ from .cell3d import (cell_scalars, image3, inv3_into, matmul3_into, polar3_into,
                      ramp_F3)
 from .contacts import STATUS_NOT_CONVERGED
 from .contacts3d import rebuild_pairs3
+from .state3d import PAIR_INDEX
 from .integrate import (damped, fire_adapt, fire_coefficients, grain_scales, largest,
                         step_status, tree_sum)
 
@@ -436,10 +437,21 @@ def rebuild3(s, rad, pi, pj, ft, npair, ws, a, skin):
 @njit(cache=True, inline="always")
 def worker_view3(w, n, cap, work):
     """Scratch of worker ``w`` cut to an RVE of ``n`` spheres and ``cap`` pair slots
-    (the first ten fields of :class:`~dem_kernel.tables3d.Workspace3`)."""
+    (f, tq, disp, reach, ti, tj, tft, head, nxt, mats of
+    :class:`~dem_kernel.tables3d.Workspace3`).
+
+    The pair-list rebuild's scratch ``ti``, ``tj`` (``PAIR_INDEX``) and ``tft`` (cap, 3)
+    are views of the force loop's rows ``pw[w]``, and so are the grain sums' rows
+    (``relax_rve3``: ``pw[w, :4]``, rows of at least n): a rebuild comes before the
+    force loop of its step, the sums after it, and the force loop writes every row it
+    reads (28 B per pair slot and 32 B per grain and worker that no array of their own
+    holds)."""
+    W = work.pw[w]
+    ti = W[0].view(PAIR_INDEX)[:cap]
+    tj = W[1].view(PAIR_INDEX)[:cap]
+    tft = W[2:5].reshape(-1)[:3 * cap].reshape((cap, 3))
     return (work.f[w, :n], work.tq[w, :n], work.disp[w, :n], work.reach[w, :n],
-            work.ti[w, :cap], work.tj[w, :cap], work.tft[w, :cap], work.head[w],
-            work.nxt[w, :n], work.mats[w])
+            ti, tj, tft, work.head[w], work.nxt[w, :n], work.mats[w])
 
 
 @njit(cache=True, error_model="numpy")
@@ -489,7 +501,7 @@ def relax_rve3(r, w, grains, st, load, ctl, work):
     dt_prev = dt
     fire = (dt, ctl.dt_max_factor * dt, 0.1, 0)     # FIRE: dt_c, dt_max, alpha, n_pos
     W = work.pw[w]                       # per-pair rows of the force loop
-    gs = work.gs[w]                      # per-grain rows of the grain sums (C rows)
+    gs = W[:4]                           # per-grain rows of the grain sums (worker_view3)
     for step in range(ctl.max_steps):
         steps = step + 1
         if step < n_ramp:

@@ -26,7 +26,7 @@ from .batch3d_io import BatchIO3D
 from .cell3d import polar3, rotation_vector
 from .contacts import STATUS_CELL_TOO_SMALL, STATUS_PAIR_OVERFLOW, transfer_history
 from .contacts3d import build_pairs3
-from .integrate3d import SPHERE_ROWS
+from .integrate3d import SPHERE_ROWS, TILE3
 from .packing import Packing
 from .params import DEMParams
 from .state3d import MAX_SPHERES, PAIR_INDEX, MechState3, copy_rves3, history_counts3
@@ -61,7 +61,10 @@ class RVEBatch3D(BatchCore, BatchIO3D):
     _WORK_INDEX = PAIR_INDEX
     _N_MATS = 14                    # rows of the kernel's 3 x 3 matrices (integrate3d.py)
     _PAIR_ROWS = SPHERE_ROWS        # per-pair rows of the force loop
-    _SCRATCH_IN_PAIR_ROWS = True    # ... which also hold the rebuild's and the sums' scratch
+
+    def _pair_row_length(self, cmax) -> int:
+        # the force loop runs its pairs in tiles of TILE3 (integrate3d.compute_forces3)
+        return super()._pair_row_length(min(cmax, TILE3))
 
     def __init__(self, packings, params: DEMParams | None = None, lock_rotation: bool = False,
                  storage=None):

@@ -255,24 +255,17 @@ class BatchCore:
         cmax = int(np.diff(self.coff).max())
         d = self.dim
         spin = () if d == 2 else (3,)          # 2D: rotations and histories are scalars
-        cr = 1 if self._SCRATCH_IN_PAIR_ROWS else cmax
         self._nw = nw
         self._w = dict(
             f=np.zeros((nw, nmax, d)), tq=np.zeros((nw, nmax) + spin),
             disp=np.zeros((nw, nmax)), reach=np.zeros((nw, nmax)),
-            ti=np.zeros((nw, cr), self._WORK_INDEX), tj=np.zeros((nw, cr), self._WORK_INDEX),
-            tft=np.zeros((nw, cr) + spin), head=np.zeros((nw, _CELL_BINS), np.int32),
+            ti=np.zeros((nw, cmax), self._WORK_INDEX), tj=np.zeros((nw, cmax), self._WORK_INDEX),
+            tft=np.zeros((nw, cmax) + spin), head=np.zeros((nw, _CELL_BINS), np.int32),
             nxt=np.zeros((nw, nmax), np.int32), mats=np.zeros((nw, self._N_MATS, d, d)),
             v=np.zeros((nw, nmax, d)), om=np.zeros((nw, nmax) + spin),
-            pw=np.zeros((nw, self._PAIR_ROWS, self._pair_row_length(
-                max(cmax, nmax) if self._SCRATCH_IN_PAIR_ROWS else cmax))),
-            gs=np.zeros((nw, 4, 1 if self._SCRATCH_IN_PAIR_ROWS else nmax)))
+            pw=np.zeros((nw, self._PAIR_ROWS, self._pair_row_length(cmax))),
+            gs=np.zeros((nw, 4, nmax)))
         self._w.update(self._more_work(nw, cmax))
-
-    #: the scratch of the pair-list rebuild (ti, tj, tft) and of the grain sums (gs) lives
-    #: in the force loop's rows ``pw`` (3D: ``integrate3d.worker_view3``); their own
-    #: arrays then have length 1 and the rows at least the largest grain count
-    _SCRATCH_IN_PAIR_ROWS = False
 
     def _pair_row_length(self, cmax) -> int:
         """Length of the per-pair rows of the force loop (``pw``)."""

@@ -26,7 +26,6 @@ from .cell3d import (cell_scalars, image3, inv3_into, matmul3_into, polar3_into,
                      ramp_F3)
 from .contacts import STATUS_NOT_CONVERGED
 from .contacts3d import rebuild_pairs3
-from .state3d import PAIR_INDEX
 from .integrate import (damped, fire_adapt, fire_coefficients, grain_scales, largest,
                         step_status, tree_sum)
 
@@ -39,6 +38,9 @@ M_TMP = 12          # rows 12, 13: scratch of polar3_into
 
 #: rows of the per-pair work array of :func:`compute_forces3`
 SPHERE_ROWS = 17
+#: pairs per tile of :func:`compute_forces3` in the batches (rows of
+#: ``integrate.row_length(TILE3)``)
+TILE3 = 512
 
 
 @njit(cache=True, error_model="numpy", fastmath=_FAST)
@@ -49,17 +51,33 @@ def compute_forces3(s, v, om, rad, pi, pj, ft, npair, h, dU, a, law, f, tq, W):
     of the current velocities, ``dU`` stretch increment of the step minus I (affine
     slip; the rigid spin gives none). Arms to the contact point (middle of the overlap):
     ``r_i = (a R_i - delta/2) n``, ``r_j = -(a R_j - delta/2) n``. ``W``
-    (:data:`SPHERE_ROWS`, >= npair) is scratch. Returns (sum |contact force|, touching
-    contacts, max overlap/distance).
+    (:data:`SPHERE_ROWS`, any length) is scratch: the pairs run through it in tiles of
+    its rows' length (:data:`TILE3` in the batches: 17 rows of the largest pair count
+    were 26 B per particle and worker of a 64-RVE batch; tiles of 512 pairs cost ~3 %
+    of the loop). Returns (sum |contact force|, touching contacts, max
+    overlap/distance).
 
     Three passes over the pairs, as :func:`dem_kernel.integrate.disk_forces`:
     :func:`gather_spheres`, :func:`sphere_law` (SIMD code: no branch, no indexed
     access), :func:`scatter_spheres` (in pair order). 1.7x the fused loop it replaces
     (500-sphere packing, docs/performance.md).
     """
-    gather_spheres(s, v, om, rad, pi, pj, ft, npair, a, W)
-    sum_fc, n_c = sphere_law(W, npair, h, dU, law)
-    return sum_fc, n_c, scatter_spheres(pi, pj, ft, npair, rad, a, W, f, tq)
+    f[:, :] = 0.0
+    tq[:, :] = 0.0
+    sum_fc = 0.0
+    n_c = 0
+    max_pen = 0.0
+    tile = W.shape[1]
+    for k0 in range(0, npair, tile):            # tiles of the rows' length
+        k1 = min(npair, k0 + tile)
+        m = k1 - k0
+        gather_spheres(s, v, om, rad, pi[k0:k1], pj[k0:k1], ft[k0:k1], m, a, W)
+        s_fc, c = sphere_law(W, m, h, dU, law)
+        pen = scatter_spheres(pi[k0:k1], pj[k0:k1], ft[k0:k1], m, rad, a, W, f, tq)
+        sum_fc += s_fc
+        n_c += c
+        max_pen = max(max_pen, pen)
+    return sum_fc, n_c, max_pen
 
 
 @njit(cache=True, inline="always")
@@ -171,12 +189,11 @@ def sphere_law(W, npair, h, dU, law):
 @njit(cache=True, inline="always", error_model="numpy", fastmath=_FAST)
 def scatter_spheres(pi, pj, ft, npair, rad, a, W, f, tq):
     """Pass 3 of :func:`compute_forces3`: new springs into ``ft``, forces and torques
-    of the touching pairs onto their grains; returns the largest overlap / distance."""
+    of the touching pairs added onto their grains; returns the largest overlap /
+    distance."""
     rows = sphere_rows(W)
     fx_, fy_, fz_, cx_, cy_, cz_, ai_, aj_ = rows[5:11] + rows[3:5]
     px_, py_, pz_ = rows[14:]
-    f[:, :] = 0.0
-    tq[:, :] = 0.0
     max_pen = 0.0
     # pairs are sorted by i: the force and torque on i are summed in registers and
     # written once per particle (``acc``: the running sums of particle ``cur``)
@@ -437,21 +454,10 @@ def rebuild3(s, rad, pi, pj, ft, npair, ws, a, skin):
 @njit(cache=True, inline="always")
 def worker_view3(w, n, cap, work):
     """Scratch of worker ``w`` cut to an RVE of ``n`` spheres and ``cap`` pair slots
-    (f, tq, disp, reach, ti, tj, tft, head, nxt, mats of
-    :class:`~dem_kernel.tables3d.Workspace3`).
-
-    The pair-list rebuild's scratch ``ti``, ``tj`` (``PAIR_INDEX``) and ``tft`` (cap, 3)
-    are views of the force loop's rows ``pw[w]``, and so are the grain sums' rows
-    (``relax_rve3``: ``pw[w, :4]``, rows of at least n): a rebuild comes before the
-    force loop of its step, the sums after it, and the force loop writes every row it
-    reads (28 B per pair slot and 32 B per grain and worker that no array of their own
-    holds)."""
-    W = work.pw[w]
-    ti = W[0].view(PAIR_INDEX)[:cap]
-    tj = W[1].view(PAIR_INDEX)[:cap]
-    tft = W[2:5].reshape(-1)[:3 * cap].reshape((cap, 3))
+    (the first ten fields of :class:`~dem_kernel.tables3d.Workspace3`)."""
     return (work.f[w, :n], work.tq[w, :n], work.disp[w, :n], work.reach[w, :n],
-            ti, tj, tft, work.head[w], work.nxt[w, :n], work.mats[w])
+            work.ti[w, :cap], work.tj[w, :cap], work.tft[w, :cap], work.head[w],
+            work.nxt[w, :n], work.mats[w])
 
 
 @njit(cache=True, error_model="numpy")
@@ -501,7 +507,7 @@ def relax_rve3(r, w, grains, st, load, ctl, work):
     dt_prev = dt
     fire = (dt, ctl.dt_max_factor * dt, 0.1, 0)     # FIRE: dt_c, dt_max, alpha, n_pos
     W = work.pw[w]                       # per-pair rows of the force loop
-    gs = W[:4]                           # per-grain rows of the grain sums (worker_view3)
+    gs = work.gs[w]                      # per-grain rows of the grain sums (C rows)
     for step in range(ctl.max_steps):
         steps = step + 1
         if step < n_ramp:

@@ -416,10 +416,11 @@ def tree_sum(x, n):
     rather than as ``s += x[p]``: the halvings are element-wise loops that compile to
     SIMD code without fast-math flags, so the order of the additions is fixed by ``n``
     alone. A reduction vectorised under ``reassoc`` gave other last bits in a process
-    that compiled the kernels than in one that loaded them from Numba's cache (the
-    copies of a function compiled alone and inside its callers reassociate differently;
-    tests/dem/test_numba_cache.py), and through FIRE's velocity update those bits
-    changed the relaxation. Pairwise summation is also the more accurate one."""
+    that compiled the kernels than in one that loaded them from Numba's cache (likely,
+    not proven: the copies of a function compiled alone and inside its callers
+    reassociate differently; tests/dem/test_numba_cache.py), and through FIRE's velocity
+    update those bits changed the relaxation. Pairwise summation is also the more
+    accurate one."""
     m = n
     while m > 1:
         h = m // 2

@@ -12,7 +12,7 @@ import pytest
 
 from dem_kernel import Packing, packing_path
 from dem_kernel.integrate import DISK_ROWS, disk_forces, row_length
-from dem_kernel.integrate3d import SPHERE_ROWS, compute_forces3
+from dem_kernel.integrate3d import SPHERE_ROWS, TILE3, compute_forces3
 
 KN, KT, MU, DT = 1e6, 8e5, 0.5, 1e-5
 
@@ -115,7 +115,9 @@ def test_force_loop_equals_the_contact_law_pair_by_pair(name, dtype):
         stats = disk_forces(s, v, om, pk.radius, i, j, ft_new, npair, pk.cell, dU, a,
                             (KN, KT, MU, DT), f, tq, W)
     else:
-        W = np.full((SPHERE_ROWS, row_length(npair)), np.nan)
+        # the rows of the batches: the pairs run through them in tiles of TILE3
+        assert npair > 2 * TILE3
+        W = np.full((SPHERE_ROWS, row_length(TILE3)), np.nan)
         stats = compute_forces3(s, v, om, pk.radius, i, j, ft_new, npair, pk.cell, dU, a,
                                 (KN, KT, MU, DT), f, tq, W)
     scale_f = np.abs(f_ref).max()

@@ -142,9 +142,9 @@ def test_rve_bits_do_not_depend_on_the_cache(tmp_path, packing):
     the first compiles, the second loads (about a minute each shape).
 
     What broke it (each found by this test): fast-math flags on the superellipse
-    geometry; reductions vectorised under ``reassoc`` in the grain passes (the copies of
-    a function compiled alone and inside its callers sum in different orders: the
-    kernels now sum with ``integrate.tree_sum``); "contract" (FMA) in the SIMD grain
+    geometry; reductions vectorised under ``reassoc`` in the grain passes (likely: the
+    copies of a function compiled alone and inside its callers sum in different orders;
+    the kernels now sum with ``integrate.tree_sum``); "contract" (FMA) in the SIMD grain
     loops; a disk scatter without its branch on open pairs, its sums in the fast-math
     force loop."""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),

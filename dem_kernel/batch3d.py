@@ -26,6 +26,7 @@ from .batch3d_io import BatchIO3D
 from .cell3d import polar3, rotation_vector
 from .contacts import STATUS_CELL_TOO_SMALL, STATUS_PAIR_OVERFLOW, transfer_history
 from .contacts3d import build_pairs3
+from .integrate import row_length
 from .integrate3d import SPHERE_ROWS, TILE3
 from .packing import Packing
 from .params import DEMParams
@@ -65,6 +66,18 @@ class RVEBatch3D(BatchCore, BatchIO3D):
     def _pair_row_length(self, cmax) -> int:
         # the force loop runs its pairs in tiles of TILE3 (integrate3d.compute_forces3)
         return super()._pair_row_length(min(cmax, TILE3))
+
+    def _fold_work(self, nmax, cmax):
+        # The force loop's pair rows, the grain sums' rows and the rebuild's springs are
+        # live one after the other in a step: one per-worker array holds all three
+        # (``integrate3d.shared_rows``), with rows added where the sums or the springs
+        # need more than the force loop's SPHERE_ROWS rows (7 B per particle of a
+        # 64-RVE batch on two threads).
+        w = self._w
+        nw, rows, length = w["pw"].shape
+        need = max(rows, -(-4 * row_length(nmax) // length), -(-3 * cmax // length))
+        w["pw"] = np.zeros((nw, need, length))
+        del w["gs"], w["tft"]
 
     def __init__(self, packings, params: DEMParams | None = None, lock_rotation: bool = False,
                  storage=None):

@@ -266,6 +266,11 @@ class BatchCore:
             pw=np.zeros((nw, self._PAIR_ROWS, self._pair_row_length(cmax))),
             gs=np.zeros((nw, 4, nmax)))
         self._w.update(self._more_work(nw, cmax))
+        self._fold_work(nmax, cmax)
+
+    def _fold_work(self, nmax, cmax):
+        """Let scratch arrays share memory where their lifetimes do not overlap (a
+        dimension's own; 2D keeps them apart)."""
 
     def _pair_row_length(self, cmax) -> int:
         """Length of the per-pair rows of the force loop (``pw``)."""

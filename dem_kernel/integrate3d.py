@@ -27,7 +27,7 @@ from .cell3d import (cell_scalars, image3, inv3_into, matmul3_into, polar3_into,
 from .contacts import STATUS_NOT_CONVERGED
 from .contacts3d import rebuild_pairs3
 from .integrate import (damped, fire_adapt, fire_coefficients, grain_scales, largest,
-                        step_status, tree_sum)
+                        row_length, step_status, tree_sum)
 
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
@@ -452,12 +452,27 @@ def rebuild3(s, rad, pi, pj, ft, npair, ws, a, skin):
 
 
 @njit(cache=True, inline="always")
+def shared_rows(w, n, cap, work):
+    """The three uses of worker ``w``'s array ``work.pw`` (rows of one length,
+    C-contiguous views; live one after the other in a step): the force loop's
+    :data:`SPHERE_ROWS` per-pair rows (their length is its tile), the four per-grain
+    rows of the grain sums (``row_length(n)`` apart, off multiples of 4 KiB) and the
+    rebuild's springs (cap, 3)."""
+    P = work.pw[w]
+    flat = P.reshape(-1)
+    ln = row_length(n)
+    return (P[:SPHERE_ROWS], flat[:4 * ln].reshape(4, ln),
+            flat[:3 * cap].reshape(cap, 3))
+
+
+@njit(cache=True, inline="always")
 def worker_view3(w, n, cap, work):
-    """Scratch of worker ``w`` cut to an RVE of ``n`` spheres and ``cap`` pair slots
-    (the first ten fields of :class:`~dem_kernel.tables3d.Workspace3`)."""
+    """Scratch of worker ``w`` cut to an RVE of ``n`` spheres and ``cap`` pair slots:
+    f, tq, disp, reach, ti, tj, the rebuild's springs (:func:`shared_rows`), head, nxt,
+    mats."""
     return (work.f[w, :n], work.tq[w, :n], work.disp[w, :n], work.reach[w, :n],
-            work.ti[w, :cap], work.tj[w, :cap], work.tft[w, :cap], work.head[w],
-            work.nxt[w, :n], work.mats[w])
+            work.ti[w, :cap], work.tj[w, :cap], shared_rows(w, n, cap, work)[2],
+            work.head[w], work.nxt[w, :n], work.mats[w])
 
 
 @njit(cache=True, error_model="numpy")
@@ -506,8 +521,7 @@ def relax_rve3(r, w, grains, st, load, ctl, work):
     status = STATUS_NOT_CONVERGED
     dt_prev = dt
     fire = (dt, ctl.dt_max_factor * dt, 0.1, 0)     # FIRE: dt_c, dt_max, alpha, n_pos
-    W = work.pw[w]                       # per-pair rows of the force loop
-    gs = work.gs[w]                      # per-grain rows of the grain sums (C rows)
+    W, gs, _ = shared_rows(w, n, 0, work)   # rows of the force loop, of the grain sums
     for step in range(ctl.max_steps):
         steps = step + 1
         if step < n_ramp:

@@ -23,12 +23,13 @@ GrainTable3 = namedtuple("GrainTable3", "poff coff rad invm invI solid_ref dt sk
 LoadTable3 = namedtuple("LoadTable3", "h_start w U a0 a1 n_ramp")
 
 #: per-worker scratch (first axis = worker): f, tq (nw, nmax, 3); disp, reach (nw, nmax);
-#: ti, tj (nw, cmax) uint16; tft (nw, cmax, 3); head (nw, bins), nxt (nw, nmax) int32;
+#: ti, tj (nw, cmax) uint16; head (nw, bins), nxt (nw, nmax) int32;
 #: mats (nw, 14, 3, 3); v, om (nw, nmax, 3) velocities and spins of the RVE being
 #: relaxed (an ``apply`` starts at rest, so they need no per-RVE storage); pw (nw,
-#: SPHERE_ROWS, >= cmax) the per-pair rows of the force loop (``integrate3d.compute_forces3``);
-#: gs (nw, 4, nmax) the per-grain terms of the grain sums (``integrate.tree_sum``)
-Workspace3 = namedtuple("Workspace3", "f tq disp reach ti tj tft head nxt mats v om pw gs")
+#: >= SPHERE_ROWS, tile) the per-pair rows of the force loop
+#: (``integrate3d.compute_forces3``), which also hold the per-grain terms of the grain
+#: sums and the rebuild's springs (``integrate3d.shared_rows``)
+Workspace3 = namedtuple("Workspace3", "f tq disp reach ti tj head nxt mats v om pw")
 
 #: homogenised outputs of :func:`dem_kernel.batch_kernels.homogenise_batch`, first axis
 #: n_rve: stress (3, 3), tangent (3, 3, 3, 3), cond (3, 3), heatcap, fabric (3, 3),

@@ -215,6 +215,27 @@ def test_trial_commit_and_active_are_bit_identical():
     assert np.all(r5.steps <= 2)
 
 
+def test_springs_survive_rebuilds_in_the_shared_rows():
+    """The rebuild's springs and the grain sums share the force loop's per-worker rows
+    (``integrate3d.shared_rows``); a 1000-sphere RVE has more pair slots than those rows
+    hold, so the springs use added rows. A skin of 0.02 rebuilds the Verlet list many
+    times in a heated shear, a skin of 1.0 seldom: the spring histories carried through
+    the rebuilds must give the same stress (a spring lost or overwritten in a rebuild
+    would move it by far more than round-off)."""
+    p = Packing.load(packing_path("spheres_random_1000_20kPa.h5"))
+    g = np.zeros((1, 3, 3))
+    g[0, 0, 1] = 4e-4
+    g[0, 2, 2] = -2e-4
+    out = []
+    for skin in (0.02, 1.0):
+        b = RVEBatch3D.from_packing(p, 1, DEMParams(mu=0.5, beta=1e-4, skin=skin,
+                                                    ftol=1e-300, max_steps=300))
+        assert b._w["pw"].shape[1] > SPHERE_ROWS
+        out.append(b.apply(g, np.array([20.0])).stress[0])
+    assert np.allclose(out[0], out[1], rtol=0, atol=1e-9 * np.abs(out[1]).max())
+    assert np.abs(out[0][0, 1]) > 0.05 * np.abs(out[0]).max()     # a real shear
+
+
 def test_dimension_checks_and_dispatch():
     p = fcc_packing(3)
     assert p.dim == 3 and p.kind == "sphere"

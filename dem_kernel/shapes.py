@@ -33,22 +33,22 @@ def surface_points(x, y, th, rx, ry, eps, n=4000):
     return np.stack([x + C * bx - S * by, y + S * bx + C * by], axis=1)
 
 
-def polar_moment_per_mass(rx, ry, eps, n=2048):
-    """Polar moment of inertia per unit mass, m^2, of uniform superellipses (n,).
+def polar_moment_per_mass(rx, ry, eps):
+    """Polar moment of inertia per unit mass about the centre, m^2, of uniform
+    superellipses (n,), in closed form.
 
-    Fan of triangles from the centre over a dense boundary polygon (exact for ellipses
-    up to the polygon error: (rx^2 + ry^2)/4).
+    With ``p = 2 / eps`` the Dirichlet integrals over a quadrant,
+    ``int x^(a-1) y^(b-1) dA = rx^a ry^b Gamma(a/p) Gamma(b/p) / (p^2 Gamma(1 + (a+b)/p))``,
+    give the area (a = b = 1) and the second moments (a = 3, b = 1 and its mirror), so
+
+        J / m = (rx^2 + ry^2) Gamma(3 eps/2) Gamma(1 + eps) / (Gamma(eps/2) Gamma(1 + 2 eps))
+
+    ((rx^2 + ry^2) / 4 for ellipses, eps = 1). One Gamma evaluation per distinct eps.
     """
     rx = np.atleast_1d(np.asarray(rx, float))
     ry = np.atleast_1d(np.asarray(ry, float))
     eps = np.broadcast_to(np.asarray(eps, float), rx.shape)
-    out = np.empty(rx.shape)
-    for k in range(rx.size):
-        P = surface_points(0.0, 0.0, 0.0, rx[k], ry[k], eps[k], n)
-        x, y = P[:, 0], P[:, 1]
-        x2, y2 = np.roll(x, -1), np.roll(y, -1)
-        cross = x * y2 - x2 * y
-        A = 0.5 * cross.sum()
-        J = (cross * (x * x + x * x2 + x2 * x2 + y * y + y * y2 + y2 * y2)).sum() / 12.0
-        out[k] = J / A
-    return out
+    g = math.gamma
+    uniq, inv = np.unique(eps, return_inverse=True)
+    shape = np.array([g(1.5 * e) * g(1.0 + e) / (g(0.5 * e) * g(1.0 + 2.0 * e)) for e in uniq])
+    return (rx * rx + ry * ry) * shape[inv.reshape(rx.shape)]

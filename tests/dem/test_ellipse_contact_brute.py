@@ -70,7 +70,30 @@ def test_disk_limit_equals_disk_contact():
 
 def test_shape_integrals():
     assert area(3.0, 2.0, 1.0) == pytest.approx(np.pi * 6.0)
-    assert polar_moment_per_mass(3.0, 2.0, 1.0)[0] == pytest.approx((9 + 4) / 4, rel=1e-5)
+    assert polar_moment_per_mass(3.0, 2.0, 1.0)[0] == pytest.approx((9 + 4) / 4, rel=1e-14)
+    assert polar_moment_per_mass(2.0, 2.0, 1.0)[0] == pytest.approx(2.0, rel=1e-14)   # disk
     P = surface_points(0, 0, 0, 1.0, 1.0, 0.3, 20000)
     x2, y2 = np.roll(P[:, 0], -1), np.roll(P[:, 1], -1)
     assert area(1.0, 1.0, 0.3) == pytest.approx(0.5 * np.sum(P[:, 0] * y2 - x2 * P[:, 1]), rel=1e-4)
+
+
+def _fan_moment(rx, ry, eps, n=40000):
+    """Polar moment per unit mass of a dense boundary polygon (fan of triangles)."""
+    P = surface_points(0.0, 0.0, 0.0, rx, ry, eps, n)
+    x, y = P[:, 0], P[:, 1]
+    x2, y2 = np.roll(x, -1), np.roll(y, -1)
+    cross = x * y2 - x2 * y
+    J = (cross * (x * x + x * x2 + x2 * x2 + y * y + y * y2 + y2 * y2)).sum() / 12.0
+    return J / (0.5 * cross.sum())
+
+
+def test_polar_moment_closed_form_against_the_boundary_polygon():
+    """The Gamma-function closed form of J/m against a 40 000-gon for superellipses
+    from nearly rectangular to pointed, and its rectangle limit (a^2 + b^2)/3."""
+    rx = np.array([3.0, 1.0, 2.0, 0.5, 1.0])
+    ry = np.array([2.0, 1.0, 0.7, 0.5, 3.0])
+    eps = np.array([0.3, 0.7, 1.0, 1.4, 1.9])
+    closed = polar_moment_per_mass(rx, ry, eps)
+    for k in range(rx.size):
+        assert closed[k] == pytest.approx(_fan_moment(rx[k], ry[k], eps[k]), rel=1e-6)
+    assert polar_moment_per_mass(3.0, 2.0, 1e-3)[0] == pytest.approx(13.0 / 3.0, rel=2e-3)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections import namedtuple
 
+import numpy as np
 from numba import njit
 
 from .geometry import pair_geometry_seeded, shape_slices
@@ -47,44 +48,61 @@ def contact_sums(grains, st, r, a, law, seeds, stress, tangent, cond, fabric):
     fabric, not yet divided by V or the contact count) into the zeroed outputs; returns
     the number of touching contacts. ``seeds``: the warm-start normals of the state's
     pair slots (superellipses, :func:`~dem_kernel.geometry.pair_geometry_seeded`), or
-    an empty (0, 2) array: the full search."""
+    an empty (0, 2) array: the full search.
+
+    Two passes: the contact geometry of every pair (the superellipse search in its own
+    loop), then the sums over the touching contacts in pair order. Fused, the sums cost
+    4x as much (62 against 16 us for a 400-disk RVE, the same bits: the search's code in
+    the loop body slowed the whole loop; docs/performance.md)."""
     kind = grains.kind
     ry, ep = shape_slices(kind, grains.ry, grains.ep, grains.poff[r], grains.poff[r + 1])
     s, th, rx, pi, pj, ft, h = rve_arrays(grains, st, r)
     psi = seeds[grains.coff[r]:grains.coff[r + 1]] if seeds.shape[0] > 0 else seeds
-    kn = law.kn
-    kt = law.kt
-    mu = law.mu
-    eta = law.eta
+    C = np.empty((7, st.npair[r]))      # per touching contact: l, n, fn, fs, R_c
     n_c = 0
     for k in range(st.npair[r]):
         i, j, lx, ly, delta, nx, ny, rix, riy, rjx, rjy = pair_geometry_seeded(
             kind, k, pi, pj, s, th, rx, ry, ep, h, a, psi)
         if delta <= 0.0:
             continue
-        n_c += 1
-        tx = -ny
-        ty = nx
-        fn = kn * delta
-        fs = ft[k]
-        l = (lx, ly)
-        nv = (nx, ny)
-        tv = (tx, ty)
-        # force on i from j
-        fv = (-(fn * nx + fs * tx), -(fn * ny + fs * ty))
-        stick = abs(fs) < mu * fn * (1.0 - SLIP_TOL)
+        C[0, n_c] = lx
+        C[1, n_c] = ly
+        C[2, n_c] = nx
+        C[3, n_c] = ny
+        C[4, n_c] = law.kn * delta
+        C[5, n_c] = ft[k]
         # Eq. 13 (rebuilt): R_c = eta (|d_pc| + |d_qc|)
-        Rc = eta * (math.sqrt(rix * rix + riy * riy) + math.sqrt(rjx * rjx + rjy * rjy))
-        add_contact((stress, tangent, cond, fabric), fv, l, nv, Rc)
-        for p in range(2):
-            for q in range(2):
-                for r_ in range(2):
-                    for t in range(2):                            # Eq. 18
-                        val = kn * nv[p] * l[q] * nv[r_] * l[t]
-                        if stick:
-                            val += kt * tv[p] * l[q] * tv[r_] * l[t]
-                        tangent[p, q, r_, t] += val
+        C[6, n_c] = law.eta * (math.sqrt(rix * rix + riy * riy) + math.sqrt(rjx * rjx + rjy * rjy))
+        n_c += 1
+    for c in range(n_c):
+        add_contact_2d((stress, tangent, cond, fabric), C[:, c], law)
     return n_c
+
+
+@njit(cache=True, inline="always")
+def add_contact_2d(sums, c, law):
+    """One touching disk / superellipse contact ``c`` = (l, n, fn, fs, R_c) into the
+    (stress, tangent, cond, fabric) sums: Eqs. 17, 13, the fabric and Eq. 18."""
+    stress, tangent, cond, fabric = sums
+    lx, ly, nx, ny, fn, fs, Rc = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
+    tx = -ny
+    ty = nx
+    l = (lx, ly)
+    nv = (nx, ny)
+    tv = (tx, ty)
+    fv = (-(fn * nx + fs * tx), -(fn * ny + fs * ty))     # force on i from j
+    stick = abs(fs) < law.mu * fn * (1.0 - SLIP_TOL)
+    add_contact(sums, fv, l, nv, Rc)
+    kn = law.kn
+    kt = law.kt
+    for p in range(2):
+        for q in range(2):
+            for r_ in range(2):
+                for t in range(2):                            # Eq. 18
+                    val = kn * nv[p] * l[q] * nv[r_] * l[t]
+                    if stick:
+                        val += kt * tv[p] * l[q] * tv[r_] * l[t]
+                    tangent[p, q, r_, t] += val
 
 
 @njit(cache=True, inline="always")

@@ -320,9 +320,12 @@ def ellipse_pass(w, m):
     rxa, rya, rxb, ryb`` (gathered by the caller); rows 12-19 receive ``overlap, nx, ny,
     r_ic_x, r_ic_y, new_cx, new_cy, done``. ``done`` is 1 where the result is final (an
     evaluation at the cached vector shows the pair apart; or a contact whose first
-    Newton step is below ``LIN_TOL``, applied by ``finish1``) and 0 where
+    Newton step is below ``LIN_TOL``, applied by ``finish1``, or below
+    ``LIN_TOL_ELLIPSE``, applied by ``finish`` as ``contact_warm_cs`` does) and 0 where
     ``contact_warm_cs`` must run (no cache, larger steps, ...); the final results are
-    those of ``contact_warm_cs`` (same formulas).
+    those of ``contact_warm_cs`` (same formulas). Mid-relaxation most steps of a
+    contact normal lie between the two tolerances: with ``finish`` here the pass
+    settles 81-93 % of the pairs instead of 29-46 % (docs/performance.md).
     """
     for k in range(m):
         lx = w[0, k]
@@ -340,8 +343,17 @@ def ellipse_pass(w, m):
         x = -e[1] / e[2]
         ax = abs(x)
         size = LIN_TOL * (w[8, k] + w[9, k] + w[10, k] + w[11, k])
-        ok = e[2] > 0.0 and ax < LIN_TOL and (e[5] + e[8]) * ax < size
-        r = finish1(nx, ny, x, e, lx, ly, ca, sa, cb, sb)
+        first = e[2] > 0.0 and ax < LIN_TOL and (e[5] + e[8]) * ax < size
+        # steps up to LIN_TOL_ELLIPSE: contact_warm_cs's second-order finish, its formulas
+        wi = 1.0 / e[2]
+        x2 = -e[1] * wi
+        ax2 = abs(x2)
+        second = (e[2] > 0.0 and ax2 < LIN_TOL_ELLIPSE and ax2 >= LIN_TOL
+                  and (e[5] + e[8]) * ax2 < LIN_TOL_ELLIPSE * (w[8, k] + w[9, k] + w[10, k] + w[11, k]))
+        ok = first or second
+        r1 = finish1(nx, ny, x, e, lx, ly, ca, sa, cb, sb)
+        r2 = finish(nx, ny, x2, wi, e, lx, ly, ca, sa, cb, sb)
+        r = r1 if first else r2
         apart = e[0] < 0.0
         contact = ok and not (sep or apart)
         hit = contact and r[0] > 0.0

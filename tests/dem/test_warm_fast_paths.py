@@ -213,12 +213,13 @@ def test_force_loop_warm_equals_cold(eps):
 def test_ellipse_pass_equals_scalar_warm_contact():
     """The vectorised pass gives ``contact_warm_cs``'s results wherever it is final."""
     rng = np.random.default_rng(13)
-    rows, ref = [], []
+    rows, ref, turn = [], [], []
     while len(rows) < 200:
         l, thi, ai, bi, ei, thj, aj, bj, ej = pair = _random_pair(rng, 1.0)
         cold = contact_superellipse(l[0], l[1], thi, ai, bi, ei, thj, aj, bj, ej)
         ph = (math.atan2(cold[2], cold[1]) if cold[0] > 0 else rng.uniform(0, 2 * np.pi))
-        ph += rng.choice([1e-9, 1e-6, 0.0])
+        turn.append(rng.choice([1e-9, 1e-6, 0.0]) if cold[0] > 0 else 0.0)
+        ph += turn[-1]
         cache = (math.cos(ph) + (SEP_SHIFT if cold[0] <= 0 else 0.0), math.sin(ph))
         args = _cs(*pair)
         rows.append([l[0], l[1], *cache, *args[2:4], ai, bi, *args[7:9], aj, bj])
@@ -234,6 +235,13 @@ def test_ellipse_pass_equals_scalar_warm_contact():
         assert np.allclose(w[17:19, k], r[7:], rtol=0, atol=1e-15)
         if r[0] > 0:
             assert np.allclose(w[12:17, k], r[:5], rtol=1e-12, atol=1e-18)
+    # normals cached 1e-6 rad off (a mid-relaxation step, between LIN_TOL and
+    # LIN_TOL_ELLIPSE): the pass applies the second-order finish, bit for bit
+    mid = np.flatnonzero(np.array(turn) == 1e-6)
+    assert len(mid) > 10 and done[mid].mean() > 0.9
+    for k in mid[done[mid]]:
+        assert ref[k][0] > 0 and np.array_equal(w[12:17, k], ref[k][:5])
+        assert np.array_equal(w[17:19, k], ref[k][7:])
 
 
 @pytest.mark.parametrize("eps", [1.0, 0.7])

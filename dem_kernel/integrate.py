@@ -24,7 +24,7 @@ from .cell import image, inv2_into, polar2_into, ramp_F
 from .contacts import STATUS_NOT_CONVERGED, STATUS_OK, STATUS_UNSTABLE, rebuild_pairs
 from .geometry import (KIND_DISK, KIND_SUPERELLIPSE, branch, contact_disk,  # noqa: F401
                        disk_overlap, pair_geometry, shape_slices)
-from .warm_contact import EP_ROWS, contact_warm_cs, ellipse_pass, rotate
+from .warm_contact import EP_ROWS, contact_warm_cs, ellipse_pass, ellipse_pass_newton, rotate
 
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
@@ -95,6 +95,11 @@ def warm_prepare(s, h, th, rx, ry, ep, a, pi, pj, npair, psi, cs, w):
             w[11, k] = a * ry[j]
     if all_ellipses:
         ellipse_pass(w, npair)
+        left = 0
+        for k in range(npair):
+            left += w[19, k] == 0.0
+        if 8 * left > npair:            # grains on the move: the two-evaluation pass
+            ellipse_pass_newton(w, npair)
 
 
 @njit(cache=True, error_model="numpy")

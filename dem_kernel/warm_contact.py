@@ -365,3 +365,62 @@ def ellipse_pass(w, m):
         w[17, k] = nx + SEP_SHIFT if apart else (r[1] if hit else r[1] + SEP_SHIFT)
         w[18, k] = ny if apart else r[2]
         w[19, k] = 1.0 if (apart or contact) else 0.0
+
+
+#: the largest first step ``ellipse_pass_newton`` takes (``rotate``'s Taylor branch)
+TAYLOR_STEP = 1e-3
+
+
+@njit(cache=True, error_model="numpy")      # no fastmath: see integrate.warm_prepare
+def ellipse_pass_newton(w, m):
+    """The next common case of ``contact_warm_cs`` for the pairs :func:`ellipse_pass`
+    left (``done`` = 0), two ellipses each, branch-free: a cached contact normal whose
+    Newton step x is at most ``TAYLOR_STEP``: ``contact_warm_cs`` turns n by x
+    (``rotate``'s Taylor branch) and ``_newton`` evaluates there; where that second
+    step is final (the tests of ``_newton``) its result is that of ``contact_warm_cs``,
+    the same formulas. Rows as :func:`ellipse_pass`; the rest stays ``done`` = 0. Run
+    while a relaxation moves the grains (early steps, a heating ramp), when the first
+    pass leaves many pairs."""
+    for k in range(m):
+        lx = w[0, k]
+        ly = w[1, k]
+        cx = w[2, k]
+        sep = cx > 2.0
+        nx = cx
+        ny = w[3, k]
+        ca = w[4, k]
+        sa = w[5, k]
+        cb = w[6, k]
+        sb = w[7, k]
+        rs = w[8, k] + w[9, k] + w[10, k] + w[11, k]
+        e = eval_normal(nx, ny, lx, ly, ca, sa, w[8, k], w[9, k], 1.0,
+                        cb, sb, w[10, k], w[11, k], 1.0)
+        x = -e[1] * (1.0 / e[2])
+        x2 = x * x                                    # rotate(n, x), |x| < 1e-3
+        c = 1.0 - x2 * (0.5 - x2 * (1.0 / 24.0))
+        s = x * (1.0 - x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0)))
+        mx = c * nx - s * ny
+        my = s * nx + c * ny
+        f = eval_normal(mx, my, lx, ly, ca, sa, w[8, k], w[9, k], 1.0,
+                        cb, sb, w[10, k], w[11, k], 1.0)
+        wi = 1.0 / f[2]
+        y = -f[1] * wi
+        ay = abs(y)
+        ax = abs(x)
+        at_n = ax < LIN_TOL_ELLIPSE and (e[5] + e[8]) * ax < LIN_TOL_ELLIPSE * rs
+        final = (e[0] >= 0.0 and e[2] > 0.0 and not at_n and ax < TAYLOR_STEP and f[0] >= 0.0
+                 and f[2] > 0.0 and ay < LIN_TOL_ELLIPSE
+                 and (f[5] + f[8]) * ay < LIN_TOL_ELLIPSE * rs)
+        r1 = finish1(mx, my, y, f, lx, ly, ca, sa, cb, sb)
+        r2 = finish(mx, my, y, wi, f, lx, ly, ca, sa, cb, sb)
+        r = r1 if ay < LIN_TOL else r2
+        take = w[19, k] == 0.0 and not sep and final
+        hit = r[0] > 0.0
+        w[12, k] = (r[0] if hit else -1.0) if take else w[12, k]
+        w[13, k] = r[1] if take else w[13, k]
+        w[14, k] = r[2] if take else w[14, k]
+        w[15, k] = r[3] if take else w[15, k]
+        w[16, k] = r[4] if take else w[16, k]
+        w[17, k] = (r[1] if hit else r[1] + SEP_SHIFT) if take else w[17, k]
+        w[18, k] = r[2] if take else w[18, k]
+        w[19, k] = 1.0 if take else w[19, k]

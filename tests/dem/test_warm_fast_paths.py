@@ -20,7 +20,8 @@ from dem_kernel.integrate import (DISK_ROWS, KIND_SUPERELLIPSE, RVEView, WarmScr
                                   compute_forces, rebuild_warm)
 from dem_kernel.superellipse import (_support_ellipse, _support_general, contact_superellipse)
 from dem_kernel.warm_contact import (EP_ROWS, SEP_SHIFT, _ellipse_pair, contact_warm_cs,
-                                     ellipse_pass, eval_normal, rotate)
+                                     ellipse_pass, ellipse_pass_newton, eval_normal,
+                                     rotate)
 
 from test_ellipse_contact_brute import _brute_overlap
 
@@ -242,6 +243,37 @@ def test_ellipse_pass_equals_scalar_warm_contact():
     for k in mid[done[mid]]:
         assert ref[k][0] > 0 and np.array_equal(w[12:17, k], ref[k][:5])
         assert np.array_equal(w[17:19, k], ref[k][7:])
+
+
+def test_second_ellipse_pass_equals_scalar_warm_contact():
+    """Normals cached 1e-4 rad off (grains on the move): the first pass leaves them,
+    the two-evaluation pass settles them with ``contact_warm_cs``'s results bit for
+    bit; what it leaves (separated, larger steps) keeps done = 0."""
+    rng = np.random.default_rng(17)
+    rows, ref, turn = [], [], []
+    while len(rows) < 200:
+        l, thi, ai, bi, ei, thj, aj, bj, ej = pair = _random_pair(rng, 1.0)
+        cold = contact_superellipse(l[0], l[1], thi, ai, bi, ei, thj, aj, bj, ej)
+        ph = (math.atan2(cold[2], cold[1]) if cold[0] > 0 else rng.uniform(0, 2 * np.pi))
+        turn.append(rng.choice([1e-4, -3e-4, 0.05]) if cold[0] > 0 else 0.0)
+        ph += turn[-1]
+        cache = (math.cos(ph) + (SEP_SHIFT if cold[0] <= 0 else 0.0), math.sin(ph))
+        args = _cs(*pair)
+        rows.append([l[0], l[1], *cache, *args[2:4], ai, bi, *args[7:9], aj, bj])
+        ref.append(contact_warm_cs(*args, *cache))
+    w = np.zeros((EP_ROWS, len(rows)))
+    w[:12] = np.array(rows).T[[0, 1, 2, 3, 4, 5, 8, 9, 6, 7, 10, 11]]
+    ellipse_pass(w, len(rows))
+    turn = np.abs(np.array(turn))
+    moved = np.flatnonzero((turn > 0) & (turn < 1e-3))
+    assert len(moved) > 20 and not np.any(w[19, moved] == 1.0)
+    first = w.copy()
+    ellipse_pass_newton(w, len(rows))
+    assert np.array_equal(w[:, first[19] == 1.0], first[:, first[19] == 1.0])   # kept
+    assert w[19, moved].mean() > 0.9
+    assert not np.any(w[19, turn == 0.05] == 1.0)                  # a large step: scalar
+    for k in moved[w[19, moved] == 1.0]:
+        assert np.array_equal(w[12:17, k], ref[k][:5]) and np.array_equal(w[17:19, k], ref[k][7:])
 
 
 @pytest.mark.parametrize("eps", [1.0, 0.7])

@@ -52,8 +52,8 @@ def contact_sums(grains, st, r, a, law, seeds, stress, tangent, cond, fabric):
 
     Two passes: the contact geometry of every pair (the superellipse search in its own
     loop), then the sums over the touching contacts in pair order. Fused, the sums cost
-    4x as much (62 against 16 us for a 400-disk RVE, the same bits: the search's code in
-    the loop body slowed the whole loop; docs/performance.md)."""
+    up to 4x as much (the same bits: the search's code in the loop body slowed the
+    whole loop; a 400-disk RVE's homogenisation 33 -> 21 us, docs/performance.md)."""
     kind = grains.kind
     ry, ep = shape_slices(kind, grains.ry, grains.ep, grains.poff[r], grains.poff[r + 1])
     s, th, rx, pi, pj, ft, h = rve_arrays(grains, st, r)

@@ -67,17 +67,15 @@ class RVEBatch3D(BatchCore, BatchIO3D):
         # the force loop runs its pairs in tiles of TILE3 (integrate3d.compute_forces3)
         return super()._pair_row_length(min(cmax, TILE3))
 
-    def _fold_work(self, nmax, cmax):
+    def _row_work(self, nw, nmax, cmax) -> dict:
         # The force loop's pair rows, the grain sums' rows and the rebuild's springs are
         # live one after the other in a step: one per-worker array holds all three
         # (``integrate3d.shared_rows``), with rows added where the sums or the springs
         # need more than the force loop's SPHERE_ROWS rows (7 B per particle of a
         # 64-RVE batch on two threads).
-        w = self._w
-        nw, rows, length = w["pw"].shape
-        need = max(rows, -(-4 * row_length(nmax) // length), -(-3 * cmax // length))
-        w["pw"] = np.zeros((nw, need, length))
-        del w["gs"], w["tft"]
+        length = self._pair_row_length(cmax)
+        rows = max(SPHERE_ROWS, -(-4 * row_length(nmax) // length), -(-3 * cmax // length))
+        return dict(pw=np.zeros((nw, rows, length)))
 
     def __init__(self, packings, params: DEMParams | None = None, lock_rotation: bool = False,
                  storage=None):

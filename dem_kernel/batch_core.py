@@ -260,17 +260,20 @@ class BatchCore:
             f=np.zeros((nw, nmax, d)), tq=np.zeros((nw, nmax) + spin),
             disp=np.zeros((nw, nmax)), reach=np.zeros((nw, nmax)),
             ti=np.zeros((nw, cmax), self._WORK_INDEX), tj=np.zeros((nw, cmax), self._WORK_INDEX),
-            tft=np.zeros((nw, cmax) + spin), head=np.zeros((nw, _CELL_BINS), np.int32),
+            head=np.zeros((nw, _CELL_BINS), np.int32),
             nxt=np.zeros((nw, nmax), np.int32), mats=np.zeros((nw, self._N_MATS, d, d)),
-            v=np.zeros((nw, nmax, d)), om=np.zeros((nw, nmax) + spin),
-            pw=np.zeros((nw, self._PAIR_ROWS, self._pair_row_length(cmax))),
-            gs=np.zeros((nw, 4, nmax)))
+            v=np.zeros((nw, nmax, d)), om=np.zeros((nw, nmax) + spin))
+        self._w.update(self._row_work(nw, nmax, cmax))
         self._w.update(self._more_work(nw, cmax))
-        self._fold_work(nmax, cmax)
 
-    def _fold_work(self, nmax, cmax):
-        """Let scratch arrays share memory where their lifetimes do not overlap (a
-        dimension's own; 2D keeps them apart)."""
+    def _row_work(self, nw, nmax, cmax) -> dict:
+        """The rows a worker uses one after the other in a step: the rebuild's springs
+        ``tft``, the force loop's per-pair rows ``pw`` and the grain sums' rows ``gs``
+        (2D: apart; 3D folds them into one array)."""
+        spin = () if self.dim == 2 else (3,)
+        return dict(tft=np.zeros((nw, cmax) + spin),
+                    pw=np.zeros((nw, self._PAIR_ROWS, self._pair_row_length(cmax))),
+                    gs=np.zeros((nw, 4, nmax)))
 
     def _pair_row_length(self, cmax) -> int:
         """Length of the per-pair rows of the force loop (``pw``)."""

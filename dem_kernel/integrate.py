@@ -95,7 +95,7 @@ def warm_prepare(s, h, th, rx, ry, ep, a, pi, pj, npair, psi, cs, w):
             w[11, k] = a * ry[j]
     if all_ellipses:
         ellipse_pass(w, npair)
-        left = 0
+        left = 0                        # pairs the first pass left
         for k in range(npair):
             left += w[19, k] == 0.0
         if 8 * left > npair:            # grains on the move: the two-evaluation pass

@@ -53,16 +53,28 @@ STEP_MAX = 0.2
 _NONE = (-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
+#: below this angle ``rotate`` uses its Taylor polynomials (error < 1e-20)
+TAYLOR_STEP = 1e-3
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def rotate_small(nx, ny, x):
+    """``(nx, ny)`` turned by the angle x, ``|x| < TAYLOR_STEP``: cos and sin by their
+    Taylor polynomials (branch-free, for the SIMD passes too)."""
+    x2 = x * x
+    c = 1.0 - x2 * (0.5 - x2 * (1.0 / 24.0))
+    s = x * (1.0 - x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0)))
+    return c * nx - s * ny, s * nx + c * ny
+
+
 @njit(cache=True, inline="always", error_model="numpy")
 def rotate(nx, ny, x):
-    """``(nx, ny)`` turned by the angle x (Taylor to 1e-20 for |x| < 1e-3, else cos/sin)."""
-    if abs(x) < 1e-3:
-        x2 = x * x
-        c = 1.0 - x2 * (0.5 - x2 * (1.0 / 24.0))
-        s = x * (1.0 - x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0)))
-    else:
-        c = math.cos(x)
-        s = math.sin(x)
+    """``(nx, ny)`` turned by the angle x (``rotate_small`` for |x| < TAYLOR_STEP, else
+    cos/sin)."""
+    if abs(x) < TAYLOR_STEP:
+        return rotate_small(nx, ny, x)
+    c = math.cos(x)
+    s = math.sin(x)
     return c * nx - s * ny, s * nx + c * ny
 
 
@@ -342,14 +354,14 @@ def ellipse_pass(w, m):
                         cb, sb, w[10, k], w[11, k], 1.0)
         x = -e[1] / e[2]
         ax = abs(x)
-        size = LIN_TOL * (w[8, k] + w[9, k] + w[10, k] + w[11, k])
-        first = e[2] > 0.0 and ax < LIN_TOL and (e[5] + e[8]) * ax < size
+        rs = w[8, k] + w[9, k] + w[10, k] + w[11, k]
+        first = e[2] > 0.0 and ax < LIN_TOL and (e[5] + e[8]) * ax < LIN_TOL * rs
         # steps up to LIN_TOL_ELLIPSE: contact_warm_cs's second-order finish, its formulas
         wi = 1.0 / e[2]
         x2 = -e[1] * wi
         ax2 = abs(x2)
         second = (e[2] > 0.0 and ax2 < LIN_TOL_ELLIPSE and ax2 >= LIN_TOL
-                  and (e[5] + e[8]) * ax2 < LIN_TOL_ELLIPSE * (w[8, k] + w[9, k] + w[10, k] + w[11, k]))
+                  and (e[5] + e[8]) * ax2 < LIN_TOL_ELLIPSE * rs)
         ok = first or second
         r1 = finish1(nx, ny, x, e, lx, ly, ca, sa, cb, sb)
         r2 = finish(nx, ny, x2, wi, e, lx, ly, ca, sa, cb, sb)
@@ -367,16 +379,12 @@ def ellipse_pass(w, m):
         w[19, k] = 1.0 if (apart or contact) else 0.0
 
 
-#: the largest first step ``ellipse_pass_newton`` takes (``rotate``'s Taylor branch)
-TAYLOR_STEP = 1e-3
-
-
 @njit(cache=True, error_model="numpy")      # no fastmath: see integrate.warm_prepare
 def ellipse_pass_newton(w, m):
     """The next common case of ``contact_warm_cs`` for the pairs :func:`ellipse_pass`
     left (``done`` = 0), two ellipses each, branch-free: a cached contact normal whose
-    Newton step x is at most ``TAYLOR_STEP``: ``contact_warm_cs`` turns n by x
-    (``rotate``'s Taylor branch) and ``_newton`` evaluates there; where that second
+    Newton step x is below ``TAYLOR_STEP``: ``contact_warm_cs`` turns n by x
+    (``rotate_small``) and ``_newton`` evaluates there; where that second
     step is final (the tests of ``_newton``) its result is that of ``contact_warm_cs``,
     the same formulas. Rows as :func:`ellipse_pass`; the rest stays ``done`` = 0. Run
     while a relaxation moves the grains (early steps, a heating ramp), when the first
@@ -396,11 +404,7 @@ def ellipse_pass_newton(w, m):
         e = eval_normal(nx, ny, lx, ly, ca, sa, w[8, k], w[9, k], 1.0,
                         cb, sb, w[10, k], w[11, k], 1.0)
         x = -e[1] * (1.0 / e[2])
-        x2 = x * x                                    # rotate(n, x), |x| < 1e-3
-        c = 1.0 - x2 * (0.5 - x2 * (1.0 / 24.0))
-        s = x * (1.0 - x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0)))
-        mx = c * nx - s * ny
-        my = s * nx + c * ny
+        mx, my = rotate_small(nx, ny, x)              # rotate(n, x) for |x| < TAYLOR_STEP
         f = eval_normal(mx, my, lx, ly, ca, sa, w[8, k], w[9, k], 1.0,
                         cb, sb, w[10, k], w[11, k], 1.0)
         wi = 1.0 / f[2]

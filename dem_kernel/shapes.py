@@ -15,12 +15,20 @@ def area(rx, ry, eps):
     return 4.0 * np.asarray(rx, float) * np.asarray(ry, float) * g(1.0 + eps / 2.0) ** 2 / g(1.0 + eps)
 
 
+def _per_eps(eps, shape, factor):
+    """``factor(e)`` for every grain's squareness, one evaluation per distinct value."""
+    eps = np.broadcast_to(np.asarray(eps, float), shape)
+    uniq, inv = np.unique(eps, return_inverse=True)
+    return np.array([factor(e) for e in uniq])[inv.reshape(shape)]
+
+
 def areas(rx, ry, eps):
-    """Vectorised ``area`` for arrays (n,)."""
+    """``area`` for arrays (n,), one pair of Gamma evaluations per distinct eps."""
     rx = np.asarray(rx, float)
     ry = np.asarray(ry, float)
-    eps = np.broadcast_to(np.asarray(eps, float), rx.shape)
-    return np.array([area(a, b, e) for a, b, e in zip(rx, ry, eps)])
+    g = math.gamma
+    return 4.0 * rx * ry * _per_eps(eps, rx.shape, lambda e: g(1.0 + e / 2.0) ** 2) \
+        / _per_eps(eps, rx.shape, lambda e: g(1.0 + e))
 
 
 def surface_points(x, y, th, rx, ry, eps, n=4000):
@@ -47,8 +55,6 @@ def polar_moment_per_mass(rx, ry, eps):
     """
     rx = np.atleast_1d(np.asarray(rx, float))
     ry = np.atleast_1d(np.asarray(ry, float))
-    eps = np.broadcast_to(np.asarray(eps, float), rx.shape)
     g = math.gamma
-    uniq, inv = np.unique(eps, return_inverse=True)
-    shape = np.array([g(1.5 * e) * g(1.0 + e) / (g(0.5 * e) * g(1.0 + 2.0 * e)) for e in uniq])
-    return (rx * rx + ry * ry) * shape[inv.reshape(rx.shape)]
+    return (rx * rx + ry * ry) * _per_eps(
+        eps, rx.shape, lambda e: g(1.5 * e) * g(1.0 + e) / (g(0.5 * e) * g(1.0 + 2.0 * e)))

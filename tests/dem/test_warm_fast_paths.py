@@ -211,23 +211,31 @@ def test_force_loop_warm_equals_cold(eps):
     assert warm_sum > 0.8 * 20 * npair
 
 
-def test_ellipse_pass_equals_scalar_warm_contact():
-    """The vectorised pass gives ``contact_warm_cs``'s results wherever it is final."""
-    rng = np.random.default_rng(13)
+def _pass_rows(rng, turns, n=200):
+    """Inputs of the SIMD ellipse passes for ``n`` random ellipse pairs, each cached
+    with its cold-search normal turned by one of ``turns`` (a separated pair: a random
+    separating axis), and ``contact_warm_cs``'s results from the same caches. Returns
+    (w, those results, the turn of each pair)."""
     rows, ref, turn = [], [], []
-    while len(rows) < 200:
+    while len(rows) < n:
         l, thi, ai, bi, ei, thj, aj, bj, ej = pair = _random_pair(rng, 1.0)
         cold = contact_superellipse(l[0], l[1], thi, ai, bi, ei, thj, aj, bj, ej)
         ph = (math.atan2(cold[2], cold[1]) if cold[0] > 0 else rng.uniform(0, 2 * np.pi))
-        turn.append(rng.choice([1e-9, 1e-6, 0.0]) if cold[0] > 0 else 0.0)
+        turn.append(rng.choice(turns) if cold[0] > 0 else 0.0)
         ph += turn[-1]
         cache = (math.cos(ph) + (SEP_SHIFT if cold[0] <= 0 else 0.0), math.sin(ph))
         args = _cs(*pair)
         rows.append([l[0], l[1], *cache, *args[2:4], ai, bi, *args[7:9], aj, bj])
         ref.append(contact_warm_cs(*args, *cache))
-    w = np.zeros((EP_ROWS, len(rows)))
+    w = np.zeros((EP_ROWS, n))
     w[:12] = np.array(rows).T[[0, 1, 2, 3, 4, 5, 8, 9, 6, 7, 10, 11]]
-    ellipse_pass(w, len(rows))
+    return w, ref, np.array(turn)
+
+
+def test_ellipse_pass_equals_scalar_warm_contact():
+    """The vectorised pass gives ``contact_warm_cs``'s results wherever it is final."""
+    w, ref, turn = _pass_rows(np.random.default_rng(13), [1e-9, 1e-6, 0.0])
+    ellipse_pass(w, w.shape[1])
     done = w[19] == 1.0
     assert 0.3 < done.mean() < 1.0
     for k in np.flatnonzero(done):
@@ -238,7 +246,7 @@ def test_ellipse_pass_equals_scalar_warm_contact():
             assert np.allclose(w[12:17, k], r[:5], rtol=1e-12, atol=1e-18)
     # normals cached 1e-6 rad off (a mid-relaxation step, between LIN_TOL and
     # LIN_TOL_ELLIPSE): the pass applies the second-order finish, bit for bit
-    mid = np.flatnonzero(np.array(turn) == 1e-6)
+    mid = np.flatnonzero(turn == 1e-6)
     assert len(mid) > 10 and done[mid].mean() > 0.9
     for k in mid[done[mid]]:
         assert ref[k][0] > 0 and np.array_equal(w[12:17, k], ref[k][:5])
@@ -249,26 +257,13 @@ def test_second_ellipse_pass_equals_scalar_warm_contact():
     """Normals cached 1e-4 rad off (grains on the move): the first pass leaves them,
     the two-evaluation pass settles them with ``contact_warm_cs``'s results bit for
     bit; what it leaves (separated, larger steps) keeps done = 0."""
-    rng = np.random.default_rng(17)
-    rows, ref, turn = [], [], []
-    while len(rows) < 200:
-        l, thi, ai, bi, ei, thj, aj, bj, ej = pair = _random_pair(rng, 1.0)
-        cold = contact_superellipse(l[0], l[1], thi, ai, bi, ei, thj, aj, bj, ej)
-        ph = (math.atan2(cold[2], cold[1]) if cold[0] > 0 else rng.uniform(0, 2 * np.pi))
-        turn.append(rng.choice([1e-4, -3e-4, 0.05]) if cold[0] > 0 else 0.0)
-        ph += turn[-1]
-        cache = (math.cos(ph) + (SEP_SHIFT if cold[0] <= 0 else 0.0), math.sin(ph))
-        args = _cs(*pair)
-        rows.append([l[0], l[1], *cache, *args[2:4], ai, bi, *args[7:9], aj, bj])
-        ref.append(contact_warm_cs(*args, *cache))
-    w = np.zeros((EP_ROWS, len(rows)))
-    w[:12] = np.array(rows).T[[0, 1, 2, 3, 4, 5, 8, 9, 6, 7, 10, 11]]
-    ellipse_pass(w, len(rows))
-    turn = np.abs(np.array(turn))
+    w, ref, turn = _pass_rows(np.random.default_rng(17), [1e-4, -3e-4, 0.05])
+    ellipse_pass(w, w.shape[1])
+    turn = np.abs(turn)
     moved = np.flatnonzero((turn > 0) & (turn < 1e-3))
     assert len(moved) > 20 and not np.any(w[19, moved] == 1.0)
     first = w.copy()
-    ellipse_pass_newton(w, len(rows))
+    ellipse_pass_newton(w, w.shape[1])
     assert np.array_equal(w[:, first[19] == 1.0], first[:, first[19] == 1.0])   # kept
     assert w[19, moved].mean() > 0.9
     assert not np.any(w[19, turn == 0.05] == 1.0)                  # a large step: scalar

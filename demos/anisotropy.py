@@ -201,6 +201,8 @@ def run(key: str, beta: float) -> dict:
            "newton_iterations_mean": float(np.mean(hist["newton"])),
            # steps accepted by the stall test at the DEM noise floor instead of Eq. 22
            "newton_stalled_steps": int(sum(hist["stalled"])),
+           # steps that failed with the jump_reach bound and passed without it
+           "newton_unbounded_steps": int(sum(hist.get("unbounded", []))),
            "NSR_initial_Pa": float(nsr[0]), "NSR_peak_Pa": float(nsr.max()),
            "NSR_rise_first_heating_Pa": float(nsr[n_phase] - nsr[0]),
            "NSR_end_Pa": float(nsr[-1]),

@@ -271,6 +271,8 @@ def run_case(case: str, beta: float) -> dict:
         # ... of which accepted by the noise-floor test (RVEs that jumped), and its largest ||R||
         "newton_noise_floor_steps": int(np.count_nonzero(hist["noise_floor"])),
         "newton_noise_floor_max": float(max(hist["noise_floor"], default=0.0)),
+        # steps that failed with the jump_reach bound and passed without it
+        "newton_unbounded_steps": int(sum(hist.get("unbounded", []))),
         "NSR_initial_Pa": float(nsr[0]), "NST_initial_Pa": float(nst[0]),
         # rise of the boundary stresses during the first heating phase
         "NSR_rise_first_heating_Pa": float(nsr[n_phase] - nsr[0]),

@@ -233,6 +233,7 @@ class DEMMaterial:
         if not (np.isfinite(jump_reach) and jump_reach > 0):
             raise ValueError(f"jump_reach must be a finite number > 0, got {jump_reach!r}")
         self.jump_reach = float(jump_reach)
+        self._unbounded = False                # jump_reach lifted (unbound)
         self.jumps = 0                         # points marked jumped (jump_tol)
         self.last_jumps = 0                    # ... by the last update (rearranged())
         self.share_identical = bool(share_identical)
@@ -391,9 +392,21 @@ class DEMMaterial:
         copied = act & (rep != np.arange(n))
         return act & ~copied, copied, rep, row_hash(key)
 
+    def unbound(self, on: bool) -> bool:
+        """Continue jumped points however far an iterate moves them (``on``), or within
+        ``jump_reach`` again; True if that changes the updates (``jump_tol`` is on).
+        ``NewtonOptions(unbound_fallback=True)``: the rest of a step that failed with
+        the bound."""
+        changes = self.jump_tol > 0 and self._unbounded != bool(on)
+        self._unbounded = bool(on)
+        return changes
+
     def _near(self, total, previous_total) -> np.ndarray:
         """The points whose increment moved since the previous iterate by at most
-        ``jump_reach`` times itself (max-norms): those a jump may continue."""
+        ``jump_reach`` times itself (max-norms): those a jump may continue (all of them
+        while :meth:`unbound`)."""
+        if self._unbounded:
+            return np.ones(total.shape[0], bool)
         move = np.abs(total - previous_total).max(axis=(1, 2))
         return move <= self.jump_reach * np.abs(total).max(axis=(1, 2))
 

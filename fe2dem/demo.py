@@ -184,6 +184,8 @@ def record_boundary(hist: dict, scene, info, sides: dict, corner) -> None:
     hist.setdefault("imbalance", [0.0] * n).append(
         float(info.newton.imbalance if info.newton.stabilized else 0.0))
     hist.setdefault("settled", [0] * n).append(int(info.newton.settled))
+    # steps that needed the unbounded fallback (NewtonOptions.unbound_fallback)
+    hist.setdefault("unbounded", [False] * n).append(bool(info.newton.unbounded))
 
 
 # ------------------------------------------------------------------ resumable cases

@@ -13,7 +13,7 @@ The door has two parts:
 * :class:`OptionalMaterialMethods`, what the solvers use *if it is there*, each with
   what it is for and what happens without it (``allocate``, ``discard``, ``predict``,
   ``attempt_mark``/``rewind``, ``trial_snapshot``/``restore_trial``, ``rearranged``,
-  ``state``/``set_state``, ``save``/``load``, ``snapshot``/``restore``). The solvers
+  ``unbound``, ``state``/``set_state``, ``save``/``load``, ``snapshot``/``restore``). The solvers
   look these up only through :func:`optional_method`, which refuses any other name, so
   this list is the whole of what they may call.
 
@@ -157,6 +157,13 @@ class OptionalMaterialMethods(Protocol):
         some iterations and falls once no point jumps any more), not a stalled
         iteration. Without it, the windows run from the attempt's first iterate."""
 
+    def unbound(self, on: bool) -> bool:
+        """Lift (``on``) or restore the bound on how far an iterate may carry a point
+        that went over to another branch (``DEMMaterial(jump_reach=...)``); True if
+        that changes the updates. ``NewtonOptions(unbound_fallback=True)`` lifts it for
+        the rest of a step that failed with it, and restores it at the step's end.
+        Without it, no such fallback."""
+
     def state(self) -> dict[str, np.ndarray]:
         """The committed state as named arrays (copies): checkpoints
         (:mod:`fe2dem.checkpoint`), and the roll-back of a failed step if there is no
@@ -194,7 +201,7 @@ class OptionalMaterialMethods(Protocol):
 OPTIONAL_METHODS = ("allocate", "discard", "predict", "attempt_mark", "rewind",
                     "trial_snapshot", "restore_trial", "rearranged", "state",
                     "set_state", "save", "load", "snapshot", "restore", "use_timers",
-                    "memory_bytes")
+                    "memory_bytes", "unbound")
 
 
 def optional_method(material, name: str):

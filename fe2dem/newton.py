@@ -15,7 +15,9 @@ residual of a collapse under way rises before it falls. A step that fails (non-f
 ``max_iter`` reached, no progress, growth by ``divergence`` times ``R_0``) is retried
 with half the increment (loads at the intermediate time, Gauss-point temperatures
 interpolated linearly), up to ``max_cuts`` times; then, with
-``NewtonOptions.stabilize``, the rest of the step is tried again with a viscous stress
+``NewtonOptions.unbound_fallback`` and a material whose continuation of jumped points
+is bounded (its ``unbound``), the rest of the step is tried again without the bound and
+``max_cuts`` more cuts; then, with ``NewtonOptions.stabilize``, the rest of the step is tried again with a viscous stress
 on the strain increment (:meth:`fe2dem.mechanics.MechanicsProblem.set_stabilization`)
 and ``max_cuts`` more
 cuts, else (or if that fails too) :class:`ConvergenceError` is
@@ -62,6 +64,7 @@ class NewtonResult:
     increments: int = 0                    # committed sub-increments
     stalled: bool = False                  # accepted by the stall test, not by Eq. 22
     noise_floor: float = 0.0               # ||R|| accepted by the noise-floor test (0: none)
+    unbounded: bool = False                # part of the step committed unbounded (unbound)
     stabilized: bool = False               # part of the step committed stabilised
     stabilization: float = 0.0             # largest viscous force / internal force norm
     settled: int = 0                       # damped sub-increments at the end loads (settle)
@@ -141,6 +144,11 @@ class NewtonSolver:
                 cut_from = self.attempt_best
                 p.u.x.array[:] = p.u_n.x.array
                 cuts_left -= 1
+                if cuts_left < 0 and self._unbind(result):
+                    # the rest of the step again, jumped points continued without the
+                    # material's bound, with a new cut budget
+                    cuts_left, ds, cut_from = self.options.max_cuts, 1.0 - s, None
+                    continue
                 if cuts_left < 0:
                     if self.options.stabilize is None or result.stabilized:
                         raise self._give_up(t_old, t_new, ds, result)
@@ -159,10 +167,25 @@ class NewtonSolver:
             raise
         finally:
             p.set_stabilization(0.0)
+            if result.unbounded:
+                optional_method(p.material, "unbound")(False)
         result.imbalance = imbalance
         self.stabilizing = result.stabilized and (
             imbalance if self.options.settle else result.stabilization) > STABILIZE_OFF
         return result
+
+    def _unbind(self, result: NewtonResult) -> bool:
+        """The unbounded fallback (``NewtonOptions.unbound_fallback``): lift the
+        material's bound on its continuation for the rest of the step, once and before
+        the damper; False if it is off, used, or changes nothing (collective)."""
+        p = self.problem
+        unbound = optional_method(p.material, "unbound")
+        if (not self.options.unbound_fallback or result.unbounded or result.stabilized
+                or unbound is None):
+            return False
+        changed = bool(unbound(True))
+        result.unbounded = True     # restored at the step's end even if nothing changed
+        return p.spaces.mesh.comm.allreduce(changed, op=MPI.LOR)
 
     def _commit(self, result: NewtonResult) -> float:
         """Commit the converged (sub-)increment; returns the share of the internal force

@@ -100,6 +100,8 @@ def newton_options(args: argparse.Namespace, **more) -> NewtonOptions:
                          stabilize=getattr(args, "stabilize", None),
                          settle=_settle(args),
                          max_iter=getattr(args, "max_iter", NewtonOptions.max_iter),
+                         unbound_fallback=getattr(args, "unbound_fallback",
+                                                  NewtonOptions.unbound_fallback),
                          **_acceleration(args)).replace(**more)
 
 
@@ -169,6 +171,11 @@ def add_jump_tol(parser: argparse.ArgumentParser, default: float = 0.0) -> None:
                              "strain increment by at most this times the increment; "
                              "moved further, it restarts from its commit, > 0 (default "
                              "0.6; a large value: unbounded)")
+    parser.add_argument("--unbound-fallback", action=argparse.BooleanOptionalAction,
+                        default=True,
+                        help="a step that fails with the --jump-reach bound after all its "
+                             "cuts is tried again without it, before --stabilize or "
+                             "giving up (default on)")
 
 
 def add_balance(parser: argparse.ArgumentParser) -> None:

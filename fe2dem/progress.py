@@ -103,6 +103,7 @@ class Progress:
         if info is not None:
             what = (f" t = {info.t / 3600.0:.4g} h, Newton {info.newton.iterations} its"
                     f"{' (stalled)' if info.newton.stalled else ''}"
+                    f"{' (unbounded)' if info.newton.unbounded else ''}"
                     f"{_damped(info.newton)}")
         line = (f"[{label}] step {k}/{n}{what}; {r:.3g} s/step; case left ~ "
                 f"{duration(r * (n - k))}, run left ~ "

@@ -30,6 +30,8 @@ from .material import GaussPointMaterial, MaterialResponse, optional_method
 _JOINED = ("discard", "predict", "attempt_mark", "rewind", "trial_snapshot",
            "restore_trial", "rearranged", "state", "set_state", "save",
            "load", "snapshot", "restore", "use_timers", "memory_bytes")
+#: ... and those bound when any region has them (the others have nothing to change)
+_ANY = ("unbound",)
 
 
 def by_region(cell_tags, materials: Mapping[int, object]) -> Callable:
@@ -77,6 +79,9 @@ class MaterialsByRegion:
         self.materials = {t: _sized(m, len(self.points[t]), t) for t, m in materials.items()}
         for name in _JOINED:
             if all(optional_method(m, name) for m in self.materials.values()):
+                setattr(self, name, getattr(self, "_" + name))
+        for name in _ANY:
+            if any(optional_method(m, name) for m in self.materials.values()):
                 setattr(self, name, getattr(self, "_" + name))
 
     # -- the door ------------------------------------------------------------------
@@ -161,6 +166,10 @@ class MaterialsByRegion:
     def _use_timers(self, timers) -> None:
         for m in self.materials.values():
             m.use_timers(timers)
+
+    def _unbound(self, on: bool) -> bool:
+        return any([m.unbound(on) for m in self.materials.values()
+                    if optional_method(m, "unbound") is not None])
 
     def _memory_bytes(self) -> int:
         return int(sum(m.memory_bytes() for m in self.materials.values()))

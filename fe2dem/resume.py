@@ -175,9 +175,10 @@ class CaseCheckpoints:
 #: the same results on any distribution of the RVE updates, tests/fem/test_mpi.py)
 NOT_IN_KEY = ("resume", "checkpoint_every", "verbose", "plots", "debug", "out", "storage",
               "cases", "rves", "beta", "balance",
-              # the damper acts only where a step would otherwise fail, i.e. where a run
-              # without it ends: a run without it is a prefix of the run with it
-              "stabilize", "settle")
+              # the damper and the unbounded fallback act only where a step would
+              # otherwise fail, i.e. where a run without them ends: a run without them
+              # is a prefix of the run with them
+              "stabilize", "settle", "unbound_fallback")
 #: arguments added after runs were checkpointed, with the value that gives those runs'
 #: results: left out of the key at that value, so that such a run can be resumed
 #: (``jump_reach``: checkpoints made before the bound existed continued jumped RVEs

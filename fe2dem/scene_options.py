@@ -174,8 +174,19 @@ class NewtonOptions(_Record):
         the iterates; a frictional RVE's kinked response). See ``fe2dem.newton``.
     anderson_depth : int >= 1
         See ``acceleration`` (default 2).
-    stabilize : float > 0, optional
+    unbound_fallback : bool
         A step that still fails after ``max_cuts`` cuts is tried again from where it
+        stopped with the material's continuation unbounded (its ``unbound``:
+        ``DEMMaterial(jump_reach=...)`` lifted, so jumped RVEs continue their trials
+        however far an iterate moves them) and ``max_cuts`` more cuts, before the
+        damper (``stabilize``) or a ConvergenceError; the bound is back for the next
+        step (``NewtonResult.unbounded``). The bound keeps a constant-volume column from
+        unjamming through an overshooting correction (docs/performance.md "Bounding the
+        continuation"); without this fallback it also stopped the paper's column at 5
+        beta0 (CSR) in its late heatings, which the unbounded continuation passes.
+        Default True (a material without ``unbound``: nothing changes).
+    stabilize : float > 0, optional
+        A step that still fails after ``max_cuts`` cuts (and the unbounded fallback) is tried again from where it
         stopped with a viscous stress ``stabilize x D_q (eps - eps_n)`` beside the
         material's (``D_q`` the Newton tangent, ``eps_n`` the committed strain; and
         ``max_cuts`` more cuts): ``MechanicsProblem.set_stabilization``. For a structure
@@ -221,6 +232,7 @@ class NewtonOptions(_Record):
     predictor: bool = True
     acceleration: str | None = None
     anderson_depth: int = 2
+    unbound_fallback: bool = True
     stabilize: float | None = None
     settle: int = 0
     balance_initial_stress: bool = False

@@ -479,6 +479,30 @@ def test_a_jumped_point_moved_beyond_jump_reach_restarts_from_its_commit(packing
         make(packing, 3, jump_tol=0.02, jump_reach=0.0)
 
 
+def test_unbound_lifts_jump_reach_until_restored(packing):
+    """``DEMMaterial.unbound`` (NewtonOptions.unbound_fallback): lifted, the move of
+    points 0, 1 by 0.8 of their increment marks them jumped as an unbounded reach
+    would; restored, the default bound 0.6 marks none again. Without ``jump_tol`` it
+    changes nothing and says so."""
+    g1 = np.zeros((3, 2, 2))
+    g1[:, 0, 1] = g1[:, 1, 0] = 1e-4
+    g1[:2, 0, 0] = -0.8e-4
+    g2 = g1.copy()
+    g2[:2, 0, 0] = -4e-4
+    T = np.zeros(3)
+    m = make(packing, 3, jump_tol=1e-12)            # default reach 0.6
+    assert m.unbound(True) and not m.unbound(True)  # a change once, then none
+    m.update(g1, T)
+    m.update(g2, T)
+    assert m.jumps == 2 and list(m._jumped) == [True, True, False]
+    assert m.unbound(False)
+    m.discard()
+    m.update(g1, T)
+    m.update(g2, T)
+    assert m.jumps == 2                              # bounded again: no new mark
+    assert not make(packing, 3).unbound(True)        # jump_tol 0: nothing to lift
+
+
 def test_a_trial_snapshot_is_what_commit_commits_after_later_updates(packing):
     """DEMMaterial.trial_snapshot / restore_trial (the door's optional pair): after
     updates that continue the last trial (here all points marked jumped, as with

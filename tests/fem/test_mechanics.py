@@ -356,6 +356,50 @@ def test_anderson_removes_two_error_modes():
     assert np.abs(u_and - u_plain).max() < 1e-5 * np.abs(u_plain).max()
 
 
+class BoundedFragile(Fragile):
+    """Fragile while its bound is on, plain elastic without it: a stand-in for a
+    DEMMaterial whose ``jump_reach`` stops a step that its unbounded continuation
+    passes (the door's ``unbound``)."""
+
+    def __init__(self, *args):
+        super().__init__(*args)
+        self.bounded, self.calls = True, []
+
+    def unbound(self, on):
+        self.calls.append(on)
+        changes = self.bounded == on
+        self.bounded = not on
+        return changes
+
+    def update(self, grad_du, temperature, active=None):
+        if self.bounded:
+            return super().update(grad_du, temperature, active)
+        return ThermoElastic.update(self, grad_du, temperature, active)
+
+
+def test_a_step_that_fails_bounded_is_tried_again_unbounded_and_the_bound_comes_back():
+    """NewtonOptions.unbound_fallback: after its cuts the step goes on without the
+    material's bound (one more cut budget) and converges to the elastic answer; the
+    bound is back for the next step; switched off, the step fails as before."""
+    mesh, _, ft = column.build(2)
+    bcs = [Roller(column.LEFT, 0), Roller(column.BOTTOM, 1),
+           DisplacementField(column.TOP, lambda x, t: np.vstack([0 * x[0], -7e-3 * t + 0 * x[0]]))]
+
+    def scene(mat, **newton):
+        return Scene(mesh, ft, mat, mechanical_bcs=bcs, stepping=TimeStepping(verbose=False),
+                     newton=NewtonOptions(max_cuts=1, **newton))
+    mat = BoundedFragile(E, NU, BETA)
+    s = scene(mat)
+    info = s.step()
+    assert info.newton.unbounded and info.newton.cuts == 2     # bounded: two cuts, then
+    assert mat.calls == [True, False] and mat.bounded          # unbounded, bound back
+    ref = scene(ThermoElastic(E, NU, BETA))
+    assert not ref.step().newton.unbounded                     # no unbound: no fallback
+    assert np.allclose(s.stress, ref.stress, rtol=1e-8, atol=1e-6)
+    with pytest.raises(ConvergenceError, match="non-finite"):
+        scene(BoundedFragile(E, NU, BETA), unbound_fallback=False).step()
+
+
 class NoisyElastic:
     """A thermo-elastic material whose stress carries a deterministic 'noise' that is
     not a smooth function of the strain (as a DEM RVE's is at the level of its grain

@@ -183,9 +183,11 @@ class NewtonSolver:
         if (not self.options.unbound_fallback or result.unbounded or result.stabilized
                 or unbound is None):
             return False
-        changed = bool(unbound(True))
-        result.unbounded = True     # restored at the step's end even if nothing changed
-        return p.spaces.mesh.comm.allreduce(changed, op=MPI.LOR)
+        changed = p.spaces.mesh.comm.allreduce(bool(unbound(True)), op=MPI.LOR)
+        if not changed:
+            unbound(False)          # nothing to lift: back as it was
+        result.unbounded = changed  # restored at the step's end (solve_step)
+        return changed
 
     def _commit(self, result: NewtonResult) -> float:
         """Commit the converged (sub-)increment; returns the share of the internal force

@@ -395,6 +395,11 @@ def test_a_step_that_fails_bounded_is_tried_again_unbounded_and_the_bound_comes_
     assert mat.calls == [True, False] and mat.bounded          # unbounded, bound back
     ref = scene(ThermoElastic(E, NU, BETA))
     assert not ref.step().newton.unbounded                     # no unbound: no fallback
+    stuck = BoundedFragile(E, NU, BETA)
+    stuck.unbound = lambda on: stuck.calls.append(on) or False  # nothing to lift: the
+    with pytest.raises(ConvergenceError, match="1 step cuts"):  # cuts are not renewed,
+        scene(stuck).step()
+    assert stuck.calls == [True, False]                        # and it is put back
     assert np.allclose(s.stress, ref.stress, rtol=1e-8, atol=1e-6)
     with pytest.raises(ConvergenceError, match="non-finite"):
         scene(BoundedFragile(E, NU, BETA), unbound_fallback=False).step()

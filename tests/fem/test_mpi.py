@@ -106,3 +106,18 @@ def test_bar_shares_identical_points_across_ranks(tmp_path):
     c1, c2 = out[1]["cases"][0], out[2]["cases"][0]
     for key in ("thermal_stress_t_end_Pa", "error_T_max_rel", "error_sigma_x_max_rel"):
         assert c2[key] == pytest.approx(c1[key], rel=1e-9), key
+
+
+@pytest.mark.mpi
+@pytest.mark.skipif(shutil.which("mpirun") is None, reason="mpirun not available")
+def test_the_unbounded_fallback_is_taken_by_every_rank_together():
+    """NewtonOptions.unbound_fallback under mpirun -n 2 when only one rank has a bound
+    to lift: both ranks go on unbounded, the answer is the elastic one to round-off, and
+    the bound is put back on the rank that lifted it."""
+    r = _run(["mpirun", "-n", "2", sys.executable,
+              os.path.join(os.path.dirname(__file__), "mpi_unbound.py")])
+    assert r["size"] == 2
+    fb, ref = r["fallback"], r["reference"]
+    assert fb["unbounded"] and fb["cuts"] == 2 and not ref["unbounded"]
+    assert fb["calls"] == [[True, False], [True, False]]
+    assert np.isclose(fb["stress_norm"], ref["stress_norm"], rtol=1e-8)

@@ -350,6 +350,14 @@ class NewtonSolver:
                 return True
             return False
         p.last_failure = f"no progress in {o.stagnation} iterations"
+        if self._at_noise_floor(best[0], cut_from, np.inf):
+            # the floor was measured (halving the increment did not lower it) but is
+            # above the cap: say so, with the cap that would accept it
+            share = best[0] / floors[2]
+            p.last_failure += (f" (a noise floor of {best[0]:.3g} = {share:.2g} of the "
+                               f"internal force norm, above the noise cap {o.noise_cap_rel:g} "
+                               f"(noise_cap_rel, --noise-cap); a cap above {share:.2g} "
+                               f"accepts it)")
         return False
 
     def _at_noise_floor(self, best: float, cut_from, fint: float) -> bool:

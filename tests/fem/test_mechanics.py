@@ -712,6 +712,13 @@ def test_noise_floor_test_accepts_a_residual_that_step_cuts_do_not_lower():
     assert sc.mechanics.assemble_residual().norm() == info.newton.residuals[-1]
     du = np.abs(sc.u.x.array - exact.u.x.array).max()
     assert du < 0.05 * np.abs(exact.u.x.array).max()
+    # the same floor above the cap: the failure names it and the cap that accepts it
+    share = info.newton.noise_floor / sc.mechanics.internal_force_norm()
+    with pytest.raises(ConvergenceError, match=r"a noise floor of .* above the noise cap "
+                       r"1e-06 \(noise_cap_rel, --noise-cap\); a cap above") as err:
+        noisy_hollow_disk(300.0, noise_cut=0.5, noise_cap_rel=1e-6, **kw).step()
+    named = float(str(err.value).split("a cap above ")[1].split(" ")[0])
+    assert 0.5 * share < named < 2.0 * share
     E, nu = 8.8e6, 0.372
     K, G = E / (2 * (1 - nu)), E / (2 * (1 + nu))
     stiff = 3.0 * np.array([[K + G, K - G, 0], [K - G, K + G, 0], [0, 0, 2 * G]])

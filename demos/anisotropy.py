@@ -63,7 +63,8 @@ parser.add_argument("--beta", type=cli.nonnegative_float, nargs="+", default=Non
                     help="thermal expansion [1/K], >= 0 with a thermal strain |beta T-high| "
                          "<= 0.05 (default 1e-5; --paper: 5e-5 1e-4)")
 demo.add_cycling(parser, cycles=(1, 20), n=(2, 8), steps=(3, 10), dt_hours=(10, 3))
-options.add_newton(parser, stall_atol_rel=1e-2, stall_committed=True, noise_cut=0.5)
+options.add_newton(parser, stall_atol_rel=1e-2, stall_committed=True, noise_cut=0.5,
+                   paper_noise_cap=options.PAPER_NOISE_CAP)
 options.add_dem(parser, warm_start=False)
 options.add_jump_tol(parser, 0.02)
 options.add_resume(parser, "a phase")

@@ -98,7 +98,8 @@ parser.add_argument("--packing", default=None,
                     help="RVE packing file (default: disks_random_400_20kPa_mu05.h5; "
                          "disks_random_100_20kPa_mu05.h5 is generated if asked for)")
 demo.add_tangent(parser)
-options.add_newton(parser, stall_atol_rel=1e-2, stall_committed=True, noise_cut=0.5)
+options.add_newton(parser, stall_atol_rel=1e-2, stall_committed=True, noise_cut=0.5,
+                   paper_noise_cap=options.PAPER_NOISE_CAP)
 parser.add_argument("--ftol", type=cli.tolerance, default=1e-4,
                     help="DEM equilibrium tolerance (unbalanced-force ratio, in (0, 1)) of "
                          "the RVEs")

@@ -19,16 +19,24 @@ from .scene_options import NewtonOptions
 
 #: default of ``--noise-cap`` (``NewtonOptions.noise_cap_rel``)
 NOISE_CAP = NewtonOptions.noise_cap_rel
+#: its default with ``--paper`` where a demo gives one (:func:`add_newton`'s
+#: ``paper_noise_cap``): the paper's 5 beta0 column (CSR, step 181) and anisotropy (RVE C,
+#: step 61) stop at measured noise floors of 0.06-0.2 of the internal force norm
+PAPER_NOISE_CAP = 0.2
 
 
 def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
                stall_atol_rel: float = 0.0, atol_rel: float = 1e-10,
-               stall_committed: bool = False, noise_cut: float = 0.0) -> None:
+               stall_committed: bool = False, noise_cut: float = 0.0,
+               paper_noise_cap: float | None = None) -> None:
     """``--eps-f``, ``--stall-tol``, ``--stall-atol-rel``, ``--atol-rel``, ``--atol``,
     ``--stall-committed``, ``--noise-cut``, ``--noise-cap``, ``--max-iter``, ``--aitken``,
     ``--anderson``, ``--stabilize``, ``--settle`` (see
     :class:`fe2dem.scene_options.NewtonOptions`); 0 switches a stall test off. All are
-    relative tolerances: ``--eps-f`` in (0, 1), the others in [0, 1)."""
+    relative tolerances: ``--eps-f`` in (0, 1), the others in [0, 1).
+    ``paper_noise_cap``: the default of ``--noise-cap`` under the demo's ``--paper``
+    (put into ``args`` by :func:`parse`, so that a case's resume key holds the value
+    used)."""
     parser.add_argument("--eps-f", type=cli.tolerance, default=0.01,
                         help="Newton tolerance of Eq. 22, in (0, 1)")
     parser.add_argument("--stall-tol", type=cli.tolerance_or_off, default=stall_tol,
@@ -57,10 +65,15 @@ def add_newton(parser: argparse.ArgumentParser, stall_tol: float = 0.03,
                              "below this times that of the failed attempt (RVEs that "
                              "jumped to other equilibria; 0: off; default "
                              f"{noise_cut:g})")
-    parser.add_argument("--noise-cap", type=cli.tolerance, default=NOISE_CAP,
+    paper = ("" if paper_noise_cap is None else
+             f"; --paper: {paper_noise_cap:g}, the paper's 5 beta0 runs stop at floors above "
+             f"{NOISE_CAP:g}")
+    parser.add_argument("--noise-cap", type=cli.tolerance,
+                        default=NOISE_CAP if paper_noise_cap is None else None,
                         help="... if that residual is also below this times the internal "
-                             f"force norm, in (0, 1) (default {NOISE_CAP:g}; the paper's "
-                             "5 beta0 column needs 0.2)")
+                             f"force norm, in (0, 1) (default {NOISE_CAP:g}{paper})")
+    if paper_noise_cap is not None:
+        parser.set_defaults(_paper_noise_cap=paper_noise_cap)     # read by parse()
     parser.add_argument("--max-iter", type=cli.int_at_least(1),
                         default=NewtonOptions.max_iter,
                         help="Newton iterations per attempt, >= 1, counted from the last "
@@ -204,8 +217,19 @@ def parse(parser: argparse.ArgumentParser) -> argparse.Namespace:
     :func:`add_newton` that exclude each other are refused here, before any work."""
     args = parser.parse_args()
     cli.install_error_handler(args)
+    paper_defaults(args)
     if hasattr(args, "eps_f"):
         newton_options(args)
+    return args
+
+
+def paper_defaults(args: argparse.Namespace) -> argparse.Namespace:
+    """Put the defaults that depend on ``--paper`` into ``args`` (``--noise-cap`` of a
+    demo whose :func:`add_newton` gave ``paper_noise_cap``), so that a case's resume key
+    (:func:`fe2dem.resume.case_key`) holds the values used."""
+    paper_cap = vars(args).pop("_paper_noise_cap", None)
+    if getattr(args, "noise_cap", NOISE_CAP) is None:         # not given
+        args.noise_cap = paper_cap if getattr(args, "paper", False) else NOISE_CAP
     return args
 
 

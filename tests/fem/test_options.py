@@ -89,3 +89,26 @@ def test_newton_options_refuse_an_unknown_field():
     options.add_newton(p)
     with pytest.raises(ValueError, match="no option 'eps'"):
         options.newton_options(p.parse_args([]), eps=0.1)
+
+
+def test_paper_noise_cap_is_the_default_under_paper_only_and_goes_into_the_key():
+    """``add_newton(paper_noise_cap=...)``: ``--noise-cap`` defaults to it with
+    ``--paper`` and to NOISE_CAP without; a value given wins; the resolved value is in
+    ``args`` (a paper case's resume key holds it, a reduced one's leaves it out as
+    before)."""
+    from fe2dem.resume import case_key
+    p = argparse.ArgumentParser()
+    p.add_argument("--paper", action="store_true")
+    options.add_newton(p, paper_noise_cap=0.2)
+    caps = [options.paper_defaults(p.parse_args(a)).noise_cap
+            for a in ([], ["--paper"], ["--paper", "--noise-cap", "0.1"])]
+    assert caps == [options.NOISE_CAP, 0.2, 0.1]
+    assert options.newton_options(options.paper_defaults(p.parse_args(["--paper"]))
+                                  ).noise_cap_rel == 0.2
+    reduced = options.paper_defaults(p.parse_args([]))
+    paper = options.paper_defaults(p.parse_args(["--paper"]))
+    assert "_paper_noise_cap" not in vars(paper)
+    assert "noise_cap" not in case_key(reduced) and case_key(paper)["noise_cap"] == 0.2
+    plain = argparse.ArgumentParser()
+    options.add_newton(plain)                   # no paper default: as before
+    assert plain.parse_args([]).noise_cap == options.NOISE_CAP

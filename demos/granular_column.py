@@ -39,14 +39,17 @@
 # cut short. A few RVEs near a critical state jump to another equilibrium under a small
 # cooling (3 kPa of their 20 kPa in the paper's configuration), leaving a residual that
 # neither iterations nor step cuts lower: the noise-floor test (``--noise-cut 0.5``)
-# accepts the best iterate once halving the increment did not change its residual, and
-# ``--stall-committed`` lets the next steps end at the committed state's own residual
-# (docs/cases.md §3). Such an RVE, re-run from its commit at every Newton iterate, lands
+# accepts the best iterate once halving the increment did not change its residual (if it
+# is below ``--noise-cap`` times the internal force norm: 0.05, with ``--paper`` 0.2, where
+# the 5 beta0 floors reach 0.06-0.2), and ``--stall-committed`` lets the next steps end at
+# the committed state's own residual (docs/cases.md §3). Such an RVE, re-run from its commit at every Newton iterate, lands
 # on one side of its threshold or the other: ``--jump-tol 0.02`` (default) lets an RVE
 # whose stress jumped between two iterates by more than 2 % of its stress continue from
 # that trial for the rest of the attempt, so Newton converges past it (fast default at 5
-# beta0: 21 -> 8 iterations per step; the paper's CSR at 5 beta0 runs to the end, the
-# other cases still stop at a collapse, docs/cases.md §3). ``--skip-tol`` keeps the RVEs
+# beta0: 21 -> 8 iterations per step), while an iterate moves it by at most
+# ``--jump-reach`` of its increment; a step that fails so is tried again without that
+# bound (``--unbound-fallback``). The paper's CSR at 5 beta0 runs to the end; the other
+# cases still stop at a collapse (docs/cases.md §3). ``--skip-tol`` keeps the RVEs
 # that are barely loaded out of the DEM.
 
 # +

@@ -42,8 +42,9 @@
 # accepts the best iterate once halving the increment did not change its residual (if it
 # is below ``--noise-cap`` times the internal force norm: 0.05, with ``--paper`` 0.2, where
 # the 5 beta0 floors reach 0.06-0.2), and ``--stall-committed`` lets the next steps end at
-# the committed state's own residual (docs/cases.md §3). Such an RVE, re-run from its commit at every Newton iterate, lands
-# on one side of its threshold or the other: ``--jump-tol 0.02`` (default) lets an RVE
+# the committed state's own residual (docs/cases.md §3). Such an RVE, re-run from its
+# commit at every Newton iterate, lands on one side of its threshold or the other:
+# ``--jump-tol 0.02`` (default) lets an RVE
 # whose stress jumped between two iterates by more than 2 % of its stress continue from
 # that trial for the rest of the attempt, so Newton converges past it (fast default at 5
 # beta0: 21 -> 8 iterations per step), while an iterate moves it by at most

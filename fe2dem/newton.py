@@ -17,9 +17,9 @@ with half the increment (loads at the intermediate time, Gauss-point temperature
 interpolated linearly), up to ``max_cuts`` times; then, with
 ``NewtonOptions.unbound_fallback`` and a material whose continuation of jumped points
 is bounded (its ``unbound``), the rest of the step is tried again without the bound and
-``max_cuts`` more cuts; then, with ``NewtonOptions.stabilize``, the rest of the step is tried again with a viscous stress
-on the strain increment (:meth:`fe2dem.mechanics.MechanicsProblem.set_stabilization`)
-and ``max_cuts`` more
+``max_cuts`` more cuts; then, with ``NewtonOptions.stabilize``, the rest of the step is
+tried again with a viscous stress on the strain increment
+(:meth:`fe2dem.mechanics.MechanicsProblem.set_stabilization`) and ``max_cuts`` more
 cuts, else (or if that fails too) :class:`ConvergenceError` is
 raised and the committed sub-increments are undone. With ``NewtonOptions.settle`` a
 damped step still out of balance at its end loads goes on there with damped
@@ -350,9 +350,9 @@ class NewtonSolver:
                 return True
             return False
         p.last_failure = f"no progress in {o.stagnation} iterations"
-        if self._at_noise_floor(best[0], cut_from, np.inf):
-            # the floor was measured (halving the increment did not lower it) but is
-            # above the cap: say so, with the cap that would accept it
+        if self._floor_measured(best[0], cut_from):
+            # halving the increment did not lower it, but it is above the cap: say so,
+            # with the cap that would accept it
             share = best[0] / floors[2]
             p.last_failure += (f" (a noise floor of {best[0]:.3g} = {share:.2g} of the "
                                f"internal force norm, above the noise cap {o.noise_cap_rel:g} "
@@ -367,10 +367,14 @@ class NewtonSolver:
         increment but from RVEs that jumped to another equilibrium; or the floor
         measured so in an earlier sub-increment of the step), and below
         ``noise_cap_rel`` times the internal force norm."""
+        return self._floor_measured(best, cut_from) and best <= self.options.noise_cap_rel * fint
+
+    def _floor_measured(self, best: float, cut_from) -> bool:
+        """The first half of :meth:`_at_noise_floor`: ``best`` within a factor
+        ``1/noise_cut`` of ``cut_from`` (the cap aside)."""
         o = self.options
         return (o.noise_cut is not None and cut_from is not None and np.isfinite(best)
-                and o.noise_cut * cut_from <= best <= cut_from / o.noise_cut
-                and best <= o.noise_cap_rel * fint)
+                and o.noise_cut * cut_from <= best <= cut_from / o.noise_cut)
 
     def _accept_best(self, T, residuals, best, scale: float, result) -> bool:
         """End a stalled attempt at its best iterate (gone back to if the last is worse,
